@@ -1,0 +1,1 @@
+"""Gripper model and the gripper-to-surface fit (pure: arrays in, values out)."""

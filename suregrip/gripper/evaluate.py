@@ -1,0 +1,106 @@
+"""One depth frame to evaluated handholds: perception, then the gripper fit and metrics on each."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from suregrip.geometry import CameraPose, Intrinsics, project
+from suregrip.gripper.fit import FingerFit, fit_fingers
+from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics
+from suregrip.gripper.model import GripperModel
+from suregrip.perception.handholds import Candidate, DetectParams, FrameGeometry, analyse_frame
+from suregrip.perception.sections import SectionProfiles, section_profiles
+
+
+@dataclass
+class Handhold:
+    id: int
+    centroid_px: np.ndarray
+    centroid_camera_mm: np.ndarray
+    centroid_world_mm: np.ndarray | None
+    centroid_wall_mm: np.ndarray     # (a right, b up, relief of the top) in the frame's wall axes
+    area_px: int
+    fit: FingerFit
+    metrics: GraspMetrics
+    profiles: SectionProfiles
+    contour_px: np.ndarray
+
+    def to_json(self, gripper: GripperModel) -> dict:
+        def num(x: float, nd: int = 2) -> float | None:
+            return None if not np.isfinite(x) else round(float(x), nd)
+
+        fingers = []
+        for k in range(gripper.finger_count):
+            fingers.append({
+                "finger": k + 1,
+                "upper": bool(gripper.is_upper[k]),
+                "contact": bool(self.fit.contact[k]),
+                "u_mm": num(self.fit.u_mm[k]),
+                "v_mm": num(self.fit.v_mm[k]),
+                "slope_deg": num(self.fit.slope_deg[k], 1),
+                "observed": bool(self.fit.observed[k]),
+                "qualifies": bool(self.metrics.qualifies[k]),
+            })
+        world = None if self.centroid_world_mm is None else [num(x, 1) for x in self.centroid_world_mm]
+        return {
+            "id": self.id,
+            "centroid_px": [num(x, 1) for x in self.centroid_px],
+            "centroid_camera_mm": [num(x, 1) for x in self.centroid_camera_mm],
+            "centroid_world_mm": world,
+            "area_px": self.area_px,
+            "GR": round(self.metrics.GR, 3),
+            "f_u": self.metrics.f_u,
+            "suitable": self.metrics.suitable,
+            "unobserved_fingers": int((self.fit.contact & ~self.fit.observed).sum()),
+            "fingers": fingers,
+        }
+
+
+@dataclass
+class Detection:
+    wall_depth_mm: float
+    handholds: list[Handhold] = field(default_factory=list)
+    geometry: FrameGeometry | None = None
+
+    def to_json(self, gripper: GripperModel) -> dict:
+        return {"wall_depth_mm": round(self.wall_depth_mm, 1), "handholds": [h.to_json(gripper) for h in self.handholds]}
+
+
+def evaluate_candidate(geom: FrameGeometry, cand: Candidate, gripper: GripperModel, params: DetectParams,
+                       thresholds: Thresholds) -> tuple[SectionProfiles, FingerFit, GraspMetrics]:
+    pixel_mm = geom.wall_depth_mm / geom.intr.fx
+    band = max(params.band_mm, 2.2 * pixel_mm)
+    crop = cand.surround
+    pts = crop.points_wall_mm.reshape(-1, 3)
+    profiles = section_profiles(
+        pts, crop.observed.reshape(-1), cand.centroid_ab_mm, gripper.plane_angles_deg,
+        half_length_mm=gripper.reach_mm + params.reach_margin_mm, band_mm=band,
+        bin_mm=params.bin_mm, smooth_mm=params.smooth_mm, cover_mm=1.5 * pixel_mm,
+    )
+    fit = fit_fingers(profiles, gripper, params.slope_window_mm, params.min_observed_share)
+    return profiles, fit, grasp_metrics(fit, gripper, thresholds)
+
+
+def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None = None,
+           params: DetectParams | None = None, thresholds: Thresholds | None = None,
+           pose: CameraPose | None = None) -> Detection:
+    """The SureGrip pipeline on one frame: handholds, each with contacts, slopes, GR, f_u, verdict."""
+    gripper = gripper or GripperModel()
+    params = params or DetectParams()
+    thresholds = thresholds or Thresholds()
+    geom = analyse_frame(depth_raw, intr, params, gripper.reach_mm, pose)
+    out = Detection(geom.wall_depth_mm, geometry=geom)
+    for i, cand in enumerate(geom.candidates, start=1):
+        profiles, fit, metrics = evaluate_candidate(geom, cand, gripper, params, thresholds)
+        top = fit.top_relief_mm if np.isfinite(fit.top_relief_mm) else 0.0
+        wall_pt = np.array([cand.centroid_ab_mm[0], cand.centroid_ab_mm[1], top])
+        cam = geom.frame.to_camera(wall_pt)
+        world = pose.to_world(cam) if pose is not None else None
+        out.handholds.append(Handhold(
+            id=i, centroid_px=project(cam, intr), centroid_camera_mm=cam, centroid_world_mm=world,
+            centroid_wall_mm=wall_pt, area_px=cand.region.area_px, fit=fit, metrics=metrics,
+            profiles=profiles, contour_px=cand.region.contour,
+        ))
+    return out

@@ -1,0 +1,1 @@
+"""Depth image to handhold candidates: wall, mask, contours, centroids, sections (pure numpy / OpenCV)."""
