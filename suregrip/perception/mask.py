@@ -21,7 +21,11 @@ class Region:
 def candidate_mask(relief_mm: np.ndarray, margin_mm: float, median_ksize: int = 5,
                    close_ksize: int = 9) -> np.ndarray:
     """Pixels standing out of the wall by more than margin_mm, cleaned by a median and a closing."""
-    raw = (relief_mm > margin_mm).astype(np.uint8) * 255
+    return clean_mask((relief_mm > margin_mm).astype(np.uint8) * 255, median_ksize, close_ksize)
+
+
+def clean_mask(raw: np.ndarray, median_ksize: int = 5, close_ksize: int = 9) -> np.ndarray:
+    """The paper's clean-up of the binary mask: a median against speckle, a closing against gaps."""
     if median_ksize > 1:
         raw = cv2.medianBlur(raw, median_ksize)
     if close_ksize > 1:

@@ -54,18 +54,22 @@ def section_profiles(points_wall_mm: np.ndarray, observed: np.ndarray, centre_ab
     n_bins = 2 * n_half + 1
     u_grid = (np.arange(n_bins) - n_half) * bin_mm
     lam = np.deg2rad(np.asarray(plane_angles_deg, dtype=np.float64))
-    d = points_wall_mm[:, :2] - centre_ab_mm[None, :2]
-    cos, sin = np.cos(lam)[:, None], np.sin(lam)[:, None]
-    along = cos * d[:, 0] + sin * d[:, 1]            # (P, N)
-    across = -sin * d[:, 0] + cos * d[:, 1]
-    keep = (np.abs(across) <= band_mm / 2) & (np.abs(along) <= n_half * bin_mm + bin_mm / 2)
-    plane_idx, pt_idx = np.nonzero(keep)
-    bins = np.rint(along[plane_idx, pt_idx] / bin_mm).astype(np.int64) + n_half
-    flat = plane_idx * n_bins + bins
+    reach = n_half * bin_mm + bin_mm / 2
+    da = points_wall_mm[:, 0] - np.float32(centre_ab_mm[0])
+    db = points_wall_mm[:, 1] - np.float32(centre_ab_mm[1])
+    near = np.flatnonzero(da * da + db * db <= reach * reach)
+    da, db = da[near], db[near]
+    cos = np.cos(lam).astype(np.float32)[:, None]
+    sin = np.sin(lam).astype(np.float32)[:, None]
+    across = cos * db - sin * da                      # (P, N) distance from each section line
+    plane_idx, k = np.nonzero(np.abs(across) <= band_mm / 2)
+    along = cos[plane_idx, 0] * da[k] + sin[plane_idx, 0] * db[k]
+    flat = plane_idx * n_bins + np.rint(along / bin_mm).astype(np.int64) + n_half
+    pt_idx = near[k]
     size = len(lam) * n_bins
     h = points_wall_mm[pt_idx, 2]
     count = np.bincount(flat, minlength=size).reshape(len(lam), n_bins)
-    count_obs = np.bincount(flat, weights=observed[pt_idx].astype(np.float64), minlength=size)
+    count_obs = np.bincount(flat, weights=observed[pt_idx], minlength=size)
     sums = np.bincount(flat, weights=h, minlength=size).reshape(len(lam), n_bins)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = sums / count
