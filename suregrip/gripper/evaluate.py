@@ -92,14 +92,16 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
     thresholds = thresholds or Thresholds()
     geom = analyse_frame(depth_raw, intr, params, gripper.reach_mm, pose)
     out = Detection(geom.wall_depth_mm, geometry=geom)
-    for i, cand in enumerate(geom.candidates, start=1):
+    for cand in geom.candidates:
         profiles, fit, metrics = evaluate_candidate(geom, cand, gripper, params, thresholds)
+        if not fit.top_relief_mm >= params.min_height_mm:
+            continue
         top = fit.top_relief_mm if np.isfinite(fit.top_relief_mm) else 0.0
         wall_pt = np.array([cand.centroid_ab_mm[0], cand.centroid_ab_mm[1], top])
         cam = geom.frame.to_camera(wall_pt)
         world = pose.to_world(cam) if pose is not None else None
         out.handholds.append(Handhold(
-            id=i, centroid_px=project(cam, intr), centroid_camera_mm=cam, centroid_world_mm=world,
+            id=len(out.handholds) + 1, centroid_px=project(cam, intr), centroid_camera_mm=cam, centroid_world_mm=world,
             centroid_wall_mm=wall_pt, area_px=cand.region.area_px, fit=fit, metrics=metrics,
             profiles=profiles, contour_px=cand.region.contour,
         ))

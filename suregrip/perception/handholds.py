@@ -24,6 +24,7 @@ class DetectParams:
     median_ksize: int = 5
     close_ksize: int = 9
     min_area_px: int = 200
+    min_height_mm: float = 8.0         # a candidate must stand this proud of the wall to be hooked at all
     centroid: Literal["footprint", "mean"] = "footprint"
     band_mm: float = 4.0               # points within band_mm/2 of a section line; widened to ~2 px at range
     bin_mm: float = 0.5
@@ -163,6 +164,8 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         sub = raw[y : y + h, x : x + w][region.mask]
         sub = sub[sub > 0]
         z_near = float(sub.min()) * scale if sub.size else d_w
+        if params.wall == "mode" and d_w - z_near < params.min_height_mm:
+            continue
         # one window per hold: the region and the gripper's reach around it
         rx = int(np.ceil(reach * intr.fx / max(z_near, 1.0) - w / 2)) + 2
         ry = int(np.ceil(reach * intr.fy / max(z_near, 1.0) - h / 2)) + 2
