@@ -87,3 +87,13 @@ def on_holds(points_xy_mm: np.ndarray, grid, cells: np.ndarray, within_mm: float
     for x, y in np.asarray(points_xy_mm, float).reshape(-1, 2):
         out.append(bool(np.any((hx - x) ** 2 + (hy - y) ** 2 <= within_mm**2)))
     return np.array(out, bool)
+
+
+def footprint_centroid_truth(hold, margin_mm: float = 4.0, cell_mm: float = 0.2) -> np.ndarray:
+    """Centroid (x, y) of where a hold stands more than margin_mm proud of the wall, by fine sampling."""
+    r = hold.radius_mm + 1
+    xs = np.arange(hold.x_mm - r, hold.x_mm + r, cell_mm)
+    ys = np.arange(hold.y_mm - r, hold.y_mm + r, cell_mm)
+    xx, yy = np.meshgrid(xs, ys)
+    inside = hold.relief(xx, yy) > margin_mm
+    return np.array([xx[inside].mean(), yy[inside].mean()])

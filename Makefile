@@ -1,0 +1,27 @@
+# SureGrip Lab. `make demo` and `make test` bootstrap .venv (and system packages) on first use.
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+DEMO   := demo
+
+.PHONY: demo test lint bench clean
+
+$(STAMP): pyproject.toml scripts/bootstrap.sh
+	@bash scripts/bootstrap.sh
+
+demo: $(STAMP)
+	$(BIN)/labrun render fig7 $(DEMO)/fig7.npy --seed 1
+	$(BIN)/labrun detect $(DEMO)/fig7.npy --table
+
+test: $(STAMP)
+	$(BIN)/ruff check suregrip tests benchmarks
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check suregrip tests benchmarks
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_detect.py
+
+clean:
+	rm -rf $(VENV) $(DEMO) .pytest_cache .ruff_cache

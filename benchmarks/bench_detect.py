@@ -1,0 +1,117 @@
+"""Latency of the perception pipeline (detect + evaluate) on one core, against the OpenCV floor.
+
+    python benchmarks/bench_detect.py [--frames N] [--pool K]
+
+For each scene a small pool of noisy D435i frames is rendered up front (rendering is not timed);
+frame i of the run uses pool[i % K], so the noise changes from frame to frame. The floor is the
+part of the pipeline that is OpenCV primitives alone (the mode histogram, one threshold,
+medianBlur 5, a 9x9 closing and findContours) on the same frames: what no amount of numpy tuning
+around it can remove. This prints figures; it asserts nothing.
+"""
+
+from __future__ import annotations
+
+import os
+
+# one thread everywhere, before numpy / OpenCV load their thread pools
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from suregrip.gripper.evaluate import detect  # noqa: E402
+from suregrip.gripper.metrics import Thresholds  # noqa: E402
+from suregrip.gripper.model import GripperModel  # noqa: E402
+from suregrip.perception.handholds import DetectParams  # noqa: E402
+from suregrip.sim.noise import D435iNoise  # noqa: E402
+from suregrip.sim.scenes import RenderedScene, climblab_scene, fig7_scene  # noqa: E402
+
+CAMERA_FPS = 30.0
+
+
+def opencv_floor(raw: np.ndarray, margin_mm: float = 4.0, median_ksize: int = 5, close_ksize: int = 9) -> int:
+    """The OpenCV-only work of a frame: mode histogram, threshold, median, closing, outer contours."""
+    hist = np.bincount(raw[::2, ::2].ravel(), minlength=2)
+    hist[0] = 0
+    wall = int(np.argmax(hist))
+    mask = cv2.inRange(raw, 1, wall - int(np.ceil(margin_mm)) - 1)   # 0 < raw < wall - margin, uint8 0/255
+    mask = cv2.medianBlur(mask, median_ksize)
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (close_ksize, close_ksize))
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    return len(contours)
+
+
+def time_ms(fn: Callable[[np.ndarray], object], pool: list[np.ndarray], frames: int, warmup: int = 20) -> list[float]:
+    """Per-call wall time in ms, cycling through the pool so consecutive frames differ."""
+    for i in range(warmup):
+        fn(pool[i % len(pool)])
+    out = []
+    for i in range(frames):
+        frame = pool[i % len(pool)]
+        t0 = time.perf_counter()
+        fn(frame)
+        out.append((time.perf_counter() - t0) * 1e3)
+    return out
+
+
+def p95(values: list[float]) -> float:
+    return float(np.percentile(values, 95))
+
+
+def bench_scene(name: str, rs: RenderedScene, frames: int, pool_size: int) -> dict:
+    gripper, params, thresholds = GripperModel(), DetectParams(), Thresholds()
+    noise = D435iNoise()
+    pool = [rs.frame(noise, seed) for seed in range(pool_size)]
+    holds = sorted({len(detect(f, rs.intr, gripper, params, thresholds, rs.pose).handholds) for f in pool})
+
+    def run(frame: np.ndarray) -> object:
+        return detect(frame, rs.intr, gripper, params, thresholds, rs.pose)
+
+    t_detect = time_ms(run, pool, frames)
+    t_floor = time_ms(opencv_floor, pool, frames)
+    med = statistics.median(t_detect)
+    return {
+        "scene": name, "size": f"{rs.intr.width}x{rs.intr.height}",
+        "holds": "/".join(str(h) for h in holds),
+        "median_ms": med, "p95_ms": p95(t_detect),
+        "floor_median_ms": statistics.median(t_floor), "floor_p95_ms": p95(t_floor),
+        "fps": 1e3 / med, "x_camera": 1e3 / med / CAMERA_FPS,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=300, help="timed frames per scene (default 300)")
+    ap.add_argument("--pool", type=int, default=8, help="pre-rendered noisy frames per scene (default 8)")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    pinned = ""
+    if hasattr(os, "sched_setaffinity"):   # one core, whichever we were started on
+        core = min(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {core})
+        pinned = f", pinned to CPU {core}"
+
+    scenes = [("fig7 (4 holds) + D435i", fig7_scene()), ("ClimbLab testfield + D435i", climblab_scene("testfield"))]
+    rows = [bench_scene(name, rs, args.frames, args.pool) for name, rs in scenes]
+
+    print(f"detect + evaluate, {args.frames} frames per scene from {args.pool} noisy frames, "
+          f"1 thread (cv2 {cv2.__version__}, numpy {np.__version__}{pinned})")
+    head = (f"{'scene':<28} {'image':>7} {'holds':>5} {'median':>8} {'p95':>8} "
+            f"{'floor med':>9} {'floor p95':>9} {'fps':>6} {'x30fps':>6}")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        print(f"{r['scene']:<28} {r['size']:>7} {r['holds']:>5} {r['median_ms']:>6.2f}ms {r['p95_ms']:>6.2f}ms "
+              f"{r['floor_median_ms']:>7.2f}ms {r['floor_p95_ms']:>7.2f}ms {r['fps']:>6.0f} {r['x_camera']:>5.1f}x")
+    print("floor = mode histogram + threshold + medianBlur 5 + closing 9x9 + findContours (OpenCV alone)")
+
+
+if __name__ == "__main__":
+    main()

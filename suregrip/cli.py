@@ -1,0 +1,123 @@
+"""`labrun`: the command line. Every SureGripError becomes one line on stderr and exit code 2."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from suregrip import __version__
+from suregrip.errors import SureGripError
+
+app = typer.Typer(
+    name="labrun", add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+    help="SureGrip Lab: run gripper experiments, detect handholds, regenerate the papers' tables.",
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"labrun {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")]
+    = False,
+) -> None:
+    """SureGrip Lab command line."""
+
+
+@app.command()
+def detect(
+    path: Annotated[Path, typer.Argument(help="Depth image (.npy uint16, 16-bit .png) or recording (.bag, .db3).")],
+    gripper: Annotated[Path | None, typer.Option(help="Gripper definition YAML (default: the PSG-10).")] = None,
+    intrinsics: Annotated[str | None, typer.Option(help="fx,fy,ppx,ppy in pixels (overrides the sidecar).")] = None,
+    depth_units: Annotated[float | None, typer.Option(help="Metres per depth count (RealSense: 0.001).")] = None,
+    frame: Annotated[int | None, typer.Option(help="Frame index in a recording or .npy stack.")] = None,
+    pose: Annotated[Path | None, typer.Option(help="Camera pose JSON {position_mm, rotation} for world frame.")]
+    = None,
+    wall: Annotated[str, typer.Option(help="Wall estimate: 'mode' (paper) or 'plane' (tilted camera).")] = "mode",
+    margin_mm: Annotated[float, typer.Option(help="Mask margin in front of the wall, mm (0 = paper eq. 5).")] = 4.0,
+    theta_min_deg: Annotated[float, typer.Option(help="Minimum contact slope θ_s,min, degrees.")] = 60.0,
+    gr_min: Annotated[float, typer.Option("--gr-min", help="Minimum grasp rating GR.")] = 0.4,
+    fu_min: Annotated[int, typer.Option("--fu-min", help="Minimum qualifying upper fingers f_u.")] = 2,
+    table: Annotated[bool, typer.Option("--table", help="Print a readable table instead of JSON.")] = False,
+) -> None:
+    """Find handholds in one depth frame and rate each for the gripper (JSON on stdout)."""
+    from suregrip.devices.depth_files import load_depth, parse_intrinsics_flag
+    from suregrip.gripper.evaluate import detect as run_detect
+    from suregrip.gripper.loading import load_gripper
+    from suregrip.gripper.metrics import Thresholds
+    from suregrip.perception.handholds import DetectParams
+
+    model = load_gripper(gripper)
+    flags = parse_intrinsics_flag(intrinsics) if intrinsics is not None else None
+    image = load_depth(path, flags, depth_units, frame, pose)
+    params = DetectParams(wall=wall, margin_mm=margin_mm)  # type: ignore[arg-type]
+    thresholds = Thresholds(theta_min_deg, gr_min, fu_min)
+    result = run_detect(image.depth, image.intr, model, params, thresholds, image.pose).to_json(model)
+    if table:
+        from suregrip.report.console import print_detection
+
+        print_detection(result, path, thresholds)
+    else:
+        typer.echo(json.dumps(result, indent=1))
+
+
+@app.command()
+def render(
+    scene: Annotated[str, typer.Argument(help="Built-in scene: cone50, cone60, cone70, fig7, climblab-boulder, "
+                                              "climblab-testfield.")],
+    out: Annotated[Path, typer.Argument(help="Output depth image (.npy or .png); a sidecar OUT.json is written.")],
+    distance_mm: Annotated[float, typer.Option(help="Camera distance from the wall, mm.")] = 450.0,
+    seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
+    clean: Annotated[bool, typer.Option("--clean", help="No sensor noise or holes (still 1 mm quantised).")] = False,
+) -> None:
+    """Render a simulated D435i depth frame of a built-in scene, with ground truth beside it."""
+    from suregrip.devices.depth_files import save_depth
+    from suregrip.errors import InputError
+    from suregrip.sim.noise import D435iNoise
+    from suregrip.sim.scenes import BUILTIN
+
+    if scene not in BUILTIN:
+        raise InputError(f"scene {scene!r} is not built in; choose one of {', '.join(BUILTIN)}")
+    if not 150 <= distance_mm <= 5000:
+        raise InputError(f"--distance-mm {distance_mm}: give a camera distance between 150 and 5000 mm")
+    rendered = BUILTIN[scene](distance_mm)
+    depth = rendered.frame(None if clean else D435iNoise(), seed)
+    truth = dict(rendered.truth, seed=seed, noise=not clean, simulated=True)
+    save_depth(out, depth, rendered.intr, rendered.pose, {"truth": truth})
+    typer.echo(str(out))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point: one line per problem, never a traceback."""
+    try:
+        app(args=argv, prog_name="labrun", standalone_mode=False)
+    except SureGripError as exc:
+        typer.echo(f"labrun: error: {exc}", err=True)
+        return 2
+    except typer.Exit as exc:
+        return exc.exit_code
+    except (typer.Abort, KeyboardInterrupt):
+        typer.echo("labrun: interrupted", err=True)
+        return 130
+    except Exception as exc:  # a usage error from the argument parser (typer's vendored click)
+        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+            typer.echo(f"labrun: error: {exc.format_message()} (see labrun --help)", err=True)
+            return 2
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+def run() -> None:
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Presentation: console tables now; figures, HTML, PDF and LaTeX reports later."""

@@ -1,0 +1,38 @@
+"""Readable console tables for people at the rig (rich)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+
+def _fmt(v: list | None, nd: int = 1) -> str:
+    return "-" if v is None else "(" + ", ".join(f"{x:.{nd}f}" if x is not None else "?" for x in v) + ")"
+
+
+def print_detection(result: dict, source: Path, thresholds) -> None:
+    console = Console(width=max(Console().width, 132))
+    holds = result["handholds"]
+    title = (f"{source}: wall at {result['wall_depth_mm']:.0f} mm, {len(holds)} handhold(s); "
+             f"suitable = GR >= {thresholds.GR_min:g} and f_u >= {thresholds.f_u_min}, "
+             f"θ_s >= {thresholds.theta_s_min_deg:g}°")
+    table = Table(title=title, title_justify="left")
+    frame = "world" if holds and holds[0]["centroid_world_mm"] is not None else "camera"
+    for col in ("id", f"{frame} (x, y, z) mm", "area px", "GR", "f_u", "verdict",
+                "qualifying fingers", "slopes f1..f10 (°)"):
+        table.add_column(col, justify="right" if col in ("id", "area px", "GR", "f_u") else "left")
+    for h in holds:
+        q = [str(f["finger"]) for f in h["fingers"] if f["qualifies"]]
+        slopes = " ".join(
+            ("-" if f["slope_deg"] is None else f"{f['slope_deg']:.0f}") + ("" if f["observed"] else "?")
+            for f in h["fingers"]
+        )
+        table.add_row(
+            str(h["id"]), _fmt(h[f"centroid_{frame}_mm"]), str(h["area_px"]),
+            f"{h['GR']:.1f}", str(h["f_u"]), "[green]suitable[/]" if h["suitable"] else "[red]unsuitable[/]",
+            ",".join(q) or "none", slopes,
+        )
+    console.print(table)
+    console.print("'?' marks a contact the camera did not observe; it never qualifies.")

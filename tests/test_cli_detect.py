@@ -1,0 +1,163 @@
+"""`labrun detect` and `labrun render` as an operator runs them: JSON out, one-line errors, exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from suregrip.devices.depth_files import save_depth
+from suregrip.geometry import Intrinsics
+from tests.conftest import labrun
+
+INTR = "384.2,384.2,319.5,236.4"
+
+
+@pytest.fixture(scope="module")
+def fig7_file(tmp_path_factory):
+    out = tmp_path_factory.mktemp("scene") / "fig7.npy"
+    r = labrun("render", "fig7", str(out), "--seed", "3")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_detect_prints_the_contract_json(fig7_file):
+    r = labrun("detect", str(fig7_file))
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["wall_depth_mm"] == pytest.approx(450.0, abs=1.0)
+    assert len(out["handholds"]) == 4
+    for h in out["handholds"]:
+        assert {"id", "centroid_px", "centroid_camera_mm", "centroid_world_mm", "area_px", "GR", "f_u",
+                "suitable", "fingers"} <= set(h)
+        assert len(h["centroid_world_mm"]) == 3
+        assert [f["finger"] for f in h["fingers"]] == list(range(1, 11))
+        for f in h["fingers"]:
+            assert {"finger", "upper", "contact", "u_mm", "v_mm", "slope_deg", "observed", "qualifies"} <= set(f)
+        assert h["GR"] == pytest.approx(sum(f["qualifies"] for f in h["fingers"]) / 10)
+        assert h["f_u"] == sum(f["qualifies"] and f["upper"] for f in h["fingers"])
+    truth = json.loads(fig7_file.with_name("fig7.npy.json").read_text())["truth"]
+    axes = np.array([t["axis_world_mm"] for t in truth["holds"]])
+    found = np.array([h["centroid_world_mm"][:2] for h in out["handholds"]])
+    assert np.linalg.norm(found[:, None] - axes[None], axis=2).min(axis=1).max() < 6.0
+
+
+def test_png_and_flags_give_the_same_answer(tmp_path, fig7_file):
+    depth = np.load(fig7_file)
+    png = tmp_path / "f.png"
+    import cv2
+
+    cv2.imwrite(str(png), depth)
+    r_png = labrun("detect", str(png), "--intrinsics", INTR, "--depth-units", "0.001")
+    r_npy = labrun("detect", str(fig7_file))
+    assert r_png.returncode == 0, r_png.stderr
+    a, b = json.loads(r_png.stdout), json.loads(r_npy.stdout)
+    assert [h["centroid_camera_mm"] for h in a["handholds"]] == [h["centroid_camera_mm"] for h in b["handholds"]]
+    assert a["handholds"][0]["centroid_world_mm"] is None        # no pose given: no world frame
+
+
+def test_table_output_is_readable(fig7_file):
+    r = labrun("detect", str(fig7_file), "--table")
+    assert r.returncode == 0, r.stderr
+    assert "suitable" in r.stdout and "4 handhold(s)" in r.stdout
+
+
+def test_empty_wall_is_no_error(tmp_path):
+    p = save_depth(tmp_path / "wall.npy", np.full((480, 640), 450, np.uint16), Intrinsics.d435i_640x480())
+    r = labrun("detect", str(p))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["handholds"] == []
+
+
+def _write(tmp_path, name, arr, sidecar=True):
+    p = tmp_path / name
+    np.save(p, arr)
+    if sidecar:
+        (tmp_path / (name + ".json")).write_text(json.dumps(Intrinsics.d435i_640x480().to_dict()))
+    return p
+
+
+BAD = {
+    "missing file": (lambda t: t / "nope.npy", [], "file not found"),
+    "a folder": (lambda t: t, [], "is a folder"),
+    "garbage npy": (lambda t: _bytes(t / "g.npy", b"not numpy"), ["--intrinsics", INTR], "not a readable .npy"),
+    "unknown suffix": (lambda t: _bytes(t / "d.tiff", b"x"), [], "unknown depth file type"),
+    "8-bit png": (lambda t: _png8(t), ["--intrinsics", INTR], "16-bit"),
+    "float64 of strings": (lambda t: _write(t, "s.npy", np.array([["a"]])), [], "dtype"),
+    "4-D array": (lambda t: _write(t, "4d.npy", np.zeros((1, 1, 480, 640), np.uint16)), [], "2-D"),
+    "all zero": (lambda t: _write(t, "z.npy", np.zeros((480, 640), np.uint16)), [], "no valid pixels"),
+    "all NaN": (lambda t: _write(t, "n.npy", np.full((480, 640), np.nan, np.float32)), [], "no valid pixels"),
+    "negative int": (lambda t: _write(t, "neg.npy", np.full((480, 640), -5, np.int32)), [], "outside 0..65535"),
+    "wrong size": (lambda t: _write(t, "w.npy", np.full((240, 320), 450, np.uint16)), [], "intrinsics say"),
+    "no intrinsics": (lambda t: _write(t, "ni.npy", np.full((480, 640), 450, np.uint16), False), [],
+                      "no intrinsics"),
+    "intrinsics not numbers": (lambda t: _write(t, "x.npy", np.full((480, 640), 450, np.uint16), False),
+                               ["--intrinsics", "a,b,c,d"], "four numbers"),
+    "three intrinsics": (lambda t: _write(t, "x3.npy", np.full((480, 640), 450, np.uint16), False),
+                         ["--intrinsics", "384,384,320"], "four numbers"),
+    "zero focal length": (lambda t: _write(t, "f0.npy", np.full((480, 640), 450, np.uint16), False),
+                          ["--intrinsics", "0,0,320,240"], "focal lengths must be positive"),
+    "principal point outside": (lambda t: _write(t, "pp.npy", np.full((480, 640), 450, np.uint16), False),
+                                ["--intrinsics", "384,384,9000,240"], "principal point"),
+    "silly depth units": (lambda t: _write(t, "du.npy", np.full((480, 640), 450, np.uint16)),
+                          ["--depth-units", "-1"], "depth_units"),
+    "frame out of range": (lambda t: _write(t, "st.npy", np.full((2, 480, 640), 450, np.uint16)),
+                           ["--frame", "5"], "out of range"),
+    "bad sidecar json": (lambda t: _badside(t), [], "not valid JSON"),
+    "bad gripper": (lambda t: _write(t, "gr.npy", np.full((480, 640), 450, np.uint16)),
+                    ["--gripper", "/nonexistent/g.yaml"], "gripper file not found"),
+    "bad wall option": (lambda t: _write(t, "wo.npy", np.full((480, 640), 450, np.uint16)),
+                        ["--wall", "median"], "wall must be"),
+    "bad pose": (lambda t: _pose_case(t), ["--pose", "{tmp}/pose.json"], "rotation"),
+}
+
+
+def _bytes(p, data):
+    p.write_bytes(data)
+    return p
+
+
+def _png8(t):
+    import cv2
+
+    p = t / "d8.png"
+    cv2.imwrite(str(p), np.full((480, 640), 200, np.uint8))
+    return p
+
+
+def _badside(t):
+    p = _write(t, "bs.npy", np.full((480, 640), 450, np.uint16), False)
+    (t / "bs.npy.json").write_text("{fx: 1")
+    return p
+
+
+def _pose_case(t):
+    not_a_rotation = [[2, 0, 0], [0, 1, 0], [0, 0, 1]]
+    (t / "pose.json").write_text(json.dumps({"position_mm": [0, 0, 450], "rotation": not_a_rotation}))
+    return _write(t, "po.npy", np.full((480, 640), 450, np.uint16))
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_input_is_one_line_and_exit_2(tmp_path, case):
+    make, extra, fragment = BAD[case]
+    path = make(tmp_path)
+    r = labrun("detect", str(path), *[a.replace("{tmp}", str(tmp_path)) for a in extra])
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert fragment in lines[0]
+    assert r.stdout == ""
+
+
+def test_usage_errors_are_one_line_too():
+    for args in (["detect"], ["detect", "x.npy", "--frame", "one"], ["no-such-command"]):
+        r = labrun(*args)
+        assert r.returncode == 2
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_render_rejects_unknown_scene(tmp_path):
+    r = labrun("render", "moon", str(tmp_path / "m.npy"))
+    assert r.returncode == 2 and "not built in" in r.stderr
