@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -95,13 +96,96 @@ def render(
     typer.echo(str(out))
 
 
+@app.command("run")
+def run_cmd(
+    protocol: Annotated[Path, typer.Argument(help="Protocol file (protocols/*.yaml).")],
+    rig: Annotated[str | None, typer.Option(help="Rig file (default: $LABRUN_RIG, the protocol's rig:, "
+                                                 "rigs/sim.yaml).")] = None,
+    yes: Annotated[bool, typer.Option("--yes", help="Confirm every operator prompt (simulated rigs).")] = False,
+    seed: Annotated[int | None, typer.Option(help="Seed of the trial order and the simulated world.")] = None,
+    out: Annotated[Path, typer.Option(help="Results folder.")] = Path("results"),
+    operator: Annotated[str | None, typer.Option(help="Who runs the bench (default: login name).")] = None,
+) -> None:
+    """Run a protocol on a rig, trial by trial, recording everything (same as `labrun PROTOCOL.yaml`)."""
+    from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
+    from suregrip.runner.run import start_run
+
+    loaded = load_protocol(protocol)
+    loaded_rig = load_rig(resolve_rig_path(rig, loaded))
+    check_protocol_against_rig(loaded, loaded_rig)
+    result = start_run(loaded, loaded_rig, out, seed, yes, operator)
+    _report_run(result)
+
+
+@app.command()
+def resume(
+    run_dir: Annotated[Path, typer.Argument(help="Run folder results/<protocol>/<run>/ to continue.")],
+    yes: Annotated[bool, typer.Option("--yes", help="Confirm every operator prompt (simulated rigs).")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Continue although the protocol or rig file changed.")]
+    = False,
+) -> None:
+    """Continue an interrupted run without repeating a finished trial."""
+    from suregrip.runner.run import resume_run
+
+    _report_run(resume_run(run_dir, yes, force))
+
+
+def _report_run(result) -> None:
+    typer.echo(f"{result.folder.path}: {result.status}, {result.n_ok} ok, {result.n_failed} failed "
+               f"of {result.n_total} trials")
+
+
+@app.command()
+def validate(
+    protocol: Annotated[Path, typer.Argument(help="Protocol file to check.")],
+    rig: Annotated[str | None, typer.Option(help="Rig file to check it against.")] = None,
+) -> None:
+    """Check a protocol and its rig; run nothing."""
+    from suregrip.protocol.design import expand
+    from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
+
+    loaded = load_protocol(protocol)
+    loaded_rig = load_rig(resolve_rig_path(rig, loaded))
+    check_protocol_against_rig(loaded, loaded_rig)
+    n = len(expand(loaded.model))
+    typer.echo(f"{protocol}: ok, {loaded.model.procedure.kind}, {n} trials on rig {loaded_rig.model.name} "
+               f"({'simulated' if loaded_rig.model.simulated else 'hardware'})")
+
+
+@app.command()
+def schema(
+    which: Annotated[str, typer.Argument(help="'protocol' or 'rig' (default: both).")] = "both",
+) -> None:
+    """Print the JSON Schema of protocol and rig files (for editor completion)."""
+    from suregrip.errors import InputError
+    from suregrip.protocol.loading import protocol_schema, rig_schema
+
+    if which == "protocol":
+        out = protocol_schema()
+    elif which == "rig":
+        out = rig_schema()
+    elif which == "both":
+        out = {"protocol": protocol_schema(), "rig": rig_schema()}
+    else:
+        raise InputError(f"schema {which!r}: choose 'protocol', 'rig' or 'both'")
+    typer.echo(json.dumps(out, indent=1))
+
+
+COMMANDS = {"detect", "render", "run", "resume", "validate", "schema"}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: one line per problem, never a traceback."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    # Ctrl-C must always reach the run loop, even when started from a shell that ignores SIGINT
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    if args and not args[0].startswith("-") and args[0] not in COMMANDS and args[0].endswith((".yaml", ".yml")):
+        args.insert(0, "run")            # `labrun PROTOCOL.yaml` is `labrun run PROTOCOL.yaml`
     try:
-        app(args=argv, prog_name="labrun", standalone_mode=False)
+        app(args=args, prog_name="labrun", standalone_mode=False)
     except SureGripError as exc:
         typer.echo(f"labrun: error: {exc}", err=True)
-        return 2
+        return 130 if type(exc).__name__ == "RunInterrupted" else 2
     except typer.Exit as exc:
         return exc.exit_code
     except (typer.Abort, KeyboardInterrupt):
@@ -115,9 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
-
-
 def run() -> None:
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    run()

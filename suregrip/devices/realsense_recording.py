@@ -146,7 +146,9 @@ def _depth_frames(rs: ModuleType, path: Path, pipe, playback):
             if playback.current_status() == rs.playback_status.stopped:
                 return
             if time.monotonic() - last_progress > _STALL_S:
-                raise InputError(f"{path}: playback stalled (no frame for {_STALL_S:.0f} s); the file may be damaged")
+                raise InputError(
+                    f"{path}: playback stalled (no frame for {_STALL_S:.0f} s); the file may be damaged"
+                )
             continue
         last_progress = time.monotonic()
         depth = frameset.get_depth_frame()

@@ -7,11 +7,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from suregrip.geometry import CameraPose, Intrinsics, project
-from suregrip.gripper.fit import FingerFit, fit_fingers
+from suregrip.gripper.fit import FingerFit, fit_fingers, fit_fingers_stacked
 from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics
 from suregrip.gripper.model import GripperModel
 from suregrip.perception.handholds import Candidate, DetectParams, FrameGeometry, analyse_frame
-from suregrip.perception.sections import SectionProfiles, section_profiles
+from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
 
 
 @dataclass
@@ -65,20 +65,24 @@ class Detection:
     geometry: FrameGeometry | None = None
 
     def to_json(self, gripper: GripperModel) -> dict:
-        return {"wall_depth_mm": round(self.wall_depth_mm, 1), "handholds": [h.to_json(gripper) for h in self.handholds]}
+        return {"wall_depth_mm": round(self.wall_depth_mm, 1),
+                "handholds": [h.to_json(gripper) for h in self.handholds]}
+
+
+def _section_args(geom: FrameGeometry, gripper: GripperModel, params: DetectParams) -> dict:
+    """Section sizes for this frame: the band widens to ~2 px and coverage to 1.5 px at range."""
+    pixel_mm = geom.wall_depth_mm / geom.intr.fx
+    return {"plane_angles_deg": gripper.plane_angles_deg, "half_length_mm": gripper.reach_mm + params.reach_margin_mm,
+            "band_mm": max(params.band_mm, 2.2 * pixel_mm), "bin_mm": params.bin_mm, "smooth_mm": params.smooth_mm,
+            "cover_mm": 1.5 * pixel_mm}
 
 
 def evaluate_candidate(geom: FrameGeometry, cand: Candidate, gripper: GripperModel, params: DetectParams,
                        thresholds: Thresholds) -> tuple[SectionProfiles, FingerFit, GraspMetrics]:
-    pixel_mm = geom.wall_depth_mm / geom.intr.fx
-    band = max(params.band_mm, 2.2 * pixel_mm)
-    crop = cand.surround
-    pts = crop.points_wall_mm.reshape(-1, 3)
-    profiles = section_profiles(
-        pts, crop.observed.reshape(-1), cand.centroid_ab_mm, gripper.plane_angles_deg,
-        half_length_mm=gripper.reach_mm + params.reach_margin_mm, band_mm=band,
-        bin_mm=params.bin_mm, smooth_mm=params.smooth_mm, cover_mm=1.5 * pixel_mm,
-    )
+    """Sections through the candidate's centroid, the gripper fitted to them, and the verdict."""
+    profiles = stacked_window_profiles(cand.rays, [cand.window], [cand.centroid_ab_mm],
+                                       **_section_args(geom, gripper, params),
+                                       wall_ab_mm=[cand.wall_ab_mm] if cand.wall_ab_mm else None)
     fit = fit_fingers(profiles, gripper, params.slope_window_mm, params.min_observed_share)
     return profiles, fit, grasp_metrics(fit, gripper, thresholds)
 
@@ -86,23 +90,34 @@ def evaluate_candidate(geom: FrameGeometry, cand: Candidate, gripper: GripperMod
 def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None = None,
            params: DetectParams | None = None, thresholds: Thresholds | None = None,
            pose: CameraPose | None = None) -> Detection:
-    """The SureGrip pipeline on one frame: handholds, each with contacts, slopes, GR, f_u, verdict."""
+    """The SureGrip pipeline on one frame: handholds, each with contacts, slopes, GR, f_u, verdict.
+
+    All candidates of the frame are sectioned and fitted together (one pass of array work per
+    frame, not per hold); each gets exactly what evaluate_candidate would give it.
+    """
     gripper = gripper or GripperModel()
     params = params or DetectParams()
     thresholds = thresholds or Thresholds()
     geom = analyse_frame(depth_raw, intr, params, gripper.reach_mm, pose)
     out = Detection(geom.wall_depth_mm, geometry=geom)
-    for cand in geom.candidates:
-        profiles, fit, metrics = evaluate_candidate(geom, cand, gripper, params, thresholds)
+    cands = geom.candidates
+    if not cands:
+        return out
+    stacked = stacked_window_profiles(geom.rays, [c.window for c in cands], [c.centroid_ab_mm for c in cands],
+                                      **_section_args(geom, gripper, params),
+                                      wall_ab_mm=[c.wall_ab_mm for c in cands] if cands[0].wall_ab_mm else None)
+    fits = fit_fingers_stacked(stacked, len(cands), gripper, params.slope_window_mm, params.min_observed_share)
+    for cand, profiles, fit in zip(cands, split_profiles(stacked, gripper.n_planes), fits, strict=True):
         if not fit.top_relief_mm >= params.min_height_mm:
             continue
+        metrics = grasp_metrics(fit, gripper, thresholds)
         top = fit.top_relief_mm if np.isfinite(fit.top_relief_mm) else 0.0
         wall_pt = np.array([cand.centroid_ab_mm[0], cand.centroid_ab_mm[1], top])
         cam = geom.frame.to_camera(wall_pt)
         world = pose.to_world(cam) if pose is not None else None
         out.handholds.append(Handhold(
-            id=len(out.handholds) + 1, centroid_px=project(cam, intr), centroid_camera_mm=cam, centroid_world_mm=world,
-            centroid_wall_mm=wall_pt, area_px=cand.region.area_px, fit=fit, metrics=metrics,
-            profiles=profiles, contour_px=cand.region.contour,
+            id=len(out.handholds) + 1, centroid_px=project(cam, intr), centroid_camera_mm=cam,
+            centroid_world_mm=world, centroid_wall_mm=wall_pt, area_px=cand.region.area_px, fit=fit,
+            metrics=metrics, profiles=profiles, contour_px=cand.region.contour,
         ))
     return out

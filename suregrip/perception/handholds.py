@@ -1,17 +1,26 @@
-"""Depth image -> handhold candidates: wall, mask, regions, filled depth, wall-frame points, centroids."""
+"""Depth image -> handhold candidates: wall, mask, regions, filled depth, wall-frame points, centroids.
+
+The frame is converted and hole-filled once; wall-frame coordinates are never materialised for a
+whole window. Every wall coordinate is linear in the camera point, and the camera point is depth
+times a per-pixel ray, so coordinate_i = z * T_i(u, v) - k_i with T_i the sum of a column table and
+a row table (`WallRays`). Each stage evaluates that only on the pixels it needs.
+"""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Literal
 
+import cv2
 import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
-from suregrip.perception.fill import fill_holes
-from suregrip.perception.localize import footprint_centroid, mean_centroid
-from suregrip.perception.mask import Region, clean_mask, find_regions
+from suregrip.perception.fill import fill_holes_inplace
+from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab
+from suregrip.perception.mask import Region, clean_binary_mask, find_regions
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
 
 
@@ -56,11 +65,114 @@ class Crop:
     observed: np.ndarray         # (h, w) bool
 
 
+@lru_cache(maxsize=16)
+def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.ndarray | None, np.ndarray], ...]:
+    """Per wall axis i, (column table (H,) or None, row table (W,)) with T_i[v, u] = col[v] + row[u].
+
+    float32; None where the column part is zero (the axis does not depend on the image row).
+    Cached: the intrinsics and the wall axes (fixed by the pose in 'mode') repeat frame after frame.
+    """
+    m = np.asarray(matrix, dtype=np.float64).reshape(3, 3)
+    ru = (np.arange(intr.width, dtype=np.float64) - intr.ppx) / intr.fx
+    rv = (np.arange(intr.height, dtype=np.float64) - intr.ppy) / intr.fy
+    out = []
+    for i in range(3):
+        col = (m[i, 1] * rv).astype(np.float32)
+        row = (m[i, 0] * ru + m[i, 2]).astype(np.float32)
+        col.flags.writeable = row.flags.writeable = False
+        out.append((col if col.any() else None, row))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class WallRays:
+    """Hole-filled depth of a frame and the tables that turn it into wall-frame coordinates."""
+
+    raw: np.ndarray              # (H, W) the frame as given: what the camera measured
+    z_mm: np.ndarray             # (H, W) float32, holes filled (wall depth where nothing to fill from)
+    tables: tuple                # per axis (col (H,), row (W,)), see _ray_tables
+    offsets_mm: np.ndarray       # (3,) k_i = M_i . origin
+    relief_table: np.float32 | None = None   # T_h when it is the same for every pixel
+
+    @classmethod
+    def build(cls, raw: np.ndarray, intr: Intrinsics, frame: WallFrame, wall_depth_mm: float) -> WallRays:
+        z = raw.astype(np.float32)
+        scale = np.float32(intr.depth_scale_mm)
+        if scale != 1:
+            z *= scale
+        if raw.dtype.kind in "iu":
+            holes = np.flatnonzero(raw <= 0)
+        else:
+            holes = np.flatnonzero(~(np.isfinite(z) & (z > 0)))
+        if holes.size:
+            fill_holes_inplace(z, holes=holes)
+            z_flat = z.reshape(-1)
+            bad = holes[np.isnan(z_flat[holes])]
+            z_flat[bad] = np.float32(wall_depth_mm)
+        m = frame.matrix
+        tables = _ray_tables(intr, tuple(float(x) for x in m.ravel()))
+        col, row = tables[2]
+        const = row[0] if col is None and row.min() == row.max() else None
+        return cls(raw, z, tables, m @ frame.origin, const)
+
+    @property
+    def observed(self) -> np.ndarray:
+        """(H, W) bool: the camera measured the pixel (not hole-filled)."""
+        return _measured(self.raw)
+
+    def table(self, axis: int, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
+        """T_axis over a window, broadcastable to (y1 - y0, x1 - x0); 1-D parts stay 1-D."""
+        col, row = self.tables[axis]
+        if col is None:
+            return row[None, x0:x1]
+        return col[y0:y1, None] + row[None, x0:x1]
+
+    def coordinate(self, axis: int, y0: int, y1: int, x0: int, x1: int, shift_mm: float = 0.0) -> np.ndarray:
+        """Wall coordinate `axis` minus shift_mm over a window, float32 (h, w), freshly allocated."""
+        out = np.multiply(self.z_mm[y0:y1, x0:x1], self.table(axis, y0, y1, x0, x1))
+        k = self.offsets_mm[axis] + shift_mm
+        if k != 0:
+            out -= np.float32(k)
+        return out
+
+    def sample_flat(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Relief (float32) and measured flag of the pixels with frame-flat indices `flat`."""
+        z = self.z_mm.reshape(-1)[flat]
+        if self.relief_table is not None:     # camera square to the wall plane: T_h is one number
+            h = z * self.relief_table
+        else:
+            col, row = self.tables[2]
+            r, c = np.divmod(flat, self.z_mm.shape[1])
+            h = z * (row[c] if col is None else col[r] + row[c])
+        h -= np.float32(self.offsets_mm[2])
+        return h, _measured(self.raw.reshape(-1)[flat])
+
+    def crop(self, x0: int, y0: int, x1: int, y1: int) -> Crop:
+        pts = np.stack([self.coordinate(i, y0, y1, x0, x1) for i in range(3)], axis=-1)
+        return Crop(x0, y0, pts, _measured(self.raw[y0:y1, x0:x1]))
+
+
+def _measured(raw: np.ndarray) -> np.ndarray:
+    """Pixels with a depth: > 0 counts, or finite and > 0 for float frames."""
+    if raw.dtype.kind in "iu":
+        return raw > 0
+    return np.isfinite(raw) & (raw > 0)
+
+
 @dataclass
 class Candidate:
+    """A region with its wall-frame centroid and the image window the gripper fit looks at."""
+
     region: Region
     centroid_ab_mm: np.ndarray
-    surround: Crop               # the window the gripper fit looks at
+    window: tuple[int, int, int, int]    # x0, y0, x1, y1 (exclusive)
+    rays: WallRays = field(repr=False)
+    wall_ab_mm: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)  # a, b over the window
+
+    @property
+    def surround(self) -> Crop:
+        """The window as wall-frame points (computed on demand; the pipeline never needs it)."""
+        return self.rays.crop(*self.window)
 
 
 @dataclass
@@ -71,6 +183,7 @@ class FrameGeometry:
     frame: WallFrame
     wall_depth_mm: float
     candidates: list[Candidate] = field(default_factory=list)
+    rays: WallRays | None = None
 
 
 def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
@@ -81,7 +194,8 @@ def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np
     return np.where(valid, z, 0).astype(np.float32), valid
 
 
-def check_depth_frame(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
+def _check_layout(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """check_depth_frame without the search for a valid pixel (callers that count anyway do it)."""
     d = np.asarray(depth_raw)
     if d.ndim != 2:
         raise InputError(f"depth frame must be a 2-D image, got shape {d.shape}")
@@ -89,57 +203,85 @@ def check_depth_frame(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
         raise InputError(
             f"depth frame is {d.shape[1]}x{d.shape[0]} but the intrinsics say {intr.width}x{intr.height}"
         )
-    if not (np.issubdtype(d.dtype, np.integer) or np.issubdtype(d.dtype, np.floating)) or d.dtype == np.bool_:
+    if d.dtype.kind not in "iuf":
         raise InputError(f"depth frame has dtype {d.dtype}; expected uint16 depth units")
-    if np.issubdtype(d.dtype, np.floating):
-        ok = np.isfinite(d) & (d > 0)
+    return d
+
+
+_NO_DEPTH = "depth frame has no valid pixels (all zero or NaN)"
+
+
+def check_depth_frame(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    d = _check_layout(depth_raw, intr)
+    if d.dtype == np.uint16:
+        any_ok = cv2.countNonZero(d) > 0      # one SIMD pass, no temporary
+    elif d.dtype.kind == "f":
+        any_ok = bool((np.isfinite(d) & (d > 0)).any())
     else:
-        ok = d > 0
-    if not ok.any():
-        raise InputError("depth frame has no valid pixels (all zero or NaN)")
+        any_ok = bool((d > 0).any())
+    if not any_ok:
+        raise InputError(_NO_DEPTH)
     return d
 
 
 def _window(g: FrameGeometry, x0: int, y0: int, x1: int, y1: int) -> Crop:
     """Hole-filled, deprojected wall-frame points of one image window."""
-    raw = g.raw[y0:y1, x0:x1]
-    z = raw.astype(np.float32) * np.float32(g.intr.depth_scale_mm)
-    valid = np.isfinite(z) & (z > 0)
-    if not valid.all():
-        z = fill_holes(z, valid)
-        z = np.where(np.isfinite(z), z, np.float32(g.wall_depth_mm))
-    v = np.arange(y0, y1, dtype=np.float32)[:, None]
-    u = np.arange(x0, x1, dtype=np.float32)[None, :]
-    intr = g.intr
-    x = (u - np.float32(intr.ppx)) * (z / np.float32(intr.fx))
-    y = (v - np.float32(intr.ppy)) * (z / np.float32(intr.fy))
-    m = g.frame.matrix.astype(np.float32)
-    o = g.frame.origin.astype(np.float32)
-    xo, yo, zo = x - o[0], y - o[1], z - o[2]
-    pts = np.stack([m[i, 0] * xo + m[i, 1] * yo + m[i, 2] * zo for i in range(3)], axis=-1)
-    return Crop(x0, y0, pts, valid)
+    if g.rays is None:
+        g.rays = WallRays.build(g.raw, g.intr, g.frame, g.wall_depth_mm)
+    return g.rays.crop(x0, y0, x1, y1)
+
+
+def _mode_mask(raw: np.ndarray, scale: float, margin_mm: float) -> tuple[float, np.ndarray]:
+    """Wall depth as the mode of raw counts (1 mm bins), and the 0/255 mask of pixels margin_mm in front."""
+    hist = np.bincount(raw[::2, ::2].ravel(), minlength=2)
+    hist[0] = 0
+    if not hist.any() and cv2.countNonZero(raw) == 0:   # the sample saw no depth; did the frame?
+        raise InputError(_NO_DEPTH)
+    if scale < 1.0:   # bins of 1 mm whatever the depth unit
+        per = max(int(round(1.0 / scale)), 1)
+        hist = np.add.reduceat(hist, np.arange(0, len(hist), per))
+        d_w = (float(np.argmax(hist)) + 0.5) * per * scale
+    else:
+        d_w = float(np.argmax(hist)) * scale
+    limit = (d_w - margin_mm) / scale
+    # 0 < raw < limit, as inclusive integer bounds for cv2.inRange
+    upper = int(np.ceil(limit)) - 1
+    if upper < 1:
+        return d_w, np.zeros(raw.shape, np.uint8)
+    return d_w, cv2.inRange(raw, 1, min(upper, 65535))
+
+
+@lru_cache(maxsize=16)
+def _square_axes(up_camera: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Wall axes of a camera square to the wall (they depend on the pose only, not the wall depth)."""
+    f = WallFrame.from_plane(WallPlane.square(1.0), np.asarray(up_camera))
+    for e in (f.e_x, f.e_y, f.e_z):
+        e.flags.writeable = False
+    return f.e_x, f.e_y, f.e_z
+
+
+def _near_depth_mm(box: np.ndarray, mask: np.ndarray, scale: float) -> float | None:
+    """Closest measured depth inside a region (mm), None when the camera measured none of it."""
+    if box.dtype == np.uint16:
+        # counts - 1 wraps a missing 0 to 65535, the largest value: one masked min finds the nearest
+        low = cv2.minMaxLoc(np.subtract(box, 1, dtype=np.uint16), mask.view(np.uint8))[0]
+        return None if low >= 65535 else (low + 1) * scale
+    seen = mask & (box > 0)
+    return float(box[seen].min()) * scale if seen.any() else None
 
 
 def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams, reach_mm: float,
                   pose: CameraPose | None = None) -> FrameGeometry:
     """Everything about a frame that does not depend on the gripper's fingers."""
-    raw = check_depth_frame(depth_raw, intr)
+    raw = _check_layout(depth_raw, intr)
     scale = intr.depth_scale_mm
     up_camera = pose.rotation.T @ np.array([0.0, 1.0, 0.0]) if pose is not None else np.array([0.0, -1.0, 0.0])
+    frame = None
     if params.wall == "mode" and raw.dtype == np.uint16:
         # fast path on raw counts: mode, then one threshold for the mask
-        sample = raw[::2, ::2]
-        hist = np.bincount(sample.ravel(), minlength=2)
-        hist[0] = 0
-        if scale < 1.0:   # bins of 1 mm whatever the depth unit
-            per = max(int(round(1.0 / scale)), 1)
-            hist = np.add.reduceat(hist, np.arange(0, len(hist), per))
-            d_w = (float(np.argmax(hist)) + 0.5) * per * scale
-        else:
-            d_w = float(np.argmax(hist)) * scale
+        d_w, raw_mask = _mode_mask(raw, scale, params.margin_mm)
         plane = WallPlane.square(d_w)
-        limit = (d_w - params.margin_mm) / scale
-        raw_mask = ((raw > 0) & (raw < limit)).astype(np.uint8) * 255
+        frame = WallFrame(np.array([0.0, 0.0, plane.depth_on_axis_mm]), *_square_axes(tuple(up_camera.tolist())))
     else:
         z, valid = depth_to_mm(raw, intr)
         if params.wall == "mode":
@@ -155,29 +297,39 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
             relief = np.where(valid, plane.relief_mm(deproject(uu, vv, z, intr)), -np.inf)
             d_w = plane.depth_on_axis_mm
         raw_mask = (relief > params.margin_mm).astype(np.uint8) * 255
-    frame = WallFrame.from_plane(plane, up_camera)
+    if frame is None:
+        frame = WallFrame.from_plane(plane, up_camera)
     g = FrameGeometry(raw, intr, plane, frame, float(d_w))
-    mask = clean_mask(raw_mask, params.median_ksize, params.close_ksize)
+    mask = clean_binary_mask(raw_mask, params.median_ksize, params.close_ksize)
+    regions = find_regions(mask, params.min_area_px)
+    if not regions:
+        return g
+    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w))
     reach = reach_mm + params.reach_margin_mm
-    for region in find_regions(mask, params.min_area_px):
+    footprint = params.centroid == "footprint"
+    width, height = intr.width, intr.height
+    for region in regions:
         x, y, w, h = region.box
-        sub = raw[y : y + h, x : x + w][region.mask]
-        sub = sub[sub > 0]
-        z_near = float(sub.min()) * scale if sub.size else d_w
+        near = _near_depth_mm(raw[y : y + h, x : x + w], region.mask, scale)
+        z_near = d_w if near is None else near
         if params.wall == "mode" and d_w - z_near < params.min_height_mm:
             continue
         # one window per hold: the region and the gripper's reach around it
-        rx = int(np.ceil(reach * intr.fx / max(z_near, 1.0) - w / 2)) + 2
-        ry = int(np.ceil(reach * intr.fy / max(z_near, 1.0) - h / 2)) + 2
-        x0, y0 = max(x - max(rx, 2), 0), max(y - max(ry, 2), 0)
-        x1, y1 = min(x + w + max(rx, 2), intr.width), min(y + h + max(ry, 2), intr.height)
-        crop = _window(g, x0, y0, x1, y1)
+        rx = max(math.ceil(reach * intr.fx / max(z_near, 1.0) - w / 2) + 2, 2)
+        ry = max(math.ceil(reach * intr.fy / max(z_near, 1.0) - h / 2) + 2, 2)
+        x0, y0, x1, y1 = max(x - rx, 0), max(y - ry, 0), min(x + w + rx, width), min(y + h + ry, height)
         # the region plus two pixels of wall, so a shadowed flank's jump in area counts half
-        px0, py0 = max(x - 2, 0) - x0, max(y - 2, 0) - y0
-        px1, py1 = min(x + w + 2, intr.width) - x0, min(y + h + 2, intr.height) - y0
+        px0, py0, px1, py1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, width), min(y + h + 2, height)
         inside = np.zeros((py1 - py0, px1 - px0), bool)
-        inside[y - y0 - py0 : y - y0 - py0 + h, x - x0 - px0 : x - x0 - px0 + w] = region.mask
-        centroid_fn = footprint_centroid if params.centroid == "footprint" else mean_centroid
-        ab = centroid_fn(crop.points_wall_mm[py0:py1, px0:px1], inside)
-        g.candidates.append(Candidate(region, ab, crop))
+        inside[y - py0 : y - py0 + h, x - px0 : x - px0 + w] = region.mask
+        a = rays.coordinate(0, y0, y1, x0, x1)
+        b = rays.coordinate(1, y0, y1, x0, x1)
+        box = (slice(py0 - y0, py1 - y0), slice(px0 - x0, px1 - x0))
+        if footprint:
+            # the region reaches the box edge only where the image border clipped the margin
+            clipped = x < 2 or y < 2 or x + w + 2 > width or y + h + 2 > height
+            ab = footprint_centroid_ab(a[box], b[box], inside, exact_edges=clipped)
+        else:
+            ab = mean_centroid_ab(a[box], b[box], inside)
+        g.candidates.append(Candidate(region, ab, (x0, y0, x1, y1), rays, (a, b)))
     return g

@@ -24,10 +24,38 @@ def candidate_mask(relief_mm: np.ndarray, margin_mm: float, median_ksize: int = 
     return clean_mask((relief_mm > margin_mm).astype(np.uint8) * 255, median_ksize, close_ksize)
 
 
+def _binary_median(mask: np.ndarray, ksize: int, value: int) -> np.ndarray:
+    """cv2.medianBlur of a 0/value image, as a box count: the median is set when most of the box is.
+
+    Identical to the median filter (same replicated border) on a two-valued image, and several
+    times faster: a running box sum instead of a sort per pixel. For 0/255 and ksize <= 15 the
+    rounded box mean lies above 127 exactly when more than half the box is set.
+    """
+    if value == 255 and ksize <= 15:
+        mean = cv2.blur(mask, (ksize, ksize), borderType=cv2.BORDER_REPLICATE)
+        return cv2.threshold(mean, 127, 255, cv2.THRESH_BINARY)[1]
+    ones = cv2.threshold(mask, 0, 1, cv2.THRESH_BINARY)[1]
+    depth = cv2.CV_8U if ksize * ksize <= 255 else cv2.CV_16U
+    count = cv2.boxFilter(ones, depth, (ksize, ksize), normalize=False, borderType=cv2.BORDER_REPLICATE)
+    return (count > ksize * ksize // 2).astype(np.uint8) * np.uint8(value)
+
+
+def clean_binary_mask(mask_u8: np.ndarray, median_ksize: int = 5, close_ksize: int = 9) -> np.ndarray:
+    """clean_mask for a mask known to hold only 0 and 255 (what the pipeline's thresholds produce)."""
+    if median_ksize > 1:
+        mask_u8 = _binary_median(mask_u8, median_ksize, 255)
+    if close_ksize > 1:
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (close_ksize, close_ksize))
+        mask_u8 = cv2.morphologyEx(mask_u8, cv2.MORPH_CLOSE, kernel)
+    return mask_u8
+
+
 def clean_mask(raw: np.ndarray, median_ksize: int = 5, close_ksize: int = 9) -> np.ndarray:
     """The paper's clean-up of the binary mask: a median against speckle, a closing against gaps."""
     if median_ksize > 1:
-        raw = cv2.medianBlur(raw, median_ksize)
+        top = int(raw.max()) if raw.size else 0
+        two_valued = raw.dtype == np.uint8 and (top == 0 or cv2.countNonZero(cv2.inRange(raw, 1, top - 1)) == 0)
+        raw = _binary_median(raw, median_ksize, top) if two_valued and top > 0 else cv2.medianBlur(raw, median_ksize)
     if close_ksize > 1:
         kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (close_ksize, close_ksize))
         raw = cv2.morphologyEx(raw, cv2.MORPH_CLOSE, kernel)
@@ -43,9 +71,9 @@ def find_regions(mask_u8: np.ndarray, min_area_px: int) -> list[Region]:
         if w * h < min_area_px:
             continue
         local = np.zeros((h, w), np.uint8)
-        cv2.drawContours(local, [c - np.array([x, y], np.int32)], -1, 1, thickness=cv2.FILLED)
-        area = int(np.count_nonzero(local))
+        cv2.drawContours(local, [c], -1, 1, thickness=cv2.FILLED, offset=(-x, -y))
+        area = cv2.countNonZero(local)
         if area >= min_area_px:
-            regions.append(Region(c, (x, y, w, h), local.astype(bool), area))
+            regions.append(Region(c, (x, y, w, h), local.view(bool), area))
     regions.sort(key=lambda r: -r.area_px)
     return regions

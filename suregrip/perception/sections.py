@@ -8,8 +8,13 @@ falls into a u bin of bin_mm.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
+import cv2
 import numpy as np
+
+if TYPE_CHECKING:
+    from suregrip.perception.handholds import WallRays
 
 
 @dataclass(frozen=True)
@@ -29,21 +34,102 @@ class SectionProfiles:
         return (len(self.u_mm) - 1) // 2
 
 
-def _box_smooth(values: np.ndarray, half_width: int) -> np.ndarray:
-    """NaN-aware moving average along the last axis."""
+def _dilate(flags: np.ndarray, half_width: int) -> np.ndarray:
+    """True where any flag lies within half_width bins along the last axis."""
+    if half_width <= 0:
+        return flags.copy()
+    kernel = np.ones((1, 2 * half_width + 1), np.uint8)
+    return cv2.dilate(flags.view(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).view(bool)
+
+
+def _unit(plane_angles_deg: np.ndarray, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+    lam = np.deg2rad(np.asarray(plane_angles_deg, dtype=np.float64))
+    return np.cos(lam).astype(dtype), np.sin(lam).astype(dtype)
+
+
+def _band_hits(a: np.ndarray, b: np.ndarray, cos: np.ndarray, sin: np.ndarray, half_band_mm: float,
+               centre: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """(plane, flat point index) of every point within half a band of a section line through centre.
+
+    a, b: C-contiguous wall coordinates, any shape (flattened). One fused multiply-add per plane
+    over all points (cv2.addWeighted, the centre folded into its offset); plane-major order, as
+    np.nonzero of (P, N).
+    """
+    n = a.size
+    if n == 0:
+        empty = np.zeros(0, np.int64)
+        return empty, empty
+    a2 = a.reshape(-1, a.shape[-1]) if a.ndim > 1 else a.reshape(1, -1)
+    b2 = b.reshape(a2.shape)
+    within = np.empty((len(cos), n), bool)
+    for p in range(len(cos)):
+        offset = -(float(cos[p]) * centre[1] - float(sin[p]) * centre[0])
+        across = cv2.addWeighted(b2, float(cos[p]), a2, float(-sin[p]), offset)
+        np.abs(across, out=across)
+        np.less_equal(across.reshape(-1), half_band_mm, out=within[p])
+    return np.divmod(np.flatnonzero(within), n)
+
+
+def _band_points(da: np.ndarray, db: np.ndarray, cos: np.ndarray, sin: np.ndarray, half_band_mm: float,
+                 reach_mm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(plane, point index, position along the line) of the points in a band and within reach."""
+    plane, k = _band_hits(da, db, cos, sin, half_band_mm)
+    x, y = da.reshape(-1)[k], db.reshape(-1)[k]
+    near = np.flatnonzero(x * x + y * y <= reach_mm * reach_mm)
+    plane, x, y = plane[near], x[near], y[near]
+    along = cos[plane] * x + sin[plane] * y
+    return plane, k[near], along
+
+
+def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.ndarray, n_planes: int,
+              n_half: int, bin_mm: float, smooth_mm: float, cover_mm: float) -> SectionProfiles:
+    """Bin the section points and derive the smoothed, gap-filled profiles (any number of planes).
+
+    The planes are processed end to end, each followed by one spare bin that is always an empty
+    knot (NaN): a single np.interp then bridges the gaps of every plane without ever bridging one
+    plane into the next, with np.interp's arithmetic, as the per-plane calls it replaces.
+    """
+    n_bins = 2 * n_half + 1
+    stride = n_bins + 1
+    u_grid = (np.arange(n_bins) - n_half) * bin_mm
+    size = n_planes * stride
+    flat = np.rint(along / bin_mm).astype(np.int64)
+    flat += plane * stride + n_half
+    count = np.bincount(flat, minlength=size).reshape(n_planes, stride)
+    count_obs = np.bincount(flat, weights=observed, minlength=size).reshape(n_planes, stride)
+    sums = np.bincount(flat, weights=h, minlength=size).reshape(n_planes, stride)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = sums / count                                   # NaN where empty (0 / 0), so in the spare bins
+    have = count > 0
+    have[:, n_bins] = True
+    knots = np.flatnonzero(have)
+    gaps = np.flatnonzero(~have)
+    filled = mean.copy()
+    if gaps.size:
+        mean_flat = mean.reshape(-1)
+        filled.reshape(-1)[gaps] = np.interp(gaps, knots, mean_flat[knots], left=np.nan, right=np.nan)
+    lonely = np.count_nonzero(have, axis=1) < 3               # the spare bin and one more: no profile
+    if lonely.any():
+        filled[lonely] = np.nan
+    smooth = _nan_box_mean(filled, int(round(smooth_mm / 2 / bin_mm)))
+    covered = _dilate(count_obs > 0, int(np.ceil(cover_mm / bin_mm)))
+    keep = (slice(None), slice(0, n_bins))
+    return SectionProfiles(u_grid, bin_mm, mean[keep].copy(), count[keep].copy(), count_obs[keep].copy(),
+                           smooth[keep].copy(), covered[keep].copy())
+
+
+def _nan_box_mean(values: np.ndarray, half_width: int) -> np.ndarray:
+    """_box_smooth with cv2 running sums: mean of the finite values within half_width, NaN stays NaN."""
     if half_width <= 0:
         return values
     ok = np.isfinite(values)
-    v = np.where(ok, values, 0.0)
-    pad = ((0, 0), (half_width + 1, half_width))
-    cs = np.cumsum(np.pad(v, pad), axis=1)
-    cn = np.cumsum(np.pad(ok.astype(np.float64), pad), axis=1)
-    k = 2 * half_width + 1
-    s = cs[:, k:] - cs[:, :-k]
-    n = cn[:, k:] - cn[:, :-k]
+    k = (2 * half_width + 1, 1)
+    total = cv2.boxFilter(np.where(ok, values, 0.0), -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    count = cv2.boxFilter(ok.view(np.uint8), cv2.CV_64F, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = s / n
-    return np.where(ok, out, np.nan)
+        out = total / count
+    out += values * 0.0                                       # NaN where the input is NaN, else + 0
+    return out
 
 
 def section_profiles(points_wall_mm: np.ndarray, observed: np.ndarray, centre_ab_mm: np.ndarray,
@@ -51,35 +137,70 @@ def section_profiles(points_wall_mm: np.ndarray, observed: np.ndarray, centre_ab
                      bin_mm: float = 0.5, smooth_mm: float = 3.0, cover_mm: float = 2.0) -> SectionProfiles:
     """Bin points near each section line by their position u along it."""
     n_half = int(np.ceil(half_length_mm / bin_mm))
-    n_bins = 2 * n_half + 1
-    u_grid = (np.arange(n_bins) - n_half) * bin_mm
-    lam = np.deg2rad(np.asarray(plane_angles_deg, dtype=np.float64))
     reach = n_half * bin_mm + bin_mm / 2
-    da = points_wall_mm[:, 0] - np.float32(centre_ab_mm[0])
-    db = points_wall_mm[:, 1] - np.float32(centre_ab_mm[1])
-    near = np.flatnonzero(da * da + db * db <= reach * reach)
-    da, db = da[near], db[near]
-    cos = np.cos(lam).astype(np.float32)[:, None]
-    sin = np.sin(lam).astype(np.float32)[:, None]
-    across = cos * db - sin * da                      # (P, N) distance from each section line
-    plane_idx, k = np.nonzero(np.abs(across) <= band_mm / 2)
-    along = cos[plane_idx, 0] * da[k] + sin[plane_idx, 0] * db[k]
-    flat = plane_idx * n_bins + np.rint(along / bin_mm).astype(np.int64) + n_half
-    pt_idx = near[k]
-    size = len(lam) * n_bins
-    h = points_wall_mm[pt_idx, 2]
-    count = np.bincount(flat, minlength=size).reshape(len(lam), n_bins)
-    count_obs = np.bincount(flat, weights=observed[pt_idx], minlength=size)
-    sums = np.bincount(flat, weights=h, minlength=size).reshape(len(lam), n_bins)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = sums / count
-    filled = np.full_like(mean, np.nan)
-    for p in range(len(lam)):   # one np.interp per plane (five calls), not per point
-        have = np.flatnonzero(count[p] > 0)
-        if len(have) >= 2:
-            span = slice(have[0], have[-1] + 1)
-            filled[p, span] = np.interp(np.arange(have[0], have[-1] + 1), have, mean[p, have])
-    smooth = _box_smooth(filled, int(round(smooth_mm / 2 / bin_mm)))
-    count_obs = count_obs.reshape(len(lam), n_bins)
-    near = _box_smooth((count_obs > 0).astype(np.float64), int(np.ceil(cover_mm / bin_mm)))
-    return SectionProfiles(u_grid, bin_mm, mean, count, count_obs, smooth, near > 0)
+    pts = np.asarray(points_wall_mm)
+    if pts.dtype not in (np.float32, np.float64):
+        pts = pts.astype(np.float64)
+    da = pts[:, 0] - pts.dtype.type(centre_ab_mm[0])
+    db = pts[:, 1] - pts.dtype.type(centre_ab_mm[1])
+    cos, sin = _unit(plane_angles_deg, pts.dtype)
+    plane, k, along = _band_points(da, db, cos, sin, band_mm / 2, reach)
+    return _profiles(plane, along, pts[k, 2], np.asarray(observed)[k], len(cos), n_half,
+                     bin_mm, smooth_mm, cover_mm)
+
+
+def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, int]], centres_ab_mm: list,
+                            plane_angles_deg: np.ndarray, half_length_mm: float, band_mm: float,
+                            bin_mm: float = 0.5, smooth_mm: float = 3.0, cover_mm: float = 2.0,
+                            wall_ab_mm: list | None = None) -> SectionProfiles:
+    """section_profiles of several holds at once, straight from the hole-filled depth of the frame.
+
+    Hold i owns rows i*P .. i*P + P - 1 (split_profiles cuts them apart). Per window only the band
+    test touches every pixel (wall_ab_mm: the windows' wall coordinates a, b if already computed);
+    everything after it (reach, relief, observed flag, binning) runs once for the few selected
+    points of all holds together.
+    """
+    n_half = int(np.ceil(half_length_mm / bin_mm))
+    reach = n_half * bin_mm + bin_mm / 2
+    cos, sin = _unit(plane_angles_deg, np.float32)
+    n_planes = len(cos)
+    width = rays.z_mm.shape[1]
+    parts = []
+    for i, ((x0, y0, x1, y1), centre) in enumerate(zip(windows, centres_ab_mm, strict=True)):
+        if wall_ab_mm is None:
+            a, b = rays.coordinate(0, y0, y1, x0, x1), rays.coordinate(1, y0, y1, x0, x1)
+        else:
+            a, b = wall_ab_mm[i]
+        ca, cb = np.float32(centre[0]), np.float32(centre[1])
+        plane, k = _band_hits(a, b, cos, sin, band_mm / 2, (float(ca), float(cb)))
+        r, c = np.divmod(k, x1 - x0)
+        # frame-flat pixel index: rows offset by y0, columns by x0
+        flat = r * width
+        flat += c + (y0 * width + x0)
+        parts.append((a.reshape(-1)[k] - ca, b.reshape(-1)[k] - cb, plane + i * n_planes, flat))
+    x, y, plane, flat = (np.concatenate(col) for col in zip(*parts, strict=True)) if len(parts) > 1 else parts[0]
+    near = np.flatnonzero(x * x + y * y <= reach * reach)
+    plane, flat = plane[near], flat[near]
+    p = plane % n_planes
+    along = cos[p] * x[near] + sin[p] * y[near]
+    h, observed = rays.sample_flat(flat)
+    return _profiles(plane, along, h, observed, n_planes * len(parts), n_half, bin_mm, smooth_mm, cover_mm)
+
+
+def split_profiles(stacked: SectionProfiles, n_planes: int) -> list[SectionProfiles]:
+    """The per-hold SectionProfiles of stacked_window_profiles (views, no copies)."""
+    out = []
+    for r in range(0, stacked.h_mean_mm.shape[0], n_planes):
+        rows = slice(r, r + n_planes)
+        out.append(SectionProfiles(stacked.u_mm, stacked.bin_mm, stacked.h_mean_mm[rows], stacked.count[rows],
+                                   stacked.count_observed[rows], stacked.h_smooth_mm[rows], stacked.covered[rows]))
+    return out
+
+
+def window_section_profiles(rays: WallRays, window: tuple[int, int, int, int], centre_ab_mm: np.ndarray,
+                            plane_angles_deg: np.ndarray, half_length_mm: float, band_mm: float,
+                            bin_mm: float = 0.5, smooth_mm: float = 3.0,
+                            cover_mm: float = 2.0) -> SectionProfiles:
+    """section_profiles of the pixels of one image window (see stacked_window_profiles)."""
+    return stacked_window_profiles(rays, [window], [centre_ab_mm], plane_angles_deg, half_length_mm, band_mm,
+                                   bin_mm, smooth_mm, cover_mm)

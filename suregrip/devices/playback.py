@@ -1,0 +1,33 @@
+"""A camera that plays depth files (.npy, 16-bit .png, RealSense recordings) in a loop."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from suregrip.devices.depth_files import load_depth
+from suregrip.devices.interfaces import DepthFrame
+
+
+class PlaybackCamera:
+    def __init__(self, files: list[Path], intrinsics: tuple[float, float, float, float] | None = None) -> None:
+        self.files = [Path(f) for f in files]
+        self._flags = intrinsics
+        self._next = 0
+        first = load_depth(self.files[0], intrinsics)
+        self.intrinsics = first.intr
+        self.pose = first.pose
+
+    def identify(self) -> str:
+        return f"playback of {len(self.files)} file(s) from {self.files[0].parent}"
+
+    def capture(self, n: int) -> list[DepthFrame]:
+        out = []
+        for _ in range(n):
+            f = self.files[self._next % len(self.files)]
+            self._next += 1
+            img = load_depth(f, self._flags)
+            out.append(DepthFrame(self._next / 30.0, img.depth))
+        return out
+
+    def close(self) -> None:
+        pass

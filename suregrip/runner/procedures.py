@@ -1,0 +1,210 @@
+"""What one trial of each procedure kind does with the bench, and the tidy row(s) it yields.
+
+A procedure returns rows (without trial/rep/status, which the run loop adds) and writes its raw
+streams into the run folder's samples/ before it returns.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from suregrip.devices.interfaces import DeviceError
+from suregrip.gripper.cone import cone_contacts
+from suregrip.gripper.evaluate import detect
+from suregrip.gripper.model import GripperModel
+from suregrip.gripstate.evaluation import r_n, velocity_from_positions, w_n
+from suregrip.protocol.fingers import format_fingers, parse_fingers
+from suregrip.sim.scene import TruncatedCone
+
+COLUMNS = {
+    "pull": ["surface", "surface_incline_deg", "pull_angle_deg", "fingers", "n_f", "n_u", "peak_force_N"],
+    "detect": ["handhold", "x_mm", "y_mm", "z_mm", "gt_x_mm", "gt_y_mm", "gt_z_mm"],
+    "slope": ["plane", "side", "u_mm", "v_mm", "slope_deg", "cad_u_mm", "cad_v_mm", "true_slope_deg"],
+    "evaluate": ["sample", "GR", "f_u", "suitable", "peak_force_N"],
+    "grip_state": ["case", "gripper", "W_min", "W_max"],
+}
+BASE_COLUMNS = ["trial", "rep", "status", "error"]
+
+
+class TrialFailed(Exception):
+    """The trial ran but its result cannot be used (e.g. the gripper never held)."""
+
+
+@dataclass
+class Context:
+    bench: object
+    folder: object
+    gripper: GripperModel
+    procedure: object
+    trial: int
+    condition: dict
+    live: Callable[[str], None] = lambda text: None
+
+
+def _pull_once(ctx: Context) -> tuple[float, pd.DataFrame]:
+    p = ctx.procedure if ctx.procedure.kind == "pull" else ctx.procedure.pull
+    b = ctx.bench
+    b.servo.open()
+    b.servo.close_grip()
+    b.gauge.zero()
+    t, f = [], []
+    peak = 0.0
+    detached = False
+    for r in b.gauge.stream(p.timeout_s, p.sample_rate_hz):
+        t.append(r.t_s)
+        f.append(r.force_N)
+        peak = max(peak, r.force_N)
+        if peak >= p.min_peak_N and r.force_N < p.detach_drop_fraction * peak:
+            detached = True
+            break
+    b.servo.open()
+    stream = pd.DataFrame({"t_s": t, "force_N": f})
+    ctx.folder.write_samples(ctx.trial, "force", stream)
+    if peak < p.min_peak_N:
+        raise TrialFailed(f"peak force {peak:.2f} N is below min_peak_N {p.min_peak_N} N: the gripper never held")
+    if not detached:
+        raise TrialFailed(f"no detachment within timeout_s = {p.timeout_s} s (peak so far {peak:.2f} N)")
+    return peak, stream
+
+
+def run_pull(ctx: Context) -> list[dict]:
+    fingers = parse_fingers(ctx.condition.get("fingers", f"1-{ctx.gripper.finger_count}"), ctx.gripper.finger_count)
+    if ctx.bench.world is not None:
+        ctx.bench.world.condition["_fingers"] = fingers
+    peak, _ = _pull_once(ctx)
+    upper = set(ctx.gripper.upper_fingers)
+    return [{
+        "surface": ctx.condition.get("surface"),
+        "surface_incline_deg": ctx.condition.get("surface_incline_deg"),
+        "pull_angle_deg": ctx.condition.get("pull_angle_deg"),
+        "fingers": format_fingers(fingers),
+        "n_f": len(fingers),
+        "n_u": sum(f in upper for f in fingers),
+        "peak_force_N": round(peak, 4),
+    }]
+
+
+def _frames(ctx: Context, n: int):
+    frames = ctx.bench.camera.capture(n)
+    for i, fr in enumerate(frames):
+        np.save(ctx.folder.sample_path(ctx.trial, f"depth{i:02d}", ".npy"), fr.depth)
+    return frames
+
+
+def _detections(ctx: Context, n: int):
+    cam = ctx.bench.camera
+    return [detect(fr.depth, cam.intrinsics, ctx.gripper, pose=cam.pose) for fr in _frames(ctx, n)]
+
+
+def run_detect(ctx: Context) -> list[dict]:
+    p = ctx.procedure
+    dets = _detections(ctx, p.frames)
+    if ctx.bench.camera.pose is None:
+        raise TrialFailed("the camera has no pose: give camera_pose in the rig file for world coordinates")
+    rows = []
+    for truth in p.handholds:
+        gt = np.asarray(truth.position_mm)
+        seen = []
+        for det in dets:
+            if not det.handholds:
+                continue
+            c = np.array([h.centroid_world_mm for h in det.handholds])
+            d = np.linalg.norm(c[:, :2] - gt[:2], axis=1)
+            if d.min() <= p.match_within_mm:
+                seen.append(c[int(d.argmin())])
+        pos = np.median(seen, axis=0) if seen else np.full(3, np.nan)
+        rows.append({"handhold": truth.id, "x_mm": round(pos[0], 2), "y_mm": round(pos[1], 2),
+                     "z_mm": round(pos[2], 2), "gt_x_mm": gt[0], "gt_y_mm": gt[1], "gt_z_mm": gt[2]})
+    if all(np.isnan(r["x_mm"]) for r in rows):
+        raise TrialFailed("no handhold found within match_within_mm of any ground-truth position")
+    return rows
+
+
+def run_slope(ctx: Context) -> list[dict]:
+    p = ctx.procedure
+    dets = _detections(ctx, p.frames)
+    g = ctx.gripper
+    cone = TruncatedCone(0.0, 0.0, p.cone.base_diameter_mm, p.cone.height_mm, p.cone.incline_deg)
+    cad = cone_contacts(cone, g)
+    fits = []
+    for det in dets:
+        if det.handholds:
+            fits.append(max(det.handholds, key=lambda h: h.area_px).fit)
+    if not fits:
+        raise TrialFailed("the cone was not found in any frame")
+    u = np.nanmedian([f.u_mm for f in fits], axis=0)
+    v = np.nanmedian([f.v_mm for f in fits], axis=0)
+    s = np.nanmedian([f.slope_deg for f in fits], axis=0)
+    rows = []
+    for plane in range(g.n_planes):
+        for side, k in (("L", plane + g.n_planes), ("R", plane)):
+            c = cad[k]
+            rows.append({"plane": plane + 1, "side": side, "u_mm": round(float(u[k]), 2), "v_mm": round(float(v[k]), 2),
+                         "slope_deg": round(float(s[k]), 2),
+                         "cad_u_mm": None if c is None else round(c.u_mm, 2),
+                         "cad_v_mm": None if c is None else round(c.v_mm, 2),
+                         "true_slope_deg": p.cone.incline_deg})
+    return rows
+
+
+def run_evaluate(ctx: Context) -> list[dict]:
+    p = ctx.procedure
+    dets = _detections(ctx, p.frames)
+    best = []
+    for det in dets:
+        if det.handholds:
+            best.append(max(det.handholds, key=lambda h: h.area_px))
+    if not best:
+        raise TrialFailed(f"sample {ctx.condition.get('sample')!r} was not found in any frame")
+    gr = float(np.median([h.metrics.GR for h in best]))
+    f_u = int(np.median([h.metrics.f_u for h in best]))
+    suitable = int(sum(h.metrics.suitable for h in best)) * 2 > len(best)
+    ctx.live(f"GR {gr:.1f}, f_u {f_u}, {'suitable' if suitable else 'unsuitable'}; pulling at 0°")
+    peak, _ = _pull_once(ctx)
+    return [{"sample": ctx.condition.get("sample"), "GR": gr, "f_u": f_u, "suitable": suitable,
+             "peak_force_N": round(peak, 4)}]
+
+
+SPARK = "▁▂▃▄▅▆▇█"
+
+
+def run_grip_state(ctx: Context) -> list[dict]:
+    p = ctx.procedure
+    case = str(ctx.condition["case"])
+    closed = case.startswith("grasp")
+    if closed:
+        ctx.bench.servo.close_grip()
+    else:
+        ctx.bench.servo.open()
+    t, cmd, vo, var = [], [], [], []
+    for s in ctx.bench.limb.move_straight(np.asarray(p.move_mm), p.duration_s, p.rate_hz):
+        t.append(s.t_s)
+        cmd.append(s.commanded_mm)
+        vo.append(s.odometry_mm)
+        var.append(s.odometry_var_mm2)
+    t = np.asarray(t)
+    v_des, _ = velocity_from_positions(t, np.asarray(cmd), p.baseline_s)
+    v_vo, v_var = velocity_from_positions(t, np.asarray(vo), p.baseline_s, np.asarray(var))
+    r = r_n(v_des, v_vo)
+    sigma2 = np.where(np.isfinite(v_var), v_var, np.nan)
+    w = w_n(r, np.where(np.isfinite(sigma2), sigma2, 1.0), p.window)
+    w = np.where(np.isfinite(r), w, np.nan)
+    if not np.isfinite(w).any():
+        raise DeviceError("limb", None, "no usable odometry samples in the move")
+    ctx.live("W " + "".join(SPARK[min(int(x * 8), 7)] for x in w[np.isfinite(w)][:: max(1, len(w) // 40)]))
+    ctx.folder.write_samples(ctx.trial, "gripstate", pd.DataFrame({
+        "t_s": t, "v_des_mm_s": np.linalg.norm(v_des, axis=1), "v_vo_mm_s": np.linalg.norm(v_vo, axis=1),
+        "sigma2": sigma2, "R": r, "W": w,
+    }))
+    # after the first full window, the decision is made from the steady part of W
+    steady = w[np.isfinite(w)][p.window:]
+    return [{"case": case, "gripper": "closed" if closed else "open",
+             "W_min": round(float(np.nanmin(steady)), 4), "W_max": round(float(np.nanmax(steady)), 4)}]
+
+
+PROCEDURES = {"pull": run_pull, "detect": run_detect, "slope": run_slope, "evaluate": run_evaluate,
+              "grip_state": run_grip_state}

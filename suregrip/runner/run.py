@@ -1,0 +1,197 @@
+"""The run loop: trial by trial, operator first, devices next, everything recorded before moving on.
+
+Ctrl-C ends the trial in progress as aborted and leaves the run resumable; `labrun resume` reads the
+journal, skips every trial that ended, and runs the rest with the same seed and order.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from suregrip.devices.interfaces import DeviceError
+from suregrip.errors import InputError, SureGripError
+from suregrip.protocol.design import Trial, expand
+from suregrip.runner import provenance
+from suregrip.runner.bench import build_bench
+from suregrip.runner.procedures import BASE_COLUMNS, COLUMNS, PROCEDURES, Context, TrialFailed
+from suregrip.store.run_folder import RunFolder
+
+
+class RunInterrupted(SureGripError):
+    """Ctrl-C: the trial in progress is marked aborted; the run can be resumed."""
+
+
+@dataclass
+class RunResult:
+    folder: RunFolder
+    status: str
+    n_ok: int
+    n_failed: int
+    n_total: int
+
+
+def _fill(text: str | None, condition: dict) -> str | None:
+    if not text:
+        return None
+    try:
+        return text.format(**condition)
+    except (KeyError, IndexError, ValueError):
+        return text
+
+
+def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bool,
+              operator_name: str | None = None, console: Console | None = None) -> RunResult:
+    seed = seed if seed is not None else (protocol.model.order.seed or 0)
+    folder = RunFolder.create(results_dir, protocol.model.name)
+    manifest = {
+        "protocol": {"name": protocol.model.name, "title": protocol.model.title, "path": str(protocol.path),
+                     "sha256": protocol.sha256, "text": protocol.text},
+        "rig": {"name": rig.model.name, "path": str(rig.path), "text": rig.text},
+        "gripper": rig.gripper.model_dump(mode="json"),
+        "software": provenance.software(),
+        **provenance.host(),
+        "operator": operator_name or provenance.host()["user"],
+        "seed": seed,
+        "start": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "end": None,
+        "status": "running",
+        "simulated": rig.model.simulated,
+        "source": "measured",
+        "procedure": protocol.model.procedure.kind,
+        "n_trials": len(expand(protocol.model, seed)),
+    }
+    folder.write_manifest(manifest)
+    folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
+    return continue_run(folder, protocol, rig, seed, assume_yes, console)
+
+
+def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
+                 console: Console | None = None) -> RunResult:
+    console = console or Console(stderr=True)
+    model = protocol.model
+    trials = expand(model, seed)
+    kind = model.procedure.kind
+    columns = BASE_COLUMNS + [c for c in COLUMNS[kind]]
+    columns += [f for f in list(model.factors) + list(model.fixed) if f not in columns]
+    done = folder.finished_rows_all()
+    bench = build_bench(rig, seed, assume_yes)
+    op = bench.operator
+    folder.update_manifest(status="running", devices=bench.identities())
+    todo = [t for t in trials if t.trial not in done]
+    if not todo:
+        return _finish(folder, done, columns, len(trials))
+    if model.instructions.setup and not done:
+        op.confirm(_fill(model.instructions.setup, {}) or "")
+    previous: dict | None = None
+    status = "complete"
+    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                        TimeRemainingColumn(), TextColumn("{task.fields[info]}"), console=console,
+                        transient=False)
+    with progress:
+        task = progress.add_task(model.name, total=len(trials), completed=len(trials) - len(todo), info="")
+        for trial in todo:
+            cond = trial.condition(model)
+            label = ", ".join(f"{k}={v}" for k, v in trial.factors.items())
+            progress.update(task, info=f"trial {trial.trial}/{len(trials)} rep {trial.rep} {label}")
+            try:
+                _instruct(op, model, trial, cond, previous)
+                rows = _run_trial(folder, bench, rig, model, trial, cond, progress, task)
+            except KeyboardInterrupt:
+                folder.append("trial_end", trial=trial.trial, row={"trial": trial.trial, "status": "aborted"})
+                folder.update_manifest(status="aborted", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+                _write_table(folder, columns)
+                bench.close()
+                raise RunInterrupted(f"interrupted at trial {trial.trial}; nothing recorded is lost. "
+                                     f"Continue with: labrun resume {folder.path}") from None
+            for row in rows:
+                row.setdefault("status", "ok")
+            folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
+            done[trial.trial] = rows
+            _write_table(folder, columns)
+            previous = cond
+            progress.advance(task)
+            if rows[0]["status"] == "failed" and model.on_error == "abort":
+                status = "aborted"
+                op.note(f"trial {trial.trial} failed ({rows[0]['error']}); on_error: abort")
+                break
+    bench.close()
+    if status == "aborted":
+        folder.update_manifest(status="aborted", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+        return _summary(folder, done, len(trials), "aborted")
+    return _finish(folder, done, columns, len(trials))
+
+
+def _instruct(op, model, trial: Trial, cond: dict, previous: dict | None) -> None:
+    for factor, text in model.instructions.on_change.items():
+        if previous is None or previous.get(factor) != cond.get(factor):
+            op.confirm(_fill(text, cond) or "")
+    if model.instructions.trial:
+        op.confirm(_fill(model.instructions.trial, cond) or "")
+
+
+def _run_trial(folder, bench, rig, model, trial: Trial, cond: dict, progress, task) -> list[dict]:
+    base = {"trial": trial.trial, "rep": trial.rep, **cond}
+    folder.append("trial_start", trial=trial.trial, rep=trial.rep, factors=trial.factors)
+    if bench.world is not None:
+        bench.world.stage(trial.trial, cond, model.procedure)
+        if rig.model.pace_s:
+            time.sleep(rig.model.pace_s)
+    ctx = Context(bench, folder, rig.gripper, model.procedure, trial.trial, cond,
+                  live=lambda text: progress.update(task, info=text))
+    attempts = 0
+    while True:
+        attempts += 1
+        try:
+            rows = PROCEDURES[model.procedure.kind](ctx)
+            return [{**base, **r, "status": "ok", "error": None} for r in rows]
+        except TrialFailed as exc:
+            return [{**base, "status": "failed", "error": str(exc)}]
+        except (DeviceError, InputError) as exc:
+            if model.on_error == "pause" and attempts == 1 and not bench.operator.assume_yes:
+                if bench.operator.confirm(f"trial {trial.trial}: {exc}. Fix it and press Enter to retry"):
+                    continue
+            bench.operator.note(f"trial {trial.trial} failed: {exc}")
+            return [{**base, "status": "failed", "error": str(exc)}]
+
+
+def _write_table(folder: RunFolder, columns: list[str]) -> None:
+    rows = [r for rs in folder.finished_rows_all().values() for r in rs]
+    folder.write_trials(rows, columns)
+
+
+def _summary(folder: RunFolder, done: dict, n_total: int, status: str) -> RunResult:
+    flat = [r for rs in done.values() for r in rs]
+    n_failed = sum(1 for rs in done.values() if rs[0].get("status") == "failed")
+    del flat
+    return RunResult(folder, status, len(done) - n_failed, n_failed, n_total)
+
+
+def _finish(folder: RunFolder, done: dict, columns: list[str], n_total: int) -> RunResult:
+    _write_table(folder, columns)
+    folder.update_manifest(status="complete", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+    folder.append("run_end", status="complete")
+    return _summary(folder, done, n_total, "complete")
+
+
+def resume_run(path: str | Path, assume_yes: bool, force: bool, console: Console | None = None) -> RunResult:
+    from suregrip.protocol.loading import load_protocol, load_rig
+
+    folder = RunFolder.open(path)
+    m = folder.read_manifest()
+    if m.get("status") == "complete":
+        raise InputError(f"{folder.path}: this run is already complete; start a new one with labrun PROTOCOL.yaml")
+    protocol = load_protocol(m["protocol"]["path"])
+    if protocol.sha256 != m["protocol"]["sha256"] and not force:
+        raise InputError(f"{protocol.path}: the protocol changed since the run started; "
+                         "resume with --force to continue with the new file, or start a new run")
+    rig = load_rig(m["rig"]["path"])
+    if not force and rig.text != m["rig"]["text"]:
+        raise InputError(f"{rig.path}: the rig file changed since the run started; resume with --force to accept it")
+    folder.append("resume", pid=os.getpid())
+    return continue_run(folder, protocol, rig, int(m["seed"]), assume_yes, console)

@@ -1,0 +1,1 @@
+"""Run folders, manifests and tidy tables (not yet built)."""

@@ -1,0 +1,222 @@
+"""RealSense recordings: write with pyrealsense2's software device + recorder (.db3) or in the ROS1
+layout (.bag), read back through pyrealsense2's own playback. No mocks of pyrealsense2."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from suregrip.devices.realsense_recording import count_depth_frames, read_recording
+from suregrip.errors import InputError
+from suregrip.geometry import Intrinsics
+from suregrip.sim.recording import write_recording
+
+INTR = Intrinsics(640, 480, 384.2, 384.2, 319.5, 236.4, 0.001)
+
+
+def synthetic_frames(n: int = 3) -> list[np.ndarray]:
+    """A wall plane at 450 mm, a 60 mm bump that moves per frame, and a band of holes (zeros)."""
+    v, u = np.mgrid[0:INTR.height, 0:INTR.width]
+    frames = []
+    for i in range(n):
+        cu, cv = 200 + 120 * i, 150 + 80 * i
+        r2 = (u - cu) ** 2 + (v - cv) ** 2
+        depth = np.full((INTR.height, INTR.width), 450.0) - 60.0 * np.exp(-r2 / (2 * 30.0**2))
+        frame = np.round(depth + 0.01 * u).astype(np.uint16)  # slight tilt: no two pixels rows alike
+        frame[40 + 30 * i: 50 + 30 * i, 100:300] = 0
+        frame[0, i] = 0
+        frames.append(frame)
+    assert all(not np.array_equal(frames[0], f) for f in frames[1:])
+    return frames
+
+
+FRAMES = synthetic_frames()
+
+# (suffix, compress): .db3 through rs.recorder (compressed by default, and raw), .bag in the ROS1 layout
+FORMATS = [(".db3", True), (".db3", False), (".bag", True)]
+
+
+@pytest.fixture(scope="module", params=FORMATS, ids=["db3", "db3-raw", "bag"])
+def recording(request, tmp_path_factory):
+    suffix, compress = request.param
+    path = tmp_path_factory.mktemp("rec") / f"three{suffix}"
+    assert write_recording(path, FRAMES, INTR, fps=30, compress=compress) == path
+    return path
+
+
+def assert_intrinsics_equal(got: Intrinsics, want: Intrinsics) -> None:
+    assert (got.width, got.height) == (want.width, want.height)
+    for name in ("fx", "fy", "ppx", "ppy", "depth_units"):
+        assert getattr(got, name) == pytest.approx(getattr(want, name), abs=1e-4), name
+
+
+def test_each_frame_reads_back_bit_exact(recording):
+    for i, want in enumerate(FRAMES):
+        image, intr = read_recording(recording, frame_index=i)
+        assert image.dtype == np.uint16 and image.shape == (480, 640)
+        assert image.flags.writeable and image.flags.owndata  # a copy, safe after the pipeline stops
+        np.testing.assert_array_equal(image, want)
+        assert_intrinsics_equal(intr, INTR)
+
+
+def test_file_is_complete_right_after_writing(recording):
+    assert count_depth_frames(recording) == len(FRAMES)
+    head = recording.read_bytes()[:16]
+    assert head.startswith(b"SQLite format 3\0" if recording.suffix == ".db3" else b"#ROSBAG V2.0")
+
+
+def test_path_may_be_a_string(recording):
+    image, _ = read_recording(str(recording))
+    np.testing.assert_array_equal(image, FRAMES[0])
+
+
+def test_frame_index_beyond_the_end_names_the_frame_count(recording):
+    with pytest.raises(InputError, match=r"has 3 depth frames") as err:
+        read_recording(recording, frame_index=3)
+    assert str(recording) in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True])
+def test_frame_index_must_be_a_whole_number(recording, bad):
+    with pytest.raises(InputError, match="frame index"):
+        read_recording(recording, frame_index=bad)
+
+
+def test_other_depth_units_and_intrinsics_survive(tmp_path):
+    intr = Intrinsics(64, 48, 50.5, 51.25, 31.5, 23.75, 0.0001)
+    frame = np.arange(64 * 48, dtype=np.uint16).reshape(48, 64)
+    for suffix in (".db3", ".bag"):
+        image, got = read_recording(write_recording(tmp_path / f"small{suffix}", [frame], intr, fps=15))
+        np.testing.assert_array_equal(image, frame)
+        assert got == intr  # float32 storage is given back as the decimal that was written
+
+
+@pytest.mark.parametrize("suffix", [".bag", ".db3"])
+def test_missing_file(tmp_path, suffix):
+    path = tmp_path / f"nope{suffix}"
+    with pytest.raises(InputError, match="no such file") as err:
+        read_recording(path)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize("suffix", [".bag", ".db3"])
+def test_garbage_file_is_an_input_error_not_a_runtime_error(tmp_path, suffix):
+    path = tmp_path / f"garbage{suffix}"
+    path.write_bytes(np.random.default_rng(7).bytes(4096))
+    with pytest.raises(InputError, match="not a readable RealSense recording") as err:
+        read_recording(path)
+    assert type(err.value) is InputError and str(path) in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_empty_file(tmp_path):
+    path = tmp_path / "empty.bag"
+    path.write_bytes(b"")
+    with pytest.raises(InputError, match="not a readable RealSense recording"):
+        read_recording(path)
+
+
+def test_wrong_suffix_for_the_content_says_rename(tmp_path, recording):
+    other = ".bag" if recording.suffix == ".db3" else ".db3"
+    renamed = tmp_path / f"renamed{other}"
+    renamed.write_bytes(recording.read_bytes())
+    with pytest.raises(InputError, match=f"rename it to \\{recording.suffix}"):
+        read_recording(renamed)
+
+
+def test_not_a_recording_suffix(tmp_path):
+    path = tmp_path / "depth.npy"
+    np.save(path, FRAMES[0])
+    with pytest.raises(InputError, match=r"expected a \.db3 or \.bag"):
+        read_recording(path)
+
+
+def test_a_folder_is_not_a_recording(tmp_path):
+    folder = tmp_path / "dir.bag"
+    folder.mkdir()
+    with pytest.raises(InputError, match="not a file"):
+        read_recording(folder)
+
+
+def test_recording_without_depth_stream(tmp_path):
+    """A colour-only recording, made by pyrealsense2's own software device and recorder."""
+    import pyrealsense2 as rs
+
+    path = tmp_path / "color_only.db3"
+    device = rs.software_device()
+    sensor = device.add_sensor("RGB Camera")
+    ri = rs.intrinsics()
+    ri.width, ri.height, ri.fx, ri.fy, ri.ppx, ri.ppy = 64, 48, 50.0, 50.0, 32.0, 24.0
+    ri.model, ri.coeffs = rs.distortion.brown_conrady, [0.0] * 5
+    vs = rs.video_stream()
+    vs.type, vs.index, vs.uid = rs.stream.color, 0, 0
+    vs.width, vs.height, vs.fps, vs.bpp, vs.fmt, vs.intrinsics = 64, 48, 30, 3, rs.format.rgb8, ri
+    profile = sensor.add_video_stream(vs)
+    recorder = rs.recorder(str(path), device, False)
+    sensor.open(profile)
+    sensor.start(lambda _f: None)
+    for i in range(2):
+        f = rs.software_video_frame()
+        f.pixels = np.full((48, 64, 3), 10 * i, np.uint8)
+        f.bpp, f.stride, f.timestamp, f.frame_number = 3, 64 * 3, i * 33.3, i
+        f.domain, f.profile = rs.timestamp_domain.hardware_clock, profile.as_video_stream_profile()
+        sensor.on_video_frame(f)
+    sensor.stop()
+    sensor.close()
+    del recorder  # flushes and closes the database
+
+    with pytest.raises(InputError, match="no depth stream") as err:
+        read_recording(path)
+    assert "color" in str(err.value)
+
+
+def test_pyrealsense2_missing_gives_install_advice(monkeypatch, recording):
+    monkeypatch.setitem(sys.modules, "pyrealsense2", None)  # makes `import pyrealsense2` fail
+    with pytest.raises(InputError, match=r"pip install pyrealsense2") as err:
+        read_recording(recording)
+    assert "libusb-1.0-0" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("frames", "match"),
+    [
+        ([FRAMES[0].astype(np.float32)], "dtype float32"),
+        ([FRAMES[0][:, :320]], "shape"),
+        ([], "no frames"),
+    ],
+    ids=["dtype", "shape", "empty"],
+)
+def test_writer_rejects_bad_frames(tmp_path, frames, match):
+    with pytest.raises(InputError, match=match):
+        write_recording(tmp_path / "bad.db3", frames, INTR)
+    assert not (tmp_path / "bad.db3").exists()
+
+
+def test_writer_rejects_bad_paths_and_fps(tmp_path):
+    with pytest.raises(InputError, match=r"\.db3 \(rosbag2\) or \.bag"):
+        write_recording(tmp_path / "x.mp4", FRAMES[:1], INTR)
+    with pytest.raises(InputError, match="does not exist"):
+        write_recording(tmp_path / "no" / "x.db3", FRAMES[:1], INTR)
+    with pytest.raises(InputError, match="fps"):
+        write_recording(tmp_path / "x.db3", FRAMES[:1], INTR, fps=0)
+
+
+def test_writer_replaces_an_existing_file(tmp_path):
+    for suffix in (".db3", ".bag"):
+        path = tmp_path / f"again{suffix}"
+        write_recording(path, FRAMES, INTR)
+        write_recording(path, FRAMES[2:], INTR)
+        assert count_depth_frames(path) == 1
+        np.testing.assert_array_equal(read_recording(path)[0], FRAMES[2])
+
+
+def test_many_closely_recorded_frames_are_all_played(tmp_path):
+    """The recorder stamps messages by arrival (microseconds apart); playback must still drop none."""
+    intr = Intrinsics(64, 48, 50.0, 50.0, 32.0, 24.0, 0.001)
+    frames = [np.full((48, 64), i, np.uint16) for i in range(300)]
+    path = write_recording(tmp_path / "burst.db3", frames, intr, compress=False)
+    assert count_depth_frames(path) == 300
+    assert int(read_recording(path, 0)[0][0, 0]) == 0
+    assert int(read_recording(path, 299)[0][0, 0]) == 299
