@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml scripts/bootstrap.sh
 	@bash scripts/bootstrap.sh
 
 demo: $(STAMP)
+	$(BIN)/labrun protocols/pull_cone.yaml --yes --seed 1 --out $(DEMO)/results
 	$(BIN)/labrun render fig7 $(DEMO)/fig7.npy --seed 1
 	$(BIN)/labrun detect $(DEMO)/fig7.npy --table
 

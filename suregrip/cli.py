@@ -131,6 +131,15 @@ def resume(
 
 
 def _report_run(result) -> None:
+    from suregrip.analysis.summary import run_summary
+    from suregrip.report.console import print_frame
+
+    manifest = result.folder.read_manifest()
+    if (result.folder.path / "trials.csv").exists() and result.n_ok:
+        title, table = run_summary(manifest["procedure"], result.folder.read_trials())
+        note = ("SIMULATED rig: forces are calibrated on the papers' published means, not measured."
+                if manifest.get("simulated") else None)
+        print_frame(title, table, note)
     typer.echo(f"{result.folder.path}: {result.status}, {result.n_ok} ok, {result.n_failed} failed "
                f"of {result.n_total} trials")
 

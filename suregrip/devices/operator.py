@@ -17,6 +17,15 @@ class ConsoleOperator:
         self.console = console or Console(stderr=True)
         self.notes: list[str] = []
 
+    def prompt(self, text: str) -> str:
+        """A free-text answer (a sample name, a note); empty with --yes."""
+        if self.assume_yes:
+            self.console.print(f"[dim]operator:[/] {text} [dim](--yes: no answer)[/]")
+            return ""
+        if not sys.stdin or not sys.stdin.isatty():
+            raise SureGripError("operator: no terminal to answer at; run with --yes, or from a terminal")
+        return self.console.input(f"[bold]{text}[/] ").strip()
+
     def confirm(self, text: str) -> bool:
         if self.assume_yes:
             self.console.print(f"[dim]operator:[/] {text} [dim](--yes)[/]")

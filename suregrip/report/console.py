@@ -36,3 +36,16 @@ def print_detection(result: dict, source: Path, thresholds) -> None:
         )
     console.print(table)
     console.print("'?' marks a contact the camera did not observe; it never qualifies.")
+
+
+def print_frame(title: str, df, note: str | None = None) -> None:
+    """A DataFrame as a rich table, numbers to two decimals."""
+    console = Console(width=max(Console().width, 100))
+    table = Table(title=title, title_justify="left")
+    for col in df.columns:
+        table.add_column(str(col), justify="right")
+    for row in df.itertuples(index=False):
+        table.add_row(*[f"{v:.2f}" if isinstance(v, float) else str(v) for v in row])
+    console.print(table)
+    if note:
+        console.print(note)

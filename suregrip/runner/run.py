@@ -62,6 +62,9 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         "end": None,
         "status": "running",
         "simulated": rig.model.simulated,
+        "simulation_note": ("simulated rig: pull forces are calibrated on the published means of paper 000 "
+                            "(Tables I, II, Sec. V-D) with trial-to-trial scatter; they are not measurements")
+        if rig.model.simulated else None,
         "source": "measured",
         "procedure": protocol.model.procedure.kind,
         "n_trials": len(expand(protocol.model, seed)),
@@ -73,7 +76,7 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
 
 def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
                  console: Console | None = None) -> RunResult:
-    console = console or Console(stderr=True)
+    console = console or Console(stderr=True, width=max(Console(stderr=True).width, 120))
     model = protocol.model
     trials = expand(model, seed)
     kind = model.procedure.kind
@@ -131,7 +134,7 @@ def _instruct(op, model, trial: Trial, cond: dict, previous: dict | None) -> Non
     for factor, text in model.instructions.on_change.items():
         if previous is None or previous.get(factor) != cond.get(factor):
             op.confirm(_fill(text, cond) or "")
-    if model.instructions.trial:
+    if model.instructions.trial and not op.assume_yes:   # with --yes the progress line says it already
         op.confirm(_fill(model.instructions.trial, cond) or "")
 
 
@@ -166,9 +169,7 @@ def _write_table(folder: RunFolder, columns: list[str]) -> None:
 
 
 def _summary(folder: RunFolder, done: dict, n_total: int, status: str) -> RunResult:
-    flat = [r for rs in done.values() for r in rs]
     n_failed = sum(1 for rs in done.values() if rs[0].get("status") == "failed")
-    del flat
     return RunResult(folder, status, len(done) - n_failed, n_failed, n_total)
 
 

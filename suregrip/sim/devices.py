@@ -43,13 +43,17 @@ class SimGauge:
 
     def __init__(self, world: SimWorld) -> None:
         self.world = world
-        self._offset = 0.0
+        self._peak = 0.0
 
     def identify(self) -> str:
         return "simulated force gauge (calibrated on published means)"
 
     def zero(self) -> None:
-        self._offset = 0.0
+        self._peak = 0.0
+
+    def peak(self) -> float:
+        """Highest tension since the last zero (a gauge's peak-capture mode)."""
+        return self._peak
 
     def read(self) -> GaugeReading:
         return GaugeReading(0.0, float(self.world.rng.normal(0, self.world.gauge_noise_N)))
@@ -59,6 +63,7 @@ class SimGauge:
         t = np.arange(0.0, duration_s, 1.0 / rate_hz)
         f = np.maximum(curve.at(t), 0.0)
         for ti, fi in zip(t, f, strict=True):
+            self._peak = max(self._peak, float(fi))
             yield GaugeReading(float(ti), float(fi))
 
     def close(self) -> None:
@@ -94,6 +99,7 @@ class SimLimb:
     def __init__(self, world: SimWorld, lag_s: float = 0.1, compliance_mm: float = 0.3,
                  vo_noise_mm: float = 0.05) -> None:
         self.world, self.lag_s, self.compliance_mm, self.vo_noise_mm = world, lag_s, compliance_mm, vo_noise_mm
+        self._pose = np.zeros(3)
 
     def identify(self) -> str:
         return "simulated limb with hand-eye visual odometry"
@@ -119,7 +125,12 @@ class SimLimb:
         sigma = self.vo_noise_mm * (1.0 + rng.uniform(0.0, 1.0, len(t)))
         vo = actual + rng.normal(0.0, 1.0, actual.shape) * sigma[:, None]
         for i in range(len(t)):
+            self._pose = actual[i]
             yield LimbSample(float(t[i]), cmd[i], vo[i], float(sigma[i] ** 2))
+
+    def pose_mm(self) -> np.ndarray:
+        """Forward-kinematics position of the end effector relative to where the last move began."""
+        return np.array(self._pose, float)
 
     def close(self) -> None:
         pass
