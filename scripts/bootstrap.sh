@@ -5,10 +5,19 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 
-# System libraries: pyrealsense2 needs libusb-1.0; weasyprint (PDF reports) needs pango.
+# System packages: pyrealsense2 needs libusb-1.0; weasyprint (PDF reports) needs pango and a font.
+# The report tests also check the HTML in headless Chromium, the PDF with pdftotext and the LaTeX
+# tables with pdflatex (booktabs); `make demo` needs none of those three.
 need=()
 ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0' || need+=(libusb-1.0-0)
 ldconfig -p 2>/dev/null | grep -q 'libpango-1.0.so.0' || need+=(libpango-1.0-0 libpangoft2-1.0-0)
+[ -e /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || need+=(fonts-dejavu-core)
+if [ "${1:-}" = "--test" ]; then
+  command -v chromium >/dev/null || need+=(chromium)
+  command -v pdftotext >/dev/null || need+=(poppler-utils)
+  { command -v pdflatex >/dev/null && kpsewhich booktabs.sty >/dev/null 2>&1; } \
+    || need+=(texlive-latex-base texlive-latex-recommended)
+fi
 if [ ${#need[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     echo "bootstrap: installing system packages: ${need[*]}"

@@ -180,7 +180,64 @@ def schema(
     typer.echo(json.dumps(out, indent=1))
 
 
-COMMANDS = {"detect", "render", "run", "resume", "validate", "schema"}
+@app.command()
+def report(
+    results: Annotated[list[Path], typer.Argument(help="Run folders, or folders of them (e.g. results/).")],
+    out: Annotated[Path | None, typer.Option(help="Report folder (default: reports/<first result's name>).")]
+    = None,
+    format: Annotated[str, typer.Option("--format", help="Comma list of html, pdf, tex.")] = "html,pdf,tex",
+    compare: Annotated[Path | None, typer.Option(help="Published or earlier results to show beside these.")]
+    = None,
+    safety_factor: Annotated[float | None, typer.Option(help="Override the protocols' safety factor.")] = None,
+) -> None:
+    """Regenerate Tables I-IV, the thresholds and the figures from run folders (HTML, PDF, LaTeX)."""
+    from suregrip.analysis.analyse import analyse
+    from suregrip.errors import InputError
+    from suregrip.report.writer import write_report
+    from suregrip.store.reading import load_runs
+
+    formats = {f.strip().lower() for f in format.split(",") if f.strip()}
+    unknown = formats - {"html", "pdf", "tex"}
+    if unknown or not formats:
+        raise InputError(f"--format {format!r}: choose from html, pdf, tex (comma separated)")
+    result = analyse(load_runs(results), safety_factor)
+    other = analyse(load_runs([compare])) if compare is not None else None
+    target = out or Path("reports") / (results[0].resolve().name or "report")
+    written = write_report(result, target, formats, other)
+    for kind, path in written.items():
+        paths = path if isinstance(path, list) else [path]
+        typer.echo(f"{kind}: {paths[0] if len(paths) == 1 else f'{len(paths)} files in {paths[0].parent}'}")
+    for message in result.messages:
+        typer.echo(f"note: {message}", err=True)
+
+
+@app.command()
+def derive(
+    results: Annotated[list[Path], typer.Argument(help="Run folders, or folders of them.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the thresholds as JSON (DESIGN.md §4.5).")]
+    = False,
+    safety_factor: Annotated[float | None, typer.Option(help="Override the protocols' safety factor.")] = None,
+) -> None:
+    """Print the thresholds re-derived from the data: F_p,min, θ_s,min, GR_min, f_u,min, W_th."""
+    from suregrip.analysis.analyse import analyse, derive_json
+    from suregrip.store.reading import load_runs
+
+    result = analyse(load_runs(results), safety_factor)
+    values = derive_json(result)
+    if as_json:
+        typer.echo(json.dumps(values, indent=1))
+        return
+    for key, th in result.thresholds.items():
+        value = "no data" if th.value is None else f"{th.value:g}"
+        extra = f"  (published {th.published:g})" if th.published is not None else ""
+        typer.echo(f"{key:24s} {value:>10s}{extra}   {th.rule}")
+        if th.note:
+            typer.echo(f"{'':24s} note: {th.note}")
+    for message in result.messages:
+        typer.echo(f"note: {message}", err=True)
+
+
+COMMANDS = {"detect", "render", "run", "resume", "validate", "schema", "report", "derive"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,1 +1,1 @@
-"""Tables I-IV, sample evaluation, grip-state summary, threshold derivation (not yet built)."""
+"""Tables I-IV, sample evaluation, grip-state summary and threshold derivation (pure: DataFrames in, values out)."""

@@ -1,1 +1,1 @@
-"""Grip-state determination: R_n, W_n, classification, visual odometry (not yet built)."""
+"""Grip-state determination (paper 001): R_n, W_n and velocities from pose streams."""

@@ -1,1 +1,1 @@
-"""Protocol files: schema, loading with file:line errors, design expansion (not yet built)."""
+"""Protocol and rig files: schemas, loading with file:line errors, finger sets, design expansion."""

@@ -1,1 +1,1 @@
-"""Composition: procedures per experiment kind, the run loop, journal and resume (not yet built)."""
+"""Composition: procedures per experiment kind, the run loop, the journal and resume."""

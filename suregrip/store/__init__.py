@@ -1,1 +1,1 @@
-"""Run folders, manifests and tidy tables (not yet built)."""
+"""Run folders: manifests, fsynced journals, tidy tables; writing (run_folder) and reading (reading)."""

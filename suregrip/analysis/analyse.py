@@ -1,0 +1,581 @@
+"""Run folders (as RunData) → Tables I–IV, sample evaluation, grip state and the re-derived thresholds.
+
+Pure: the runs are already read (suregrip.store.reading.load_runs); nothing here touches files. Bad data is
+an InputError naming the run folder; what can be worked around (failed trials, an empty run, a unit that
+converts) becomes a line in AnalysisResult.messages.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from suregrip.analysis import tables as T
+from suregrip.analysis import thresholds as TH
+from suregrip.analysis.model import AnalysisResult, RunData, TableResult, Threshold
+from suregrip.errors import InputError
+from suregrip.gripper.model import GripperModel
+
+#: DESIGN.md §4.4: the columns each procedure writes besides trial, rep, status, error
+REQUIRED = {
+    "pull": ["surface", "surface_incline_deg", "pull_angle_deg", "fingers", "n_f", "n_u", "peak_force_N"],
+    "detect": ["handhold", "x_mm", "y_mm", "z_mm", "gt_x_mm", "gt_y_mm", "gt_z_mm"],
+    "slope": ["plane", "side", "u_mm", "v_mm", "slope_deg", "cad_u_mm", "cad_v_mm", "true_slope_deg"],
+    "evaluate": ["sample", "GR", "f_u", "suitable", "peak_force_N"],
+    "grip_state": ["case", "gripper", "W_min", "W_max"],
+}
+BASE = ["trial", "status"]
+TEXT = {"surface", "fingers", "side", "sample", "case", "gripper", "suitable"}
+STATUSES = ("ok", "failed", "aborted")
+
+#: units a column may carry instead of the contract's, and the factor to the contract's unit
+UNITS = {
+    "N": {"kN": 1e3, "mN": 1e-3, "lbf": 4.4482216152605, "kgf": 9.80665, "gf": 9.80665e-3, "ozf": 0.27801385},
+    "mm": {"m": 1e3, "cm": 10.0, "um": 1e-3, "in": 25.4},
+    "deg": {"rad": 180.0 / math.pi},
+}
+
+N_T_DEFAULT = 10
+INPUT_KEYS = ("robot_mass_kg", "gravity_m_s2", "supporting_limbs", "safety_factor")
+PUBLISHED = {"F_p_min_N": 3.0, "theta_s_min_deg": 60.0, "GR_min": 0.4, "f_u_min": 2.0}
+DERIVE_KEYS = ("F_p_min_N", "target_force_N", "safety_factor", "theta_s_min_deg", "theta_s_min_theory_deg",
+               "GR_min", "f_u_min", "W_th_grasp", "W_th_grasp_interval", "W_th_release", "W_th_release_interval")
+ALWAYS = (0.0, math.inf)
+
+
+# reading the trials of one run ------------------------------------------------------------------
+
+def _unit_split(col: str) -> tuple[str, str] | None:
+    for unit in UNITS:
+        if col.endswith("_" + unit):
+            return col[: -len(unit) - 1], unit
+    return None
+
+
+def _convert_units(run: RunData, df: pd.DataFrame, need: list[str], messages: list[str]) -> pd.DataFrame:
+    """A required column spelt with another unit is converted if the unit is known, refused if not."""
+    for col in need:
+        if col in df.columns:
+            continue
+        split = _unit_split(col)
+        if split is None:
+            continue
+        stem, unit = split
+        if stem in df.columns:
+            raise InputError(f"{run.path}: column {stem!r} has no unit; name it {col!r} (values in {unit})")
+        others = [c for c in df.columns if c.startswith(stem + "_") and c != col]
+        if not others:
+            continue
+        other = others[0]
+        given = other[len(stem) + 1:]
+        factor = UNITS[unit].get(given)
+        if factor is None:
+            known = ", ".join([unit, *UNITS[unit]])
+            raise InputError(f"{run.path}: column {other!r} is in an unknown unit {given!r}; "
+                             f"expected {col!r} (units known for it: {known})")
+        df[col] = pd.to_numeric(df[other], errors="coerce") * factor
+        messages.append(f"{run.path}: column {other!r} converted to {col!r} (× {factor:g})")
+    return df
+
+
+def _clean(run: RunData, messages: list[str]) -> pd.DataFrame | None:
+    """The ok rows of one run, with numeric columns as numbers; failed trials are counted and left out."""
+    df = run.trials
+    if run.procedure not in REQUIRED:
+        messages.append(f"{run.path}: unknown procedure {run.procedure!r} (expected one of "
+                        f"{', '.join(REQUIRED)}); left out")
+        return None
+    if df is None or df.shape[1] == 0:
+        if not run.messages:
+            messages.append(f"{run.path}: no trials; left out")
+        return None
+    df = df.copy()
+    need = REQUIRED[run.procedure]
+    df = _convert_units(run, df, need, messages)
+    missing = [c for c in BASE + need if c not in df.columns]
+    if missing:
+        raise InputError(f"{run.path}: trials.csv lacks column(s) {', '.join(missing)} "
+                         f"(a {run.procedure} run needs {', '.join(BASE + need)})")
+    for c in need + ["trial"]:
+        if c in TEXT:
+            continue
+        num = pd.to_numeric(df[c], errors="coerce")
+        bad = num.isna() & df[c].notna()
+        if bad.any():
+            i = bad.idxmax()
+            raise InputError(f"{run.path}: column {c!r} holds {df.at[i, c]!r} (trial {df.at[i, 'trial']}), "
+                             f"not a number")
+        df[c] = num
+    status = df["status"].astype(object).where(df["status"].notna(), "").astype(str).str.strip().str.lower()
+    unknown = sorted(set(status) - set(STATUSES))
+    if unknown:
+        n = int((~status.isin(STATUSES)).sum())
+        messages.append(f"{run.path}: {n} row(s) with unknown status {', '.join(map(repr, unknown))} "
+                        f"(expected ok, failed or aborted); left out")
+    n_trials = int(df["trial"].nunique())
+    bad_trials = df.loc[status.isin(("failed", "aborted")), "trial"].nunique()
+    if bad_trials:
+        messages.append(f"{run.path}: {bad_trials} of {n_trials} trial(s) failed or aborted; left out")
+    ok = df[status == "ok"].copy()
+    if ok.empty:
+        messages.append(f"{run.path}: no ok trials ({n_trials} in the table); left out")
+        return None
+    ok["_run"] = str(run.path)
+    return ok
+
+
+def _gripper(run: RunData) -> dict:
+    g = run.manifest.get("gripper")
+    return g if isinstance(g, dict) else {}
+
+
+def _select(runs: list[RunData], messages: list[str]) -> list[RunData]:
+    """Published values are compared with measurements, never pooled with them."""
+    published = [r for r in runs if r.source == "published"]
+    measured = [r for r in runs if r.source != "published"]
+    if published and measured:
+        messages.append(f"{len(published)} published run(s) left out (e.g. {published[0].path}): the papers' values "
+                        f"are not pooled with measurements; analyse them on their own (labrun report --compare)")
+        runs = measured
+    if any(r.simulated for r in runs) and not all(r.simulated for r in runs):
+        messages.append("simulated and real measured runs are pooled in these tables")
+    return runs
+
+
+# threshold inputs -------------------------------------------------------------------------------
+
+def _analysis_block(run: RunData, messages: list[str]) -> dict | None:
+    """The protocol's `analysis:` block (from the protocol text in the manifest), else the manifest's own."""
+    proto = run.manifest.get("protocol")
+    text = proto.get("text") if isinstance(proto, dict) else None
+    if isinstance(text, str) and text.strip():
+        try:
+            doc = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            messages.append(f"{run.path}: protocol text in the manifest is not YAML ({str(exc).splitlines()[0]}); "
+                            f"its analysis inputs are ignored")
+            doc = None
+        if isinstance(doc, dict) and doc.get("analysis") is not None:
+            return _check_block(run, doc["analysis"], "protocol analysis", messages)
+    if run.manifest.get("analysis") is not None:
+        return _check_block(run, run.manifest["analysis"], "manifest analysis", messages)
+    return None
+
+
+def _check_block(run: RunData, block: object, where: str, messages: list[str]) -> dict:
+    if not isinstance(block, dict):
+        raise InputError(f"{run.path}: {where} block is not a mapping (give {', '.join(INPUT_KEYS)})")
+    extra = sorted(set(block) - set(INPUT_KEYS))
+    if extra:
+        messages.append(f"{run.path}: {where} keys {', '.join(extra)} are not used (known: {', '.join(INPUT_KEYS)})")
+    out = {}
+    for k in INPUT_KEYS:
+        if k not in block:
+            continue
+        v = block[k]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            raise InputError(f"{run.path}: {where}.{k} = {v!r}; expected a positive number")
+        out[k] = float(v)
+    return out
+
+
+def _inputs(runs: list[RunData], safety_factor: float | None, messages: list[str]) -> dict:
+    ordered = sorted(runs, key=lambda r: (r.procedure != "pull", str(r.path)))
+    found = [(r, b) for r in ordered if (b := _analysis_block(r, messages))]
+    inputs = dict(TH.DEFAULT_INPUTS)
+    source = "defaults (paper 000, Sec. V-A)"
+    if found:
+        run, block = found[0]
+        inputs.update(block)
+        source = f"analysis block of {run.path}"
+        others = [r for r, b in found[1:] if b != block]
+        if others:
+            messages.append(f"runs disagree on the analysis inputs; using those of {run.path} "
+                            f"(not those of {others[0].path})")
+        missing = [k for k in INPUT_KEYS if k not in block]
+        if missing:
+            source += f" (defaults for {', '.join(missing)})"
+    if safety_factor is not None:
+        if isinstance(safety_factor, bool) or not math.isfinite(float(safety_factor)) or safety_factor <= 0:
+            raise InputError(f"safety factor {safety_factor!r}: expected a positive number")
+        inputs["safety_factor"] = float(safety_factor)
+        source += "; safety factor given by the caller"
+    inputs["source"] = source
+    return inputs
+
+
+# the analysis -----------------------------------------------------------------------------------
+
+def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+
+
+def _varying(df: pd.DataFrame, keys: list[str]) -> list[str]:
+    return [k for k in keys if df[k].nunique(dropna=False) > 1]
+
+
+def _drop_incomplete(df: pd.DataFrame, cols: list[str], what: str, messages: list[str]) -> pd.DataFrame:
+    bad = df[cols].isna().any(axis=1)
+    if bad.any():
+        for run, n in df.loc[bad, "_run"].value_counts(sort=False).items():
+            messages.append(f"{run}: {n} ok row(s) without {' / '.join(cols)} left out of {what}")
+    return df[~bad]
+
+
+def analyse(runs: list[RunData], safety_factor: float | None = None) -> AnalysisResult:
+    """Every table and threshold the given runs support; the rest come out empty or None, with a reason."""
+    messages: list[str] = []
+    runs = list(runs)
+    for r in runs:
+        messages.extend(r.messages)
+    used = _select(runs, messages)
+    parts: dict[str, list[tuple[RunData, pd.DataFrame]]] = {p: [] for p in REQUIRED}
+    for r in used:
+        df = _clean(r, messages)
+        if df is not None:
+            parts[r.procedure].append((r, df))
+    inputs = _inputs(used, safety_factor, messages)
+    fpmin = TH.f_p_min_N(inputs["robot_mass_kg"], inputs["gravity_m_s2"], inputs["supporting_limbs"])
+    sf = inputs["safety_factor"]
+    target = sf * fpmin
+
+    tables: dict[str, TableResult] = {}
+    th: dict[str, Threshold] = {}
+    th["F_p_min_N"] = Threshold(
+        "F_p_min_N", fpmin, "F_p,min = m·g / n_support: the body weight shared by the limbs that hold it",
+        inputs={k: inputs[k] for k in ("robot_mass_kg", "gravity_m_s2", "supporting_limbs", "source")},
+        sf_range=ALWAYS, published=PUBLISHED["F_p_min_N"],
+        note=(f"the paper rounds {inputs['robot_mass_kg']:g} × {inputs['gravity_m_s2']:g} / "
+              f"{inputs['supporting_limbs']:g} = {fpmin:.2f} N to 3 N") if abs(fpmin - 3.0) < 0.05 else None)
+    th["target_force_N"] = Threshold(
+        "target_force_N", target, "F* = SF · F_p,min: the force a hold must give on average to count",
+        inputs={"F_p_min_N": fpmin, "safety_factor": sf, "source": inputs["source"]}, sf_range=(sf, sf))
+
+    pull_i, pull_ii = [], []
+    for r, df in parts["pull"]:
+        (pull_ii if df["fingers"].nunique() > 1 else pull_i).append((r, df))
+    _table_i(pull_i, target, fpmin, tables, th, messages)
+    _gripper_theory(used, th, messages)
+    _table_ii(pull_ii, target, fpmin, tables, th, messages)
+    _table_iii(parts["detect"], tables, messages)
+    _table_iv(parts["slope"], tables, messages)
+    _samples(parts["evaluate"], target, th, tables, messages)
+    _grip_state(parts["grip_state"], tables, th, messages)
+    return AnalysisResult(runs=runs, tables=tables, thresholds=th, messages=messages)
+
+
+def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages: list[str]) -> None:
+    rule = ("θ_s,min = the smallest tested inclination whose weakest pull angle still gives mean F_p ≥ F* "
+            "(Table I, paper 000 Sec. V-A)")
+    df = _concat([d for _, d in src])
+    if df.empty:
+        th["theta_s_min_deg"] = Threshold("theta_s_min_deg", None, rule, published=PUBLISHED["theta_s_min_deg"],
+                                          note="no Table I data (pull runs with one finger set)")
+        return
+    df = _drop_incomplete(df, ["surface_incline_deg", "pull_angle_deg", "peak_force_N"], "Table I", messages)
+    extra = _varying(df, ["surface", "fingers"])
+    cells = T.table_i_cells(df, extra)
+    frame, wide = T.table_i_frame(cells, extra)
+    notes = []
+    if extra:
+        notes.append(f"the runs differ in {' and '.join(extra)}: one row per combination")
+    basis = df
+    if extra:
+        best = df.groupby(extra, dropna=False).agg(n_f=("n_f", "max"), rows=("n_f", "size")).reset_index()
+        pick = best.sort_values(["n_f", "rows"], ascending=False).iloc[0]
+        mask = np.ones(len(df), bool)
+        for k in extra:
+            mask &= (df[k] == pick[k]).to_numpy()
+        basis = df[mask]
+        notes.append("θ_s,min uses " + ", ".join(f"{k} {pick[k]}" for k in extra) + " (the most fingers)")
+    weakest = TH.weakest_by_incline(T.table_i_cells(basis))
+    value = TH.theta_s_min_deg(weakest, target)
+    w = weakest["weakest_mean_N"].to_numpy(float)
+    th_note = []
+    if value is not None:
+        after = weakest[weakest["surface_incline_deg"] > value]
+        fails = after[after["weakest_mean_N"] < target - TH.EPS]
+        if len(fails):
+            th_note.append("steeper inclinations " + ", ".join(f"{x:g}°" for x in fails["surface_incline_deg"])
+                           + " fall below F* again")
+        if value == weakest["surface_incline_deg"].min():
+            th_note.append("the smallest tested inclination already holds F*: θ_s,min may lie lower (untested)")
+    else:
+        th_note.append(f"no tested inclination holds F* = {target:.2f} N at every pull angle")
+    rng = TH.sf_range(w, lambda f: TH.theta_s_min_deg(weakest, f), target, fpmin)
+    th["theta_s_min_deg"] = Threshold(
+        "theta_s_min_deg", value, rule,
+        inputs={"target_force_N": target,
+                "weakest_by_incline": {float(r.surface_incline_deg): {"pull_angle_deg": float(r.weakest_pull_angle_deg),
+                                                                       "mean_N": float(r.weakest_mean_N)}
+                                       for r in weakest.itertuples()}},
+        sf_range=rng, published=PUBLISHED["theta_s_min_deg"], note="; ".join(th_note) or None)
+    if value is not None:
+        row = weakest[weakest["surface_incline_deg"] == value].iloc[0]
+        notes.append(f"θ_s,min = {value:g}°: its weakest pull angle {row.weakest_pull_angle_deg:g}° gives "
+                     f"{row.weakest_mean_N:.2f} N = {row.weakest_mean_N / fpmin:.2f} × F_p,min")
+    runs = sorted({r.path for r, _ in src})
+    if (cells["n"] == 1).all() and any(r.source == "published" for r, _ in src):
+        notes.append("published means only (one row per cell; the paper pulled each configuration four times)")
+    tables["table_i"] = TableResult("table_i", "Pull-off force F_p by surface inclination θ_s and pull angle θ_p "
+                                    "(Table I)", frame, notes, runs, wide=wide)
+
+
+def _gripper_theory(runs: list[RunData], th: dict, messages: list[str]) -> None:
+    rule = "θ_s,min(theory) = α + atan(1/μ_s): eqs. (2)–(4) of paper 000 solved for the slope that holds (DESIGN §5)"
+    model, where, seen = None, None, set()
+    for r in sorted(runs, key=lambda r: str(r.path)):
+        g = _gripper(r)
+        if not ("spine_angle_deg" in g and "friction_coefficient" in g):
+            continue
+        try:
+            m = GripperModel(**g)
+        except (TypeError, ValueError) as exc:
+            messages.append(f"{r.path}: manifest gripper is not a gripper model ({str(exc).splitlines()[0]})")
+            continue
+        seen.add((m.spine_angle_deg, m.friction_coefficient))
+        if model is None:
+            model, where = m, r.path
+    if len(seen) > 1:
+        messages.append(f"runs use grippers with different spine angle / friction; θ_s,min(theory) from {where}")
+    if model is None:
+        th["theta_s_min_theory_deg"] = Threshold(
+            "theta_s_min_theory_deg", None, rule, sf_range=ALWAYS,
+            note="no run's manifest gives the gripper's spine angle α and friction coefficient μ_s")
+        return
+    value = model.theta_s_min_theory_deg
+    emp = th.get("theta_s_min_deg")
+    note = (f"empirical θ_s,min {emp.value:g}° is {emp.value - value:+.1f}° from theory"
+            if emp is not None and emp.value is not None else None)
+    th["theta_s_min_theory_deg"] = Threshold(
+        "theta_s_min_theory_deg", value, rule,
+        inputs={"gripper": model.name, "spine_angle_deg": model.spine_angle_deg,
+                "friction_coefficient": model.friction_coefficient, "run": str(where)},
+        sf_range=ALWAYS, note=note)
+
+
+def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages: list[str]) -> None:
+    rule_gr = ("GR_min, f_u,min = the tightest rule 'GR ≥ g and f_u ≥ u' that accepts every finger set with mean "
+               "F_p ≥ F* and rejects every other (Table II, GR = n_f / n_t, f_u = n_u)")
+    parts = []
+    for r, d in src:
+        n_t = _gripper(r).get("finger_count")
+        if not isinstance(n_t, int) or n_t < 1:
+            messages.append(f"{r.path}: manifest has no gripper finger_count; GR assumes n_t = {N_T_DEFAULT}")
+            n_t = N_T_DEFAULT
+        parts.append(d.assign(n_t=n_t))
+    df = _concat(parts)
+    if df.empty:
+        for name in ("GR_min", "f_u_min"):
+            th[name] = Threshold(name, None, rule_gr, published=PUBLISHED[name],
+                                 note="no Table II data (pull runs with several finger sets)")
+        return
+    df = _drop_incomplete(df, ["fingers", "n_f", "n_u", "peak_force_N"], "Table II", messages)
+    extra = _varying(df, ["surface", "surface_incline_deg", "pull_angle_deg"])
+    sets = T.table_ii_sets(df, extra)
+    for f in sets.loc[(sets["n_f_varies"] > 1) | (sets["n_t_varies"] > 1), "fingers"]:
+        messages.append(f"finger set {f}: runs disagree on n_f or n_t; the first is used")
+    frame = T.table_ii_frame(sets, extra, target)
+    notes = ["GR = n_f / n_t is the share of fingers fitted (Table II); in perception GR is the share of fingers "
+             "whose contact meets θ_s,min (DESIGN §5)"]
+    if extra:
+        notes.append(f"the runs differ in {', '.join(extra)}: one row per combination, and the rule is derived over "
+                     f"all of them")
+    gr, fu, mean = (sets[c].to_numpy(float) for c in ("GR", "n_u", "mean_N"))
+    rule = TH.gr_fu_rule(gr, fu, mean, target)
+    note = None
+    if rule.gr_min is None:
+        note = f"no finger set reaches F* = {target:.2f} N"
+    elif not rule.separates:
+        note = (f"no rule separates the sets: the rule with fewest errors ({rule.false_accepts} set(s) accepted "
+                f"below F*, {rule.false_rejects} rejected at or above it)")
+    elif rule.n_holding == rule.n_sets:
+        note = "every finger set reaches F*: the rule is only bounded by the weakest set"
+    set_list = [{"fingers": str(s.fingers), "GR": float(s.GR), "f_u": float(s.n_u), "mean_N": float(s.mean_N),
+                 "holds": bool(s.mean_N >= target - TH.EPS)} for s in sets.itertuples()]
+    common = {"target_force_N": target, "false_accepts": rule.false_accepts, "false_rejects": rule.false_rejects,
+              "separates": rule.separates, "sets": set_list}
+
+    def at(f: float, which: str):
+        r = TH.gr_fu_rule(gr, fu, mean, f)
+        return (r.gr_min if which == "GR" else r.f_u_min), r.separates
+
+    for name, value, which in (("GR_min", rule.gr_min, "GR"), ("f_u_min", rule.f_u_min, "f_u")):
+        th[name] = Threshold(name, value, rule_gr, inputs=common, note=note, published=PUBLISHED[name],
+                             sf_range=TH.sf_range(mean, lambda f, w=which: at(f, w), target, fpmin))
+    for r, _ in src:
+        text = (_printed(r, "table_ii") or {}).get("text", {})
+        claim = text.get("fewest_fingers_F_p_N")
+        if claim is not None and len(sets):
+            few = sets.loc[sets["n_f"] == sets["n_f"].min()]
+            got = ", ".join(f"{f} {m:.2f} N" for f, m in zip(few["fingers"], few["mean_N"], strict=True))
+            if (few["mean_N"] - float(claim)).abs().min() > T.PRINT_TOL:
+                notes.append(f"{'paper' if r.source == 'published' else r.path}: the text says F_p drops to "
+                             f"{float(claim):g} N with the fewest fingers, but the table gives {got}")
+    if rule.gr_min is not None:
+        notes.append(f"rule: GR ≥ {rule.gr_min:g} and f_u ≥ {rule.f_u_min:g}" + ("" if rule.separates else
+                                                                                 " (" + note + ")"))
+    tables["table_ii"] = TableResult("table_ii", "Pull-off force F_p per finger combination (Table II)", frame, notes,
+                                     sorted({r.path for r, _ in src}))
+
+
+def _printed(run: RunData, key: str):
+    p = run.manifest.get("printed")
+    return p.get(key) if isinstance(p, dict) else None
+
+
+def _table_iii(src, tables: dict, messages: list[str]) -> None:
+    df = _concat([d for _, d in src])
+    if df.empty:
+        return
+    df = _drop_incomplete(df, ["handhold", "gt_x_mm", "gt_y_mm", "gt_z_mm"], "Table III", messages)
+    pos = T.table_iii_positions(df)
+    frame, summary = T.table_iii_frame(pos)
+    notes = ["Range error = |‖calculated‖ − ‖ground truth‖| (the paper's error, a difference of ranges from the "
+             "world origin); 3-D error = ‖calculated − ground truth‖"]
+    for h in pos.loc[pos["n"] < pos["n_trials"], "handhold"]:
+        r = pos[pos["handhold"] == h].iloc[0]
+        notes.append(f"handhold {h:g} found in {int(r.n)} of {int(r.n_trials)} trial(s)")
+    for h in pos.loc[pos["gt_varies"].astype(bool), "handhold"]:
+        notes.append(f"handhold {h:g}: the runs give different ground truths; their mean is used")
+    for r, d in src:
+        printed = _printed(r, "table_iii")
+        if printed:
+            notes += T.table_iii_printed_notes(T.table_iii_positions(d), printed, "paper" if r.source == "published"
+                                               else str(r.path))
+    tables["table_iii"] = TableResult("table_iii", "Handhold positions: calculated vs ground truth (Table III)",
+                                      frame, notes, sorted({r.path for r, _ in src}), summary=summary)
+
+
+def _table_iv(src, tables: dict, messages: list[str]) -> None:
+    df = _concat([d for _, d in src])
+    if df.empty:
+        return
+    df = _drop_incomplete(df, ["plane", "side"], "Table IV", messages)
+    df = df.assign(side=df["side"].astype(str).str.strip().str.upper())
+    odd = sorted(set(df["side"]) - {"L", "R"})
+    if odd:
+        raise InputError(f"{src[0][0].path}: side {odd[0]!r} in Table IV data; expected L or R")
+    contacts = T.table_iv_contacts(df)
+    frame, summary = T.table_iv_frame(contacts)
+    notes = ["Pos. error = |‖(u, v)‖ − ‖CAD (u, v)‖| (the paper's, a difference of distances from O); "
+             "2-D error = ‖(u, v) − CAD (u, v)‖; slope error = |θ_s − true θ_s|"]
+    missing = contacts[contacts["u_mm"].isna()]
+    for r in missing.itertuples():
+        notes.append(f"plane {r.plane:g} {r.side}: no contact found")
+    for r, d in src:
+        printed = _printed(r, "table_iv")
+        if printed:
+            c = T.table_iv_contacts(d.assign(side=d["side"].astype(str).str.strip().str.upper()))
+            _, s = T.table_iv_frame(c)
+            notes += T.table_iv_printed_notes(c, s, printed, "paper" if r.source == "published" else str(r.path))
+    tables["table_iv"] = TableResult("table_iv", "Contact positions and slopes per section plane (Table IV)", frame,
+                                     notes, sorted({r.path for r, _ in src}), summary=summary)
+
+
+def _samples(src, target: float, th: dict, tables: dict, messages: list[str]) -> None:
+    df = _concat([d for _, d in src])
+    if df.empty:
+        return
+    df = _drop_incomplete(df, ["sample"], "the sample evaluation", messages)
+    gr, fu = th.get("GR_min"), th.get("f_u_min")
+    frame = T.samples_frame(df, target, gr.value if gr else None, fu.value if fu else None)
+    notes = [f"Agrees: the verdict is 'suitable' exactly when the mean F_p reaches F* = {target:.2f} N",
+             "GR here is the share of fingers whose contact meets θ_s,min (perception), not Table II's share of "
+             "fingers fitted"]
+    if "Agrees" in frame and not frame["Agrees"].all():
+        notes.append("verdict and force disagree for " + ", ".join(frame.loc[~frame["Agrees"], "Sample"].astype(str)))
+    tables["samples"] = TableResult("samples", "Sample evaluation: predicted suitability vs pull-off force "
+                                    "(paper 000, Sec. V-D)", frame, notes, sorted({r.path for r, _ in src}),
+                                    summary={"agree": int(frame["Agrees"].sum()) if "Agrees" in frame else 0,
+                                             "samples": len(frame)})
+
+
+def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
+    df = _concat([d for _, d in src])
+    specs = (
+        ("W_th_grasp", "grasp_fail", "W_max", "grasp_success", "W_min",
+         "W_th^grasp lies between the highest W of failed grasps and the lowest W of successful ones "
+         "(successful grasp: W > W_th; paper 001 eq. 3)"),
+        ("W_th_release", "release_success", "W_max", "release_fail", "W_min",
+         "W_th^release lies between the highest W of successful releases and the lowest W of failed ones "
+         "(successful release: W < W_th; paper 001 eq. 4)"),
+    )
+    if not df.empty:
+        df = _drop_incomplete(df, ["case"], "the grip-state table", messages)
+        unknown = sorted(set(df["case"]) - set(T.CASES))
+        if unknown:
+            messages.append(f"grip-state cases {', '.join(map(repr, unknown))} are not one of {', '.join(T.CASES)}; "
+                            f"they take no part in W_th")
+    for name, low_case, low_col, high_case, high_col, rule in specs:
+        if df.empty:
+            th[name] = Threshold(name, None, rule, sf_range=ALWAYS, note="no grip-state data")
+            continue
+        below = df.loc[df["case"] == low_case, low_col]
+        above = df.loc[df["case"] == high_case, high_col]
+        gap = TH.w_gap(below, above)
+        missing = [f"{c} ({col})" for c, col, s in ((low_case, low_col, below), (high_case, high_col, above))
+                   if pd.to_numeric(s, errors="coerce").dropna().empty]
+        note = None
+        if missing:
+            note = "no data for " + " and ".join(missing)
+        elif gap.overlap:
+            note = (f"overlap: {low_case} reaches W = {gap.low:.3f} but {high_case} goes down to W = {gap.high:.3f}; "
+                    f"no threshold separates them")
+        interval = (gap.low, gap.high) if gap.low is not None and gap.high is not None else None
+        th[name] = Threshold(name, gap.value, rule,
+                             inputs={f"{low_case}_{low_col}": gap.low, f"{high_case}_{high_col}": gap.high,
+                                     "n_" + low_case: int(below.size), "n_" + high_case: int(above.size)},
+                             interval=interval, margin=gap.margin, overlap=gap.overlap, note=note, sf_range=ALWAYS)
+    if df.empty:
+        return
+    frame = T.grip_state_frame(df, {k: th[k].value for k in ("W_th_grasp", "W_th_release")})
+    notes = ["W near 1: the commanded and observed limb velocities disagree, i.e. the gripper holds the limb "
+             "(the thresholds of paper 001 mean this, whatever its text says; DESIGN §5)"]
+    for name, label in (("W_th_grasp", "W_th^grasp"), ("W_th_release", "W_th^release")):
+        t = th[name]
+        if t.value is not None:
+            notes.append(f"{label} = {t.value:.3f} (midpoint of ({t.interval[0]:.3f}, {t.interval[1]:.3f}), "
+                         f"margin ±{t.margin:.3f})")
+        else:
+            notes.append(f"{label}: {t.note}")
+    if any(r.source == "published" for r, _ in src):
+        notes.append("published: only the decisive extreme of each case (W_min of successful grasps and failed "
+                     "releases, W_max of the others); the other column is empty")
+    tables["grip_state"] = TableResult("grip_state", "Grip state: W_n extremes per case (paper 001, Sec. 4.4)",
+                                       frame, notes, sorted({r.path for r, _ in src}))
+
+
+# labrun derive --json -----------------------------------------------------------------------------
+
+def _num(x: float | None, integral: bool = False) -> float | int | None:
+    if x is None or not math.isfinite(x):
+        return None
+    return int(round(x)) if integral and float(x).is_integer() else round(float(x), 6)
+
+
+def derive_json(result: AnalysisResult) -> dict:
+    """DESIGN.md §4.5: the re-derived thresholds, null where the data is absent."""
+    t = result.thresholds
+
+    def val(name: str, integral: bool = False):
+        return _num(t[name].value, integral) if name in t else None
+
+    def interval(name: str):
+        if name not in t or t[name].interval is None:
+            return None
+        return [_num(t[name].interval[0]), _num(t[name].interval[1])]
+
+    target = t.get("target_force_N")
+    out = {
+        "F_p_min_N": val("F_p_min_N"), "target_force_N": val("target_force_N"),
+        "safety_factor": _num(target.inputs.get("safety_factor")) if target else None,
+        "theta_s_min_deg": val("theta_s_min_deg"), "theta_s_min_theory_deg": val("theta_s_min_theory_deg"),
+        "GR_min": val("GR_min"), "f_u_min": val("f_u_min", integral=True),
+        "W_th_grasp": val("W_th_grasp"), "W_th_grasp_interval": interval("W_th_grasp"),
+        "W_th_release": val("W_th_release"), "W_th_release_interval": interval("W_th_release"),
+    }
+    return out

@@ -1,0 +1,71 @@
+"""What the analysis hands to the reporter: tables, thresholds with their rules, and the runs behind them.
+
+The reporter renders these and nothing else, so every number in a report is computed here from run
+folders (measured, simulated or the papers' published values).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+
+@dataclass
+class RunData:
+    """One run folder as read from disk (suregrip.store.reading.load_runs)."""
+
+    path: Path
+    manifest: dict
+    trials: pd.DataFrame
+    procedure: str               # pull | detect | slope | evaluate | grip_state
+    protocol: str                # protocol name (pull_cone, finger_combinations, ...)
+    simulated: bool
+    source: str                  # measured | published
+    n_failed: int = 0            # trials with status failed/aborted, left out of every table
+    samples_dir: Path | None = None
+    messages: list[str] = field(default_factory=list)   # problems found while reading (no trials.csv, ...)
+
+
+@dataclass
+class Threshold:
+    """A re-derived threshold and how it was obtained, for the report to print beside the value."""
+
+    name: str                    # key of DESIGN.md §4.5, e.g. "theta_s_min_deg"
+    value: float | None          # None: the data it needs is absent
+    rule: str                    # the rule in words, e.g. "smallest inclination whose weakest pull angle ..."
+    inputs: dict = field(default_factory=dict)
+    interval: tuple[float, float] | None = None   # for W_th: the gap it lies in
+    margin: float | None = None
+    note: str | None = None      # e.g. "no rule separates the sets; the rule with fewest errors"
+    overlap: bool = False
+    sf_range: tuple[float, float] | None = None   # safety factors that leave the value unchanged
+    published: float | None = None                # the paper's value, for comparison
+
+
+@dataclass
+class TableResult:
+    key: str                     # table_i, table_ii, table_iii, table_iv, samples, grip_state
+    title: str
+    frame: pd.DataFrame          # the table as it should be printed (columns named for people, units in names)
+    notes: list[str] = field(default_factory=list)   # e.g. where the paper's printed columns disagree
+    runs: list[Path] = field(default_factory=list)   # run folders it came from
+    summary: dict[str, float] = field(default_factory=dict)  # e.g. mean and max errors, for the text around it
+    wide: pd.DataFrame | None = None  # the paper's layout where it differs from `frame` (Table I: θ_s × θ_p)
+
+
+@dataclass
+class AnalysisResult:
+    runs: list[RunData]
+    tables: dict[str, TableResult]
+    thresholds: dict[str, Threshold]
+    messages: list[str] = field(default_factory=list)  # data problems (failed trials left out, ...)
+
+    @property
+    def simulated(self) -> bool:
+        return any(r.simulated for r in self.runs)
+
+    @property
+    def published(self) -> bool:
+        return any(r.source == "published" for r in self.runs)

@@ -1,0 +1,42 @@
+"""Write a report folder: report.html, report.pdf and tables/*.tex from one AnalysisResult."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from suregrip.analysis.model import AnalysisResult
+from suregrip.errors import InputError
+
+FORMATS = frozenset({"html", "pdf", "tex"})
+
+
+def write_report(result: AnalysisResult, out_dir: Path, formats: set[str] | frozenset[str] = FORMATS,
+                 compare: AnalysisResult | None = None) -> dict[str, Path | list[Path]]:
+    """Write the requested formats into out_dir (created); returns {"html": path, "pdf": path, "tex": [paths]}."""
+    wanted = {f.strip().lower() for f in formats if f.strip()}
+    unknown = wanted - FORMATS
+    if unknown:
+        raise InputError(f"report format(s) {', '.join(sorted(unknown))} unknown; "
+                         f"choose from {', '.join(sorted(FORMATS))} (e.g. --format html,pdf,tex)")
+    if not wanted:
+        raise InputError("no report format given; choose from html, pdf, tex")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path | list[Path]] = {}
+    if wanted & {"html", "pdf"}:
+        from suregrip.report.html import render_html
+
+        html = render_html(result, compare)
+        if "html" in wanted:
+            p = out / "report.html"
+            p.write_text(html, encoding="utf-8")
+            written["html"] = p
+        if "pdf" in wanted:
+            from suregrip.report.pdf import write_pdf
+
+            written["pdf"] = write_pdf(html, out / "report.pdf")
+    if "tex" in wanted:
+        from suregrip.report.tex import write_tex_tables
+
+        written["tex"] = write_tex_tables(result, out / "tables")
+    return written
