@@ -15,10 +15,10 @@ import pandas as pd
 import pytest
 
 from suregrip.analysis import thresholds as TH
-from suregrip.analysis.analyse import DERIVE_KEYS, REQUIRED, analyse, derive_json
+from suregrip.analysis.analyse import DERIVE_KEYS, analyse, derive_json
 from suregrip.analysis.model import RunData
 from suregrip.errors import InputError
-from suregrip.runner.procedures import COLUMNS
+from suregrip.store.columns import COLUMNS
 from suregrip.store.reading import load_runs
 
 REPO = Path(__file__).resolve().parents[1]
@@ -225,10 +225,6 @@ def test_w_overlap(tmp_path: Path):
     d = derive_json(res)
     assert d["W_th_grasp"] is None and d["W_th_grasp_interval"] == [0.93, 0.85]
     assert d["theta_s_min_deg"] is None and d["GR_min"] is None and d["W_th_release_interval"] is None
-
-
-def test_required_columns_match_the_runner():
-    assert REQUIRED == COLUMNS
 
 
 # bad data ---------------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import pytest
 
 from suregrip.protocol.design import expand
 from suregrip.protocol.loading import load_protocol
-from suregrip.runner.procedures import BASE_COLUMNS, COLUMNS
+from suregrip.store.columns import BASE_COLUMNS, COLUMNS
 from tests.conftest import REPO, labrun
 
 PROTOCOLS = sorted((REPO / "protocols").glob("*.yaml"))

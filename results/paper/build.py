@@ -17,7 +17,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 
 from suregrip.protocol.fingers import format_fingers  # noqa: E402
-from suregrip.runner.procedures import BASE_COLUMNS, COLUMNS  # noqa: E402
+from suregrip.store.columns import BASE_COLUMNS, COLUMNS  # noqa: E402
 from suregrip.store.run_folder import RunFolder  # noqa: E402
 
 SUREGRIP = ("P. Panorel, K. C. Goh, K. Nagaoka: SureGrip: Perceptual Grasping of Natural Handholds for "

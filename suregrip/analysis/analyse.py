@@ -18,15 +18,9 @@ from suregrip.analysis import thresholds as TH
 from suregrip.analysis.model import AnalysisResult, RunData, TableResult, Threshold
 from suregrip.errors import InputError
 from suregrip.gripper.model import GripperModel
+from suregrip.store.columns import COLUMNS
 
-#: DESIGN.md §4.4: the columns each procedure writes besides trial, rep, status, error
-REQUIRED = {
-    "pull": ["surface", "surface_incline_deg", "pull_angle_deg", "fingers", "n_f", "n_u", "peak_force_N"],
-    "detect": ["handhold", "x_mm", "y_mm", "z_mm", "gt_x_mm", "gt_y_mm", "gt_z_mm"],
-    "slope": ["plane", "side", "u_mm", "v_mm", "slope_deg", "cad_u_mm", "cad_v_mm", "true_slope_deg"],
-    "evaluate": ["sample", "GR", "f_u", "suitable", "peak_force_N"],
-    "grip_state": ["case", "gripper", "W_min", "W_max"],
-}
+REQUIRED = COLUMNS   # DESIGN.md §4.4, shared with the runner that writes them
 BASE = ["trial", "status"]
 TEXT = {"surface", "fingers", "side", "sample", "case", "gripper", "suitable"}
 STATUSES = ("ok", "failed", "aborted")

@@ -20,15 +20,6 @@ from suregrip.gripstate.evaluation import r_n, velocity_from_positions, w_n
 from suregrip.protocol.fingers import format_fingers, parse_fingers
 from suregrip.sim.scene import TruncatedCone
 
-COLUMNS = {
-    "pull": ["surface", "surface_incline_deg", "pull_angle_deg", "fingers", "n_f", "n_u", "peak_force_N"],
-    "detect": ["handhold", "x_mm", "y_mm", "z_mm", "gt_x_mm", "gt_y_mm", "gt_z_mm"],
-    "slope": ["plane", "side", "u_mm", "v_mm", "slope_deg", "cad_u_mm", "cad_v_mm", "true_slope_deg"],
-    "evaluate": ["sample", "GR", "f_u", "suitable", "peak_force_N"],
-    "grip_state": ["case", "gripper", "W_min", "W_max"],
-}
-BASE_COLUMNS = ["trial", "rep", "status", "error"]
-
 
 class TrialFailed(Exception):
     """The trial ran but its result cannot be used (e.g. the gripper never held)."""

@@ -19,7 +19,8 @@ from suregrip.errors import InputError, SureGripError
 from suregrip.protocol.design import Trial, expand
 from suregrip.runner import provenance
 from suregrip.runner.bench import build_bench
-from suregrip.runner.procedures import BASE_COLUMNS, COLUMNS, PROCEDURES, Context, TrialFailed
+from suregrip.runner.procedures import PROCEDURES, Context, TrialFailed
+from suregrip.store.columns import BASE_COLUMNS, COLUMNS
 from suregrip.store.run_folder import RunFolder
 
 
