@@ -3,6 +3,7 @@ layout (.bag), read back through pyrealsense2's own playback. No mocks of pyreal
 
 from __future__ import annotations
 
+import subprocess
 import sys
 
 import numpy as np
@@ -140,36 +141,48 @@ def test_a_folder_is_not_a_recording(tmp_path):
         read_recording(folder)
 
 
-def test_recording_without_depth_stream(tmp_path):
-    """A colour-only recording, made by pyrealsense2's own software device and recorder."""
+def record_with_pyrealsense2(path, stream: str, n_frames: int):
+    """A small recording made directly with pyrealsense2's software device and recorder."""
     import pyrealsense2 as rs
 
-    path = tmp_path / "color_only.db3"
     device = rs.software_device()
-    sensor = device.add_sensor("RGB Camera")
+    sensor = device.add_sensor("RGB Camera" if stream == "color" else "Stereo Module")
     ri = rs.intrinsics()
     ri.width, ri.height, ri.fx, ri.fy, ri.ppx, ri.ppy = 64, 48, 50.0, 50.0, 32.0, 24.0
     ri.model, ri.coeffs = rs.distortion.brown_conrady, [0.0] * 5
     vs = rs.video_stream()
-    vs.type, vs.index, vs.uid = rs.stream.color, 0, 0
-    vs.width, vs.height, vs.fps, vs.bpp, vs.fmt, vs.intrinsics = 64, 48, 30, 3, rs.format.rgb8, ri
+    vs.index, vs.uid, vs.width, vs.height, vs.fps, vs.intrinsics = 0, 0, 64, 48, 30, ri
+    if stream == "color":
+        vs.type, vs.bpp, vs.fmt, shape, dtype = rs.stream.color, 3, rs.format.rgb8, (48, 64, 3), np.uint8
+    else:
+        vs.type, vs.bpp, vs.fmt, shape, dtype = rs.stream.depth, 2, rs.format.z16, (48, 64), np.uint16
     profile = sensor.add_video_stream(vs)
     recorder = rs.recorder(str(path), device, False)
     sensor.open(profile)
     sensor.start(lambda _f: None)
-    for i in range(2):
+    for i in range(n_frames):
         f = rs.software_video_frame()
-        f.pixels = np.full((48, 64, 3), 10 * i, np.uint8)
-        f.bpp, f.stride, f.timestamp, f.frame_number = 3, 64 * 3, i * 33.3, i
+        f.pixels = np.full(shape, 10 * i, dtype)
+        f.bpp, f.stride, f.timestamp, f.frame_number = vs.bpp, 64 * vs.bpp, i * 33.3, i
         f.domain, f.profile = rs.timestamp_domain.hardware_clock, profile.as_video_stream_profile()
         sensor.on_video_frame(f)
     sensor.stop()
     sensor.close()
     del recorder  # flushes and closes the database
+    return path
 
+
+def test_recording_without_depth_stream(tmp_path):
+    path = record_with_pyrealsense2(tmp_path / "color_only.db3", "color", 2)
     with pytest.raises(InputError, match="no depth stream") as err:
         read_recording(path)
     assert "color" in str(err.value)
+
+
+def test_recording_without_frames(tmp_path):
+    path = record_with_pyrealsense2(tmp_path / "no_frames.db3", "depth", 0)
+    with pytest.raises(InputError, match="no frames were recorded"):
+        read_recording(path)
 
 
 def test_pyrealsense2_missing_gives_install_advice(monkeypatch, recording):
@@ -220,3 +233,21 @@ def test_many_closely_recorded_frames_are_all_played(tmp_path):
     assert count_depth_frames(path) == 300
     assert int(read_recording(path, 0)[0][0, 0]) == 0
     assert int(read_recording(path, 299)[0][0, 0]) == 299
+
+
+def test_stopping_mid_file_again_and_again_does_not_crash(tmp_path):
+    """pyrealsense2 2.59 can crash the process (SIGSEGV, "pure virtual method called") when a playback
+    device is freed while its thread still winds down after pipeline.stop(). Without the drain in
+    read_recording, 300 reads of frame 0 killed 11 processes of 12 (1 of 10 at 150 reads once the
+    context was shared). A child process runs them, so that a crash fails this test, not the session."""
+    path = write_recording(tmp_path / "stop.db3", FRAMES, INTR, compress=False)
+    script = (
+        "import sys\n"
+        "from suregrip.devices.realsense_recording import read_recording\n"
+        "for _ in range(300):\n"
+        "    read_recording(sys.argv[1], 0)\n"
+        "print('ok')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", (done.returncode, done.stderr[-2000:])

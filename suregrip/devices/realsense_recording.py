@@ -21,7 +21,7 @@ RECORDING_SUFFIXES = (".db3", ".bag")
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _ROS1_MAGIC = b"#ROSBAG V2.0"
 #: how long one wait for the next frameset lasts; end of file is told by the playback status, not this
-_POLL_MS = 200
+_POLL_MS = 50
 #: a playback that neither delivers a frame nor stops for this long is stuck, not slow
 _STALL_S = 10.0
 
@@ -71,6 +71,22 @@ def _unreadable(path: Path, exc: BaseException) -> InputError:
     )
 
 
+_CONTEXT = None
+
+
+def _context(rs: ModuleType):
+    """One librealsense context for the process.
+
+    A pipeline made without one creates and destroys its own context, and the teardown of the last
+    context costs ~100 ms per read (device watcher, usage-statistics file in ~/.rum); kept alive,
+    a read of a small file takes a few milliseconds.
+    """
+    global _CONTEXT
+    if _CONTEXT is None:
+        _CONTEXT = rs.context()
+    return _CONTEXT
+
+
 def _start_playback(rs: ModuleType, path: Path, depth_only: bool):
     """Start a pipeline on the file with playback already non-real-time.
 
@@ -78,7 +94,7 @@ def _start_playback(rs: ModuleType, path: Path, depth_only: bool):
     recorded close together are dropped before the flag takes effect. Resolving the config first
     gives the very device `start` then uses, so the flag is set before the first frame is played.
     """
-    pipe = rs.pipeline()
+    pipe = rs.pipeline(_context(rs))
     cfg = rs.config()
     cfg.enable_device_from_file(str(path), repeat_playback=False)
     if depth_only:
@@ -90,6 +106,25 @@ def _start_playback(rs: ModuleType, path: Path, depth_only: bool):
     return pipe, profile, profile.get_device().as_playback()
 
 
+def _stop(rs: ModuleType, pipe, playback) -> None:
+    """Stop the pipeline and let the player's thread go idle before the device can be freed.
+
+    pipeline.stop() returns while the playback thread is still winding down. If the last Python
+    reference to the device goes at that moment, librealsense 2.59 destroys the device under that
+    thread and the process dies (SIGSEGV or "pure virtual method called"): 300 reads of frame 0 of a
+    3-frame file, each stopping mid-file, killed 11 processes of 12. Waiting for the stopped status,
+    then pause() (which queues a task on that thread and waits for it) drains the thread first.
+    """
+    pipe.stop()
+    deadline = time.monotonic() + 2.0
+    while playback.current_status() != rs.playback_status.stopped and time.monotonic() < deadline:
+        time.sleep(0.001)
+    try:
+        playback.pause()
+    except RuntimeError:
+        pass
+
+
 def _open_depth(rs: ModuleType, path: Path):
     """Start depth playback, or explain why the file cannot give depth."""
     try:
@@ -97,20 +132,20 @@ def _open_depth(rs: ModuleType, path: Path):
     except RuntimeError as exc:
         first_error = exc
     # The depth-only request failed: find out whether the file is unreadable or just lacks depth.
+    # Resolving (without starting) lists what the file holds and leaves no playback thread running.
+    cfg = rs.config()
+    cfg.enable_device_from_file(str(path), repeat_playback=False)
     try:
-        pipe, profile, _ = _start_playback(rs, path, depth_only=False)
+        resolved = cfg.resolve(rs.pipeline_wrapper(rs.pipeline(_context(rs))))
+        streams = ", ".join(f"{sp.stream_type().name} {sp.format().name}" for sp in resolved.get_streams())
     except RuntimeError as exc:
-        if "No streams are selected" in str(exc):
-            raise InputError(
-                f"{path}: the recording holds no streams (no frames were recorded); record depth again"
-            ) from None
-        raise _unreadable(path, exc) from None
-    try:
-        streams = ", ".join(
-            f"{sp.stream_type().name} {sp.format().name}" for sp in profile.get_streams()
-        ) or "none"
-    finally:
-        pipe.stop()
+        if "No streams are selected" not in str(exc):
+            raise _unreadable(path, exc) from None
+        streams = ""
+    if not streams:
+        raise InputError(
+            f"{path}: the recording holds no streams (no frames were recorded); record depth again"
+        )
     raise InputError(
         f"{path}: the recording has no depth stream (it holds: {streams}); record with depth enabled"
     ) from first_error
@@ -137,14 +172,19 @@ def _f32(value: float) -> float:
     return float(np.format_float_positional(np.float32(value), unique=True, trim="0"))
 
 
-def _depth_frames(rs: ModuleType, path: Path, pipe, playback):
-    """Yield the depth frames in playback order until the player reports the end of the file."""
+def _play(rs: ModuleType, path: Path, pipe, profile, playback, frame_index: int | None):
+    """Play the depth frames in order; return (frames seen, image, intrinsics) of frame_index.
+
+    Frame objects are dropped as soon as they are read, so none outlives the pipeline and device.
+    """
+    count = 0
     last_progress = time.monotonic()
     while True:
         ok, frameset = pipe.try_wait_for_frames(_POLL_MS)
         if not ok:
+            del frameset
             if playback.current_status() == rs.playback_status.stopped:
-                return
+                return count, None, None
             if time.monotonic() - last_progress > _STALL_S:
                 raise InputError(
                     f"{path}: playback stalled (no frame for {_STALL_S:.0f} s); the file may be damaged"
@@ -152,8 +192,16 @@ def _depth_frames(rs: ModuleType, path: Path, pipe, playback):
             continue
         last_progress = time.monotonic()
         depth = frameset.get_depth_frame()
-        if depth:
-            yield depth
+        del frameset
+        if not depth:
+            continue
+        if count == frame_index:
+            image = np.array(np.asanyarray(depth.get_data()), dtype=np.uint16, copy=True)
+            intr = _intrinsics(rs, profile, depth)
+            del depth
+            return count, image, intr
+        del depth
+        count += 1
 
 
 def read_recording(path: str | Path, frame_index: int = 0) -> tuple[np.ndarray, Intrinsics]:
@@ -168,20 +216,16 @@ def read_recording(path: str | Path, frame_index: int = 0) -> tuple[np.ndarray, 
     _check_file(path)
     rs = import_pyrealsense2()
     pipe, profile, playback = _open_depth(rs, path)
-    count = 0
     try:
-        try:
-            for depth in _depth_frames(rs, path, pipe, playback):
-                if count == frame_index:
-                    image = np.array(np.asanyarray(depth.get_data()), dtype=np.uint16, copy=True)
-                    if image.ndim != 2:
-                        raise InputError(f"{path}: depth frame {frame_index} is not a 2-D z16 image")
-                    return image, _intrinsics(rs, profile, depth)
-                count += 1
-        except RuntimeError as exc:
-            raise _unreadable(path, exc) from None
+        count, image, intr = _play(rs, path, pipe, profile, playback, int(frame_index))
+    except RuntimeError as exc:
+        raise _unreadable(path, exc) from None
     finally:
-        pipe.stop()
+        _stop(rs, pipe, playback)
+    if image is not None:
+        if image.ndim != 2:
+            raise InputError(f"{path}: depth frame {frame_index} is not a 2-D z16 image")
+        return image, intr
     if count == 0:
         raise InputError(f"{path}: the recording has a depth stream but no depth frames; record again")
     raise InputError(
@@ -195,10 +239,10 @@ def count_depth_frames(path: str | Path) -> int:
     path = Path(path)
     _check_file(path)
     rs = import_pyrealsense2()
-    pipe, _, playback = _open_depth(rs, path)
+    pipe, profile, playback = _open_depth(rs, path)
     try:
-        return sum(1 for _ in _depth_frames(rs, path, pipe, playback))
+        return _play(rs, path, pipe, profile, playback, None)[0]
     except RuntimeError as exc:
         raise _unreadable(path, exc) from None
     finally:
-        pipe.stop()
+        _stop(rs, pipe, playback)
