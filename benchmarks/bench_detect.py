@@ -7,6 +7,10 @@ frame i of the run uses pool[i % K], so the noise changes from frame to frame. T
 part of the pipeline that is OpenCV primitives alone (the mode histogram, one threshold,
 medianBlur 5, a 9x9 closing and findContours) on the same frames: what no amount of numpy tuning
 around it can remove. This prints figures; it asserts nothing.
+
+Rendering first also leaves glibc's allocator "warm" (its trim threshold raised by the large
+arrays freed), as in any long-running process; in a fresh process that only ever runs detect, the
+heap can be trimmed and re-faulted every frame, which the faults column would show.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
+import resource  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
@@ -48,7 +53,8 @@ def opencv_floor(raw: np.ndarray, margin_mm: float = 4.0, median_ksize: int = 5,
     return len(contours)
 
 
-def time_ms(fn: Callable[[np.ndarray], object], pool: list[np.ndarray], frames: int, warmup: int = 20) -> list[float]:
+def time_ms(fn: Callable[[np.ndarray], object], pool: list[np.ndarray], frames: int,
+            warmup: int = 20) -> list[float]:
     """Per-call wall time in ms, cycling through the pool so consecutive frames differ."""
     for i in range(warmup):
         fn(pool[i % len(pool)])
@@ -74,7 +80,9 @@ def bench_scene(name: str, rs: RenderedScene, frames: int, pool_size: int) -> di
     def run(frame: np.ndarray) -> object:
         return detect(frame, rs.intr, gripper, params, thresholds, rs.pose)
 
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     t_detect = time_ms(run, pool, frames)
+    faults = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults) / (frames + 20)
     t_floor = time_ms(opencv_floor, pool, frames)
     med = statistics.median(t_detect)
     return {
@@ -82,7 +90,7 @@ def bench_scene(name: str, rs: RenderedScene, frames: int, pool_size: int) -> di
         "holds": "/".join(str(h) for h in holds),
         "median_ms": med, "p95_ms": p95(t_detect),
         "floor_median_ms": statistics.median(t_floor), "floor_p95_ms": p95(t_floor),
-        "fps": 1e3 / med, "x_camera": 1e3 / med / CAMERA_FPS,
+        "fps": 1e3 / med, "x_camera": 1e3 / med / CAMERA_FPS, "faults": faults,
     }
 
 
@@ -98,19 +106,22 @@ def main() -> None:
         os.sched_setaffinity(0, {core})
         pinned = f", pinned to CPU {core}"
 
-    scenes = [("fig7 (4 holds) + D435i", fig7_scene()), ("ClimbLab testfield + D435i", climblab_scene("testfield"))]
+    scenes = [("fig7 (4 holds) + D435i", fig7_scene()),
+              ("ClimbLab testfield + D435i", climblab_scene("testfield"))]
     rows = [bench_scene(name, rs, args.frames, args.pool) for name, rs in scenes]
 
     print(f"detect + evaluate, {args.frames} frames per scene from {args.pool} noisy frames, "
           f"1 thread (cv2 {cv2.__version__}, numpy {np.__version__}{pinned})")
     head = (f"{'scene':<28} {'image':>7} {'holds':>5} {'median':>8} {'p95':>8} "
-            f"{'floor med':>9} {'floor p95':>9} {'fps':>6} {'x30fps':>6}")
+            f"{'floor med':>9} {'floor p95':>9} {'fps':>6} {'x30fps':>6} {'faults':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['scene']:<28} {r['size']:>7} {r['holds']:>5} {r['median_ms']:>6.2f}ms {r['p95_ms']:>6.2f}ms "
-              f"{r['floor_median_ms']:>7.2f}ms {r['floor_p95_ms']:>7.2f}ms {r['fps']:>6.0f} {r['x_camera']:>5.1f}x")
-    print("floor = mode histogram + threshold + medianBlur 5 + closing 9x9 + findContours (OpenCV alone)")
+        print(f"{r['scene']:<28} {r['size']:>7} {r['holds']:>5} {r['median_ms']:>6.2f}ms "
+              f"{r['p95_ms']:>6.2f}ms {r['floor_median_ms']:>7.2f}ms {r['floor_p95_ms']:>7.2f}ms "
+              f"{r['fps']:>6.0f} {r['x_camera']:>5.1f}x {r['faults']:>6.1f}")
+    print("floor = mode histogram + threshold + medianBlur 5 + closing 9x9 + findContours (OpenCV alone);")
+    print("faults = minor page faults per detect call (memory the allocator handed back and had to re-map)")
 
 
 if __name__ == "__main__":

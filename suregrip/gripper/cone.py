@@ -1,6 +1,6 @@
 """Contacts of the spine tips on a truncated cone in closed form: the CAD values of Table IV.
 
-The cone may be any object with top_radius_mm, height_mm and incline_at(azimuth_deg) (e.g.
+The cone may be any object with base_diameter_mm, height_mm and incline_at(azimuth_deg) (e.g.
 suregrip.sim.scene.TruncatedCone); the gripper is centred on its axis.
 """
 
@@ -49,8 +49,8 @@ def cone_contacts(cone, gripper: GripperModel) -> list[ConeContact | None]:
     out: list[ConeContact | None] = []
     for k, ang in enumerate(gripper.finger_angles_deg):
         inc = float(cone.incline_at(np.array(ang)))
-        rt = cone.top_radius_mm
-        rb = rt + cone.height_mm / np.tan(np.deg2rad(inc))
+        rb = cone.base_diameter_mm / 2
+        rt = rb - cone.height_mm / np.tan(np.deg2rad(inc))
         top_v = o - cone.height_mm
         segs = [
             (np.array([0.0, top_v]), np.array([rt, top_v]), 0.0),

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from suregrip.geometry import CameraPose, Intrinsics, project
-from suregrip.gripper.fit import FingerFit, fit_fingers, fit_fingers_stacked
-from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics
+from suregrip.gripper.fit import FingerFit, fit_fingers, fit_fingers_arrays, split_fits
+from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics, grasp_metrics_stacked
 from suregrip.gripper.model import GripperModel
 from suregrip.perception.handholds import Candidate, DetectParams, FrameGeometry, analyse_frame
 from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
@@ -72,9 +72,14 @@ class Detection:
 def _section_args(geom: FrameGeometry, gripper: GripperModel, params: DetectParams) -> dict:
     """Section sizes for this frame: the band widens to ~2 px and coverage to 1.5 px at range."""
     pixel_mm = geom.wall_depth_mm / geom.intr.fx
-    return {"plane_angles_deg": gripper.plane_angles_deg, "half_length_mm": gripper.reach_mm + params.reach_margin_mm,
-            "band_mm": max(params.band_mm, 2.2 * pixel_mm), "bin_mm": params.bin_mm, "smooth_mm": params.smooth_mm,
-            "cover_mm": 1.5 * pixel_mm}
+    return {
+        "plane_angles_deg": gripper.plane_angles_deg,
+        "half_length_mm": gripper.reach_mm + params.reach_margin_mm,
+        "band_mm": max(params.band_mm, 2.2 * pixel_mm),
+        "bin_mm": params.bin_mm,
+        "smooth_mm": params.smooth_mm,
+        "cover_mm": 1.5 * pixel_mm,
+    }
 
 
 def evaluate_candidate(geom: FrameGeometry, cand: Candidate, gripper: GripperModel, params: DetectParams,
@@ -82,7 +87,7 @@ def evaluate_candidate(geom: FrameGeometry, cand: Candidate, gripper: GripperMod
     """Sections through the candidate's centroid, the gripper fitted to them, and the verdict."""
     profiles = stacked_window_profiles(cand.rays, [cand.window], [cand.centroid_ab_mm],
                                        **_section_args(geom, gripper, params),
-                                       wall_ab_mm=[cand.wall_ab_mm] if cand.wall_ab_mm else None)
+                                       wall_ab_mm=None if cand.wall_ab_mm is None else [cand.wall_ab_mm])
     fit = fit_fingers(profiles, gripper, params.slope_window_mm, params.min_observed_share)
     return profiles, fit, grasp_metrics(fit, gripper, thresholds)
 
@@ -105,19 +110,25 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
         return out
     stacked = stacked_window_profiles(geom.rays, [c.window for c in cands], [c.centroid_ab_mm for c in cands],
                                       **_section_args(geom, gripper, params),
-                                      wall_ab_mm=[c.wall_ab_mm for c in cands] if cands[0].wall_ab_mm else None)
-    fits = fit_fingers_stacked(stacked, len(cands), gripper, params.slope_window_mm, params.min_observed_share)
-    for cand, profiles, fit in zip(cands, split_profiles(stacked, gripper.n_planes), fits, strict=True):
-        if not fit.top_relief_mm >= params.min_height_mm:
-            continue
-        metrics = grasp_metrics(fit, gripper, thresholds)
-        top = fit.top_relief_mm if np.isfinite(fit.top_relief_mm) else 0.0
-        wall_pt = np.array([cand.centroid_ab_mm[0], cand.centroid_ab_mm[1], top])
-        cam = geom.frame.to_camera(wall_pt)
-        world = pose.to_world(cam) if pose is not None else None
+                                      wall_ab_mm=[c.wall_ab_mm for c in cands])
+    n = len(cands)
+    fit_all, top = fit_fingers_arrays(stacked, n, gripper, params.slope_window_mm, params.min_observed_share)
+    metrics = grasp_metrics_stacked(fit_all.contact, fit_all.slope_deg, fit_all.observed, n, gripper,
+                                    thresholds)
+    keep = [i for i in range(n) if top[i] >= params.min_height_mm]     # NaN (nothing seen) is dropped too
+    if not keep:
+        return out
+    fits = split_fits(fit_all, top, gripper.finger_count)
+    profiles = split_profiles(stacked, gripper.n_planes)
+    wall_pts = np.array([[cands[i].centroid_ab_mm[0], cands[i].centroid_ab_mm[1], top[i]] for i in keep])
+    cams = geom.frame.to_camera(wall_pts)
+    pixels = project(cams, intr)
+    worlds = pose.to_world(cams) if pose is not None else None
+    for j, i in enumerate(keep):
         out.handholds.append(Handhold(
-            id=len(out.handholds) + 1, centroid_px=project(cam, intr), centroid_camera_mm=cam,
-            centroid_world_mm=world, centroid_wall_mm=wall_pt, area_px=cand.region.area_px, fit=fit,
-            metrics=metrics, profiles=profiles, contour_px=cand.region.contour,
+            id=j + 1, centroid_px=pixels[j], centroid_camera_mm=cams[j],
+            centroid_world_mm=None if worlds is None else worlds[j], centroid_wall_mm=wall_pts[j],
+            area_px=cands[i].region.area_px, fit=fits[i], metrics=metrics[i], profiles=profiles[i],
+            contour_px=cands[i].region.contour,
         ))
     return out

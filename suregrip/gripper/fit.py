@@ -9,6 +9,7 @@ there are enough of them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -46,6 +47,15 @@ def _outward_index(plane: tuple[int, ...], side: tuple[int, ...], n_planes: int,
 
 
 _BLOCK = 10   # sweep samples per block of the first-contact search
+_SPAN = 3     # blocks evaluated together
+
+
+@lru_cache(maxsize=64)
+def _sides(side: tuple[int, ...], n_holds: int) -> np.ndarray:
+    """finger_side repeated for n_holds stacked holds (read-only, cached)."""
+    out = np.tile(np.asarray(side), n_holds)
+    out.flags.writeable = False
+    return out
 
 
 @dataclass(frozen=True)
@@ -95,9 +105,11 @@ def _sweep(pivot_radius_mm: float, pivot_drop_mm: float, finger_length_mm: float
 
 def _gap(v_surf: np.ndarray, sw: _Sweep, rows: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Tip height above the surface (>= 0: in it) of finger rows at sweep samples j (broadcast)."""
-    vs = v_surf[rows, sw.i0[j]] * sw.rest[j]
-    vs += v_surf[rows, sw.i1[j]] * sw.frac[j]
-    return np.subtract(sw.v_tip[j], vs, out=vs)
+    at = rows * v_surf.shape[1] + sw.i0.take(j)     # flat index of the bin left of the tip
+    flat = v_surf.reshape(-1)
+    vs = flat.take(at) * sw.rest.take(j)
+    vs += flat.take(at + 1) * sw.frac.take(j)
+    return np.subtract(sw.v_tip.take(j), vs, out=vs)
 
 
 def _first_contact(v_surf: np.ndarray, sw: _Sweep) -> tuple[np.ndarray, np.ndarray]:
@@ -115,23 +127,76 @@ def _first_contact(v_surf: np.ndarray, sw: _Sweep) -> tuple[np.ndarray, np.ndarr
     first = np.zeros(n_rows, np.int64)
     contact = np.zeros(n_rows, bool)
     todo = np.flatnonzero(maybe.any(axis=1))
-    offsets = np.arange(_BLOCK)
+    # from each row's first candidate block on, _SPAN blocks at a time: a block in between that the
+    # bound rules out holds no contact anyway, and the contact is nearly always among the first few
+    offsets = np.arange(_SPAN * _BLOCK)
     while todo.size:
         block = np.argmax(maybe[todo], axis=1)
-        j = block[:, None] * _BLOCK + offsets
-        valid = j < n
-        below = (_gap(v_surf, sw, todo[:, None], np.minimum(j, n - 1)) >= 0) & valid
+        j = np.minimum(block[:, None] * _BLOCK + offsets, n - 1)    # past the end: repeat the last sample
+        below = _gap(v_surf, sw, todo[:, None], j) >= 0
         hit = below.any(axis=1)
-        first[todo[hit]] = block[hit] * _BLOCK + np.argmax(below[hit], axis=1)
-        contact[todo[hit]] = True
-        miss = todo[~hit]
-        maybe[miss, block[~hit]] = False
+        found = todo[hit]
+        first[found] = j[hit, np.argmax(below[hit], axis=1)]
+        contact[found] = True
+        if hit.all():
+            break
+        miss, start = todo[~hit], block[~hit]
+        cleared = np.arange(maybe.shape[1]) < (start + _SPAN)[:, None]
+        maybe[miss] &= ~cleared
         todo = miss[maybe[miss].any(axis=1)]
     return first, contact
 
 
+_GEOMETRY: dict[tuple, tuple] = {}
+
+
+def _geometry(gripper: GripperModel, half: int, du: float, n_holds: int,
+              step_deg: float) -> tuple[np.ndarray, _Sweep, np.ndarray]:
+    """(outward index, sweep, finger sides) for a gripper, looked up by identity: frame after frame
+    the same frozen GripperModel comes back, and re-deriving the keys costs more than the lookup."""
+    key = (id(gripper), half, du, n_holds, step_deg)
+    hit = _GEOMETRY.get(key)
+    if hit is not None and hit[0] is gripper:
+        return hit[1]
+    side = tuple(gripper.finger_side.tolist())
+    out_idx = _outward_index(tuple(gripper.finger_plane.tolist()), side, gripper.n_planes, half, n_holds)
+    data = (
+        out_idx,
+        _sweep(gripper.pivot_radius_mm, gripper.pivot_drop_mm, gripper.finger_length_mm, gripper.open_deg,
+               gripper.closed_deg, step_deg, du, half),
+        _sides(side, n_holds),
+    )
+    if len(_GEOMETRY) > 64:
+        _GEOMETRY.clear()
+    _GEOMETRY[key] = (gripper, data)   # the model is kept alive with its entry, so its id stays its own
+    return data
+
+
+KINK_OVERLAP_MM = 1.0       # each half-window reaches this far past the contact
+KINK_RMS_RATIO = 1.5        # the full window is bent when its residual exceeds a half's by this much ...
+KINK_RMS_FLOOR_MM = 0.4     # ... plus this (1 mm depth steps and noise leave ~0.3 mm on a straight flank)
+MIN_FIT_POINTS = 4
+
+
+def _wls(weights: np.ndarray, s: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row-wise weighted least-squares slope dv/ds and residual RMS; NaN where too few points."""
+    wsum = weights.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s_bar = (weights * s).sum(axis=1) / wsum
+        v_bar = (weights * v).sum(axis=1) / wsum
+        ds = s - s_bar[:, None]
+        dv = v - v_bar[:, None]
+        wds = weights * ds
+        slope = (wds * dv).sum(axis=1) / (wds * ds).sum(axis=1)
+        res = dv - slope[:, None] * ds
+        rms = np.sqrt((weights * res * res).sum(axis=1) / wsum)
+    few = np.count_nonzero(weights, axis=1) < MIN_FIT_POINTS
+    return np.where(few, np.nan, slope), np.where(few, np.nan, rms)
+
+
 def fit_fingers(profiles: SectionProfiles, gripper: GripperModel, slope_window_mm: float = 8.0,
                 min_observed_share: float = 0.5, sweep_step_deg: float = 0.1) -> FingerFit:
+    """Contacts, slopes and observed flags of every finger on one handhold's sections."""
     return fit_fingers_stacked(profiles, 1, gripper, slope_window_mm, min_observed_share, sweep_step_deg)[0]
 
 
@@ -143,27 +208,45 @@ def fit_fingers_stacked(profiles: SectionProfiles, n_holds: int, gripper: Grippe
     One pass of array work for all holds of a frame instead of one per hold; every hold's result
     is what fit_fingers gives for it alone.
     """
+    stacked, top = fit_fingers_arrays(profiles, n_holds, gripper, slope_window_mm, min_observed_share,
+                                      sweep_step_deg)
+    return split_fits(stacked, top, gripper.finger_count)
+
+
+def split_fits(stacked: FingerFit, top_relief_mm: np.ndarray, n_fingers: int) -> list[FingerFit]:
+    """Per-hold FingerFit views of a stacked fit (finger_count rows per hold)."""
+    fits = []
+    for i in range(len(top_relief_mm)):
+        f = slice(i * n_fingers, (i + 1) * n_fingers)
+        fits.append(FingerFit(contact=stacked.contact[f], u_mm=stacked.u_mm[f], v_mm=stacked.v_mm[f],
+                              slope_deg=stacked.slope_deg[f], observed=stacked.observed[f],
+                              top_relief_mm=float(top_relief_mm[i])))
+    return fits
+
+
+def fit_fingers_arrays(profiles: SectionProfiles, n_holds: int, gripper: GripperModel,
+                       slope_window_mm: float = 8.0, min_observed_share: float = 0.5,
+                       sweep_step_deg: float = 0.1) -> tuple[FingerFit, np.ndarray]:
+    """fit_fingers_stacked as one FingerFit of n_holds * finger_count rows, and each hold's top relief."""
     half, du = profiles.half, profiles.bin_mm
-    n_planes, n_fingers = gripper.n_planes, gripper.finger_count
-    plane, side = gripper.finger_plane, gripper.finger_side
-    reach_bins = min(half, int(np.ceil(gripper.reach_mm / du)))
+    n_fingers = gripper.finger_count
+    reach_bins = min(half, math.ceil(gripper.reach_mm / du))
     under = profiles.h_smooth_mm[:, half - reach_bins: half + reach_bins + 1].reshape(n_holds, -1)
     top = np.fmax.reduce(under, axis=1)                                          # NaN: nothing seen
     o_height = np.repeat(top + gripper.palm_clearance_mm, n_fingers)           # (H F,)
 
-    out_idx = _outward_index(tuple(plane.tolist()), tuple(side.tolist()), n_planes, half, n_holds)
+    out_idx, sw, sides = _geometry(gripper, half, du, n_holds, sweep_step_deg)
     # the sweep is the bulk of the work: float32 (1e-6 mm) is ample for where a tip meets the surface
-    v_surf = (o_height[:, None] - profiles.h_smooth_mm.ravel()[out_idx]).astype(np.float32)   # (H F, half+1)
-    sw = _sweep(gripper.pivot_radius_mm, gripper.pivot_drop_mm, gripper.finger_length_mm, gripper.open_deg,
-                gripper.closed_deg, sweep_step_deg, du, half)
+    v_surf = (o_height[:, None] - profiles.h_smooth_mm.ravel().take(out_idx)).astype(np.float32)
     first, contact = _first_contact(v_surf, sw)
     rows = np.arange(len(first))
     prev = np.maximum(first - 1, 0)
-    g0, g1 = _gap(v_surf, sw, rows, prev), _gap(v_surf, sw, rows, first)
+    g0, g1 = _gap(v_surf, sw, rows, np.stack([prev, first]))
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where((first > 0) & (g1 > g0), -g0 / (g1 - g0), 1.0)
     phi = sw.phi_deg
-    phi_c = np.deg2rad(phi[prev] + (phi[first] - phi[prev]) * np.clip(t, 0, 1))
+    phi_p = phi.take(prev)
+    phi_c = np.deg2rad(phi_p + (phi.take(first) - phi_p) * np.minimum(np.maximum(t, 0), 1))
     s_c = gripper.pivot_radius_mm + gripper.finger_length_mm * np.cos(phi_c)
     v_c = gripper.pivot_drop_mm + gripper.finger_length_mm * np.sin(phi_c)
 
@@ -174,29 +257,35 @@ def fit_fingers_stacked(profiles: SectionProfiles, n_holds: int, gripper: Grippe
     cols = start[:, None] + np.arange(int(2 * half_window / du) + 3)
     s_band = cols * du
     window = (np.abs(s_band - s_c[:, None]) <= half_window) & (cols >= 0) & (cols <= half)
-    flat = out_idx[rows[:, None], np.clip(cols, 0, half)]
-    covered = profiles.covered.ravel()[flat]
+    # out_idx is linear along each row: its first column plus the row's direction times the column
+    row_start, row_step = out_idx[:, :1], out_idx[:, 1:2] - out_idx[:, :1]
+    flat = row_start + row_step * np.minimum(np.maximum(cols, 0), half)
+    covered_flat = profiles.covered.ravel()
+    covered = covered_flat.take(flat)
     # observed: the camera measured most of the window, and the contact itself
     share = np.count_nonzero(covered & window, axis=1) / np.maximum(np.count_nonzero(window, axis=1), 1)
-    at_contact = profiles.covered.ravel()[out_idx[rows, np.clip(np.rint(s_c / du).astype(np.int64), 0, half)]]
+    at = np.minimum(np.maximum(np.rint(s_c / du).astype(np.int64), 0), half)
+    at_contact = covered_flat.take(row_start[:, 0] + row_step[:, 0] * at)
     observed = contact & at_contact & (share >= min_observed_share)
-    counts = np.where(observed[:, None], profiles.count_observed.ravel()[flat], profiles.count.ravel()[flat])
+    counts = np.where(observed[:, None], profiles.count_observed.ravel().take(flat),
+                      profiles.count.ravel().take(flat))
     weights = counts * window
-    v_pts = np.where(weights > 0, o_height[:, None] - np.nan_to_num(profiles.h_mean_mm.ravel()[flat]), 0.0)
-    wsum = weights.sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s_bar = (weights * s_band).sum(axis=1) / wsum
-        v_bar = (weights * v_pts).sum(axis=1) / wsum
-        ds = s_band - s_bar[:, None]
-        wds = weights * ds
-        slope = (wds * (v_pts - v_bar[:, None])).sum(axis=1) / (wds * ds).sum(axis=1)
+    # weights > 0 only where a bin holds points, so the mean is finite wherever it is used
+    v_pts = np.where(weights > 0, o_height[:, None] - profiles.h_mean_mm.ravel().take(flat), 0.0)
+    # A kink (the top edge of a hold, or where its flank meets the wall) inside the window bends a
+    # straight fit; then the half of the window on the far side of the kink, which still holds the
+    # contact, fits better and is used instead.
+    slope, rms = _wls(weights, s_band, v_pts)
+    lead = s_band <= s_c[:, None] + KINK_OVERLAP_MM
+    trail = s_band >= s_c[:, None] - KINK_OVERLAP_MM
+    slope_in, rms_in = _wls(weights * lead, s_band, v_pts)
+    slope_out, rms_out = _wls(weights * trail, s_band, v_pts)
+    best_half = np.where(np.nan_to_num(rms_in, nan=np.inf) <= np.nan_to_num(rms_out, nan=np.inf), slope_in, slope_out)
+    best_rms = np.fmin(rms_in, rms_out)
+    bent = np.isfinite(best_rms) & (np.nan_to_num(rms, nan=np.inf) > KINK_RMS_RATIO * best_rms + KINK_RMS_FLOOR_MM)
+    slope = np.where(bent, best_half, slope)
     slope_deg = np.rad2deg(np.arctan(slope))
-    u_mm = np.where(contact, np.tile(side, n_holds) * s_c, np.nan)
+    u_mm = np.where(contact, sides * s_c, np.nan)
     v_mm = np.where(contact, v_c, np.nan)
     slope_deg = np.where(contact, slope_deg, np.nan)
-    fits = []
-    for i in range(n_holds):
-        f = slice(i * n_fingers, (i + 1) * n_fingers)
-        fits.append(FingerFit(contact=contact[f], u_mm=u_mm[f], v_mm=v_mm[f], slope_deg=slope_deg[f],
-                              observed=observed[f], top_relief_mm=float(top[i])))
-    return fits
+    return FingerFit(contact, u_mm, v_mm, slope_deg, observed, float("nan")), top

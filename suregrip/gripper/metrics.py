@@ -29,11 +29,18 @@ class GraspMetrics:
 
 
 def grasp_metrics(fit: FingerFit, gripper: GripperModel, thresholds: Thresholds) -> GraspMetrics:
-    steep = np.nan_to_num(fit.slope_deg, nan=-np.inf) >= thresholds.theta_s_min_deg - 1e-9
-    qualifies = fit.contact & steep
+    return grasp_metrics_stacked(fit.contact, fit.slope_deg, fit.observed, 1, gripper, thresholds)[0]
+
+
+def grasp_metrics_stacked(contact: np.ndarray, slope_deg: np.ndarray, observed: np.ndarray, n_holds: int,
+                          gripper: GripperModel, thresholds: Thresholds) -> list[GraspMetrics]:
+    """grasp_metrics of n_holds holds whose per-finger arrays are stacked hold after hold."""
+    steep = slope_deg >= thresholds.theta_s_min_deg - 1e-9      # NaN (no contact) compares False
+    qualifies = contact & steep
     if thresholds.require_observed:
-        qualifies &= fit.observed
-    gr = float(qualifies.sum()) / gripper.finger_count
-    f_u = int((qualifies & gripper.is_upper).sum())
-    suitable = gr >= thresholds.GR_min - 1e-9 and f_u >= thresholds.f_u_min
-    return GraspMetrics(qualifies, gr, f_u, bool(suitable))
+        qualifies &= observed
+    per_hold = qualifies.reshape(n_holds, gripper.finger_count)
+    gr = np.count_nonzero(per_hold, axis=1) / gripper.finger_count
+    f_u = np.count_nonzero(per_hold & gripper.is_upper, axis=1)
+    suitable = (gr >= thresholds.GR_min - 1e-9) & (f_u >= thresholds.f_u_min)
+    return [GraspMetrics(per_hold[i], float(gr[i]), int(f_u[i]), bool(suitable[i])) for i in range(n_holds)]

@@ -1,9 +1,10 @@
 """Depth image -> handhold candidates: wall, mask, regions, filled depth, wall-frame points, centroids.
 
-The frame is converted and hole-filled once; wall-frame coordinates are never materialised for a
-whole window. Every wall coordinate is linear in the camera point, and the camera point is depth
-times a per-pixel ray, so coordinate_i = z * T_i(u, v) - k_i with T_i the sum of a column table and
-a row table (`WallRays`). Each stage evaluates that only on the pixels it needs.
+The frame is converted and hole-filled once (not per window). Every wall coordinate is linear in
+the camera point, and the camera point is depth times a per-pixel ray, so coordinate_i =
+z * T_i(u, v) - k_i with T_i the sum of a column table and a row table, cached per camera and pose
+(`WallRays`). Each stage evaluates only the coordinates it needs: a window's two in-wall ones for
+the centroid and the band test, the relief only at the few points that fall into a section band.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
-from suregrip.perception.fill import fill_holes_inplace
+from suregrip.perception.fill import hole_fill_values
 from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab
 from suregrip.perception.mask import Region, clean_binary_mask, find_regions
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
@@ -52,7 +53,9 @@ class DetectParams:
         if self.wall not in ("mode", "plane"):
             raise InputError(f"detect parameters: wall must be 'mode' or 'plane', not {self.wall!r}")
         if self.centroid not in ("footprint", "mean"):
-            raise InputError(f"detect parameters: centroid must be 'footprint' or 'mean', not {self.centroid!r}")
+            raise InputError(
+                f"detect parameters: centroid must be 'footprint' or 'mean', not {self.centroid!r}"
+            )
 
 
 @dataclass
@@ -66,10 +69,11 @@ class Crop:
 
 
 @lru_cache(maxsize=16)
-def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.ndarray | None, np.ndarray], ...]:
-    """Per wall axis i, (column table (H,) or None, row table (W,)) with T_i[v, u] = col[v] + row[u].
+def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.ndarray | None, ...], ...]:
+    """Per wall axis i, (column table (H,), row table (W,)) with T_i[v, u] = col[v] + row[u].
 
-    float32; None where the column part is zero (the axis does not depend on the image row).
+    float32; a part that is zero everywhere is None (the axis does not depend on the image row,
+    or column), and at least the row table is kept.
     Cached: the intrinsics and the wall axes (fixed by the pose in 'mode') repeat frame after frame.
     """
     m = np.asarray(matrix, dtype=np.float64).reshape(3, 3)
@@ -80,7 +84,8 @@ def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.n
         col = (m[i, 1] * rv).astype(np.float32)
         row = (m[i, 0] * ru + m[i, 2]).astype(np.float32)
         col.flags.writeable = row.flags.writeable = False
-        out.append((col if col.any() else None, row))
+        keep_row = row.any() or not col.any()
+        out.append((col if col.any() else None, row if keep_row else None))
     return tuple(out)
 
 
@@ -95,24 +100,44 @@ class WallRays:
     relief_table: np.float32 | None = None   # T_h when it is the same for every pixel
 
     @classmethod
-    def build(cls, raw: np.ndarray, intr: Intrinsics, frame: WallFrame, wall_depth_mm: float) -> WallRays:
-        z = raw.astype(np.float32)
+    def build(cls, raw: np.ndarray, intr: Intrinsics, frame: WallFrame, wall_depth_mm: float,
+              windows: list[tuple[int, int, int, int]] | None = None) -> WallRays:
+        """Depth in mm, hole-filled, over the windows (x0, y0, x1, y1) or the whole frame if None.
+
+        Outside the windows z_mm is undefined. The fill is the whole frame's either way (see
+        fill.py), so which windows were asked for never changes a value.
+        """
+        height, width = raw.shape
         scale = np.float32(intr.depth_scale_mm)
+        area = 0 if windows is None else sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in windows)
+        complete = windows is None or area >= raw.size // 2    # many windows: the whole frame is cheaper
+        if not complete:
+            z = np.empty(raw.shape, np.float32)
+            holes = []
+            for x0, y0, x1, y1 in windows:
+                part = raw[y0:y1, x0:x1]
+                z[y0:y1, x0:x1] = part
+                r, c = np.divmod(np.flatnonzero(_missing(part)), x1 - x0)
+                holes.append((r + y0) * width + (c + x0))
+            holes = np.concatenate(holes)
+            if len(windows) > 1 and _overlap(windows):
+                holes = np.unique(holes)
+            elif len(windows) > 1:
+                holes.sort()
+        else:
+            z = raw.astype(np.float32)
+            holes = np.flatnonzero(_missing(raw))
         if scale != 1:
             z *= scale
-        if raw.dtype.kind in "iu":
-            holes = np.flatnonzero(raw <= 0)
-        else:
-            holes = np.flatnonzero(~(np.isfinite(z) & (z > 0)))
         if holes.size:
-            fill_holes_inplace(z, holes=holes)
             z_flat = z.reshape(-1)
-            bad = holes[np.isnan(z_flat[holes])]
-            z_flat[bad] = np.float32(wall_depth_mm)
+            values = hole_fill_values(raw.reshape(-1), holes, raw.shape, float(scale), complete=complete)
+            values[np.isnan(values)] = wall_depth_mm
+            z_flat[holes] = values
         m = frame.matrix
-        tables = _ray_tables(intr, tuple(float(x) for x in m.ravel()))
+        tables = _ray_tables(intr, tuple(m.ravel().tolist()))
         col, row = tables[2]
-        const = row[0] if col is None and row.min() == row.max() else None
+        const = row[0] if col is None and row.min() == row.max() else None    # row is kept when col is None
         return cls(raw, z, tables, m @ frame.origin, const)
 
     @property
@@ -125,11 +150,14 @@ class WallRays:
         col, row = self.tables[axis]
         if col is None:
             return row[None, x0:x1]
+        if row is None:
+            return col[y0:y1, None]
         return col[y0:y1, None] + row[None, x0:x1]
 
-    def coordinate(self, axis: int, y0: int, y1: int, x0: int, x1: int, shift_mm: float = 0.0) -> np.ndarray:
-        """Wall coordinate `axis` minus shift_mm over a window, float32 (h, w), freshly allocated."""
-        out = np.multiply(self.z_mm[y0:y1, x0:x1], self.table(axis, y0, y1, x0, x1))
+    def coordinate(self, axis: int, y0: int, y1: int, x0: int, x1: int, shift_mm: float = 0.0,
+                   out: np.ndarray | None = None) -> np.ndarray:
+        """Wall coordinate `axis` minus shift_mm over a window, float32 (h, w) (into out if given)."""
+        out = np.multiply(self.z_mm[y0:y1, x0:x1], self.table(axis, y0, y1, x0, x1), out=out)
         k = self.offsets_mm[axis] + shift_mm
         if k != 0:
             out -= np.float32(k)
@@ -137,15 +165,15 @@ class WallRays:
 
     def sample_flat(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Relief (float32) and measured flag of the pixels with frame-flat indices `flat`."""
-        z = self.z_mm.reshape(-1)[flat]
+        z = self.z_mm.reshape(-1).take(flat)
         if self.relief_table is not None:     # camera square to the wall plane: T_h is one number
             h = z * self.relief_table
         else:
             col, row = self.tables[2]
             r, c = np.divmod(flat, self.z_mm.shape[1])
-            h = z * (row[c] if col is None else col[r] + row[c])
+            h = z * (row[c] if col is None else col[r] if row is None else col[r] + row[c])
         h -= np.float32(self.offsets_mm[2])
-        return h, _measured(self.raw.reshape(-1)[flat])
+        return h, _measured(self.raw.reshape(-1).take(flat))
 
     def crop(self, x0: int, y0: int, x1: int, y1: int) -> Crop:
         pts = np.stack([self.coordinate(i, y0, y1, x0, x1) for i in range(3)], axis=-1)
@@ -157,6 +185,22 @@ def _measured(raw: np.ndarray) -> np.ndarray:
     if raw.dtype.kind in "iu":
         return raw > 0
     return np.isfinite(raw) & (raw > 0)
+
+
+def _missing(raw: np.ndarray) -> np.ndarray:
+    """Holes: the complement of _measured."""
+    if raw.dtype.kind in "iu":
+        return raw <= 0
+    return ~(np.isfinite(raw) & (raw > 0))
+
+
+def _overlap(windows: list[tuple[int, int, int, int]]) -> bool:
+    """Whether any two windows share a pixel."""
+    for i, (ax0, ay0, ax1, ay1) in enumerate(windows):
+        for bx0, by0, bx1, by1 in windows[i + 1 :]:
+            if ax0 < bx1 and bx0 < ax1 and ay0 < by1 and by0 < ay1:
+                return True
+    return False
 
 
 @dataclass
@@ -183,7 +227,7 @@ class FrameGeometry:
     frame: WallFrame
     wall_depth_mm: float
     candidates: list[Candidate] = field(default_factory=list)
-    rays: WallRays | None = None
+    rays: WallRays | None = None     # depth hole-filled over the candidates' windows
 
 
 def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
@@ -226,9 +270,7 @@ def check_depth_frame(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
 
 def _window(g: FrameGeometry, x0: int, y0: int, x1: int, y1: int) -> Crop:
     """Hole-filled, deprojected wall-frame points of one image window."""
-    if g.rays is None:
-        g.rays = WallRays.build(g.raw, g.intr, g.frame, g.wall_depth_mm)
-    return g.rays.crop(x0, y0, x1, y1)
+    return WallRays.build(g.raw, g.intr, g.frame, g.wall_depth_mm, [(x0, y0, x1, y1)]).crop(x0, y0, x1, y1)
 
 
 def _mode_mask(raw: np.ndarray, scale: float, margin_mm: float) -> tuple[float, np.ndarray]:
@@ -275,13 +317,15 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     """Everything about a frame that does not depend on the gripper's fingers."""
     raw = _check_layout(depth_raw, intr)
     scale = intr.depth_scale_mm
-    up_camera = pose.rotation.T @ np.array([0.0, 1.0, 0.0]) if pose is not None else np.array([0.0, -1.0, 0.0])
+    up_camera = np.array([0.0, -1.0, 0.0]) if pose is None else pose.rotation.T @ np.array([0.0, 1.0, 0.0])
     frame = None
     if params.wall == "mode" and raw.dtype == np.uint16:
         # fast path on raw counts: mode, then one threshold for the mask
         d_w, raw_mask = _mode_mask(raw, scale, params.margin_mm)
         plane = WallPlane.square(d_w)
-        frame = WallFrame(np.array([0.0, 0.0, plane.depth_on_axis_mm]), *_square_axes(tuple(up_camera.tolist())))
+        # the axes of a square camera depend on the pose only: derived once, not per frame
+        origin = np.array([0.0, 0.0, plane.depth_on_axis_mm])
+        frame = WallFrame(origin, *_square_axes(tuple(up_camera.tolist())))
     else:
         z, valid = depth_to_mm(raw, intr)
         if params.wall == "mode":
@@ -304,10 +348,10 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     regions = find_regions(mask, params.min_area_px)
     if not regions:
         return g
-    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w))
     reach = reach_mm + params.reach_margin_mm
     footprint = params.centroid == "footprint"
     width, height = intr.width, intr.height
+    kept = []
     for region in regions:
         x, y, w, h = region.box
         near = _near_depth_mm(raw[y : y + h, x : x + w], region.mask, scale)
@@ -317,7 +361,13 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         # one window per hold: the region and the gripper's reach around it
         rx = max(math.ceil(reach * intr.fx / max(z_near, 1.0) - w / 2) + 2, 2)
         ry = max(math.ceil(reach * intr.fy / max(z_near, 1.0) - h / 2) + 2, 2)
-        x0, y0, x1, y1 = max(x - rx, 0), max(y - ry, 0), min(x + w + rx, width), min(y + h + ry, height)
+        window = (max(x - rx, 0), max(y - ry, 0), min(x + w + rx, width), min(y + h + ry, height))
+        kept.append((region, window))
+    if not kept:
+        return g
+    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept])
+    for region, (x0, y0, x1, y1) in kept:
+        x, y, w, h = region.box
         # the region plus two pixels of wall, so a shadowed flank's jump in area counts half
         px0, py0, px1, py1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, width), min(y + h + 2, height)
         inside = np.zeros((py1 - py0, px1 - px0), bool)

@@ -34,22 +34,32 @@ def footprint_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray
                           exact_edges: bool | None = None) -> np.ndarray:
     """footprint_centroid from the two wall coordinates as separate (h, w) arrays.
 
-    exact_edges: whether the region may touch the window's edge (None: look).
+    exact_edges: whether the region may touch the window's edge (None: look). When it does not,
+    only interior pixels carry weight, and there np.gradient is a plain central difference: the
+    doubled differences of four slices give 4x the area everywhere, which the weighted mean
+    cancels exactly.
     """
-    dtype = np.result_type(a_mm.dtype, np.float32)
-    a = a_mm if a_mm.dtype == dtype and a_mm.strides[-1] == dtype.itemsize else np.ascontiguousarray(a_mm, dtype)
-    b = b_mm if b_mm.dtype == dtype and b_mm.strides[-1] == dtype.itemsize else np.ascontiguousarray(b_mm, dtype)
     inside = np.asarray(inside, dtype=bool)
-    if exact_edges is None:   # the edge gradients only count where the region reaches the window's edge
+    if exact_edges is None:
         exact_edges = bool(inside[0].any() or inside[-1].any() or inside[:, 0].any() or inside[:, -1].any())
-    a_u, a_v = _gradients(a, exact_edges)
-    b_u, b_v = _gradients(b, exact_edges)
+    dtype = np.result_type(a_mm.dtype, np.float32)
+    a = np.asarray(a_mm, dtype=dtype)
+    b = np.asarray(b_mm, dtype=dtype)
+    if exact_edges or min(a.shape) < 3:
+        a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+        a_u, a_v = _gradients(a, True)
+        b_u, b_v = _gradients(b, True)
+        a_in, b_in, weight = a, b, inside
+    else:
+        a_u, a_v = a[1:-1, 2:] - a[1:-1, :-2], a[2:, 1:-1] - a[:-2, 1:-1]
+        b_u, b_v = b[1:-1, 2:] - b[1:-1, :-2], b[2:, 1:-1] - b[:-2, 1:-1]
+        a_in, b_in, weight = a[1:-1, 1:-1], b[1:-1, 1:-1], inside[1:-1, 1:-1]
     area = cv2.absdiff(cv2.multiply(a_u, b_v), cv2.multiply(a_v, b_u))
-    area *= inside
+    area *= weight
     total = area.sum()
     if total <= 0:
         return mean_centroid_ab(a, b, inside)
-    return np.array([np.vdot(area, a) / total, np.vdot(area, b) / total])
+    return np.array([np.vdot(area, a_in) / total, np.vdot(area, b_in) / total])
 
 
 def mean_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:

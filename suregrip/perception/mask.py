@@ -33,7 +33,8 @@ def _binary_median(mask: np.ndarray, ksize: int, value: int) -> np.ndarray:
     """
     if value == 255 and ksize <= 15:
         mean = cv2.blur(mask, (ksize, ksize), borderType=cv2.BORDER_REPLICATE)
-        return cv2.threshold(mean, 127, 255, cv2.THRESH_BINARY)[1]
+        cv2.threshold(mean, 127, 255, cv2.THRESH_BINARY, dst=mean)
+        return mean
     ones = cv2.threshold(mask, 0, 1, cv2.THRESH_BINARY)[1]
     depth = cv2.CV_8U if ksize * ksize <= 255 else cv2.CV_16U
     count = cv2.boxFilter(ones, depth, (ksize, ksize), normalize=False, borderType=cv2.BORDER_REPLICATE)
@@ -46,16 +47,19 @@ def clean_binary_mask(mask_u8: np.ndarray, median_ksize: int = 5, close_ksize: i
         mask_u8 = _binary_median(mask_u8, median_ksize, 255)
     if close_ksize > 1:
         kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (close_ksize, close_ksize))
-        mask_u8 = cv2.morphologyEx(mask_u8, cv2.MORPH_CLOSE, kernel)
+        # in place when the median already made a fresh image (one frame-sized buffer fewer)
+        in_place = mask_u8 if median_ksize > 1 else None
+        mask_u8 = cv2.morphologyEx(mask_u8, cv2.MORPH_CLOSE, kernel, dst=in_place)
     return mask_u8
 
 
 def clean_mask(raw: np.ndarray, median_ksize: int = 5, close_ksize: int = 9) -> np.ndarray:
     """The paper's clean-up of the binary mask: a median against speckle, a closing against gaps."""
     if median_ksize > 1:
+        # a two-valued image (0 and one value) gets the identical, faster box-count median
         top = int(raw.max()) if raw.size else 0
-        two_valued = raw.dtype == np.uint8 and (top == 0 or cv2.countNonZero(cv2.inRange(raw, 1, top - 1)) == 0)
-        raw = _binary_median(raw, median_ksize, top) if two_valued and top > 0 else cv2.medianBlur(raw, median_ksize)
+        two_valued = raw.dtype == np.uint8 and top > 0 and cv2.countNonZero(cv2.inRange(raw, 1, top - 1)) == 0
+        raw = _binary_median(raw, median_ksize, top) if two_valued else cv2.medianBlur(raw, median_ksize)
     if close_ksize > 1:
         kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (close_ksize, close_ksize))
         raw = cv2.morphologyEx(raw, cv2.MORPH_CLOSE, kernel)

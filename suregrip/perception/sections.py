@@ -8,6 +8,7 @@ falls into a u bin of bin_mm.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import cv2
@@ -42,7 +43,25 @@ def _dilate(flags: np.ndarray, half_width: int) -> np.ndarray:
     return cv2.dilate(flags.view(np.uint8), kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).view(bool)
 
 
+@lru_cache(maxsize=16)
+def _u_grid(n_half: int, bin_mm: float) -> np.ndarray:
+    """Bin centres (read-only, shared by every profile of that size)."""
+    u = (np.arange(2 * n_half + 1) - n_half) * bin_mm
+    u.flags.writeable = False
+    return u
+
+
+@lru_cache(maxsize=16)
+def _unit_cached(plane_angles: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """_unit in float32 for a gripper's planes, once per gripper rather than once per frame."""
+    lam = np.deg2rad(np.asarray(plane_angles, dtype=np.float64))
+    cos, sin = np.cos(lam).astype(np.float32), np.sin(lam).astype(np.float32)
+    cos.flags.writeable = sin.flags.writeable = False
+    return cos, sin
+
+
 def _unit(plane_angles_deg: np.ndarray, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+    """Direction (cos, sin) of each section line in the wall plane."""
     lam = np.deg2rad(np.asarray(plane_angles_deg, dtype=np.float64))
     return np.cos(lam).astype(dtype), np.sin(lam).astype(dtype)
 
@@ -63,8 +82,8 @@ def _band_hits(a: np.ndarray, b: np.ndarray, cos: np.ndarray, sin: np.ndarray, h
     b2 = b.reshape(a2.shape)
     within = np.empty((len(cos), n), bool)
     for p in range(len(cos)):
-        offset = -(float(cos[p]) * centre[1] - float(sin[p]) * centre[0])
-        across = cv2.addWeighted(b2, float(cos[p]), a2, float(-sin[p]), offset)
+        c, s = float(cos[p]), float(sin[p])
+        across = cv2.addWeighted(b2, c, a2, -s, -(c * centre[1] - s * centre[0]))
         np.abs(across, out=across)
         np.less_equal(across.reshape(-1), half_band_mm, out=within[p])
     return np.divmod(np.flatnonzero(within), n)
@@ -74,11 +93,11 @@ def _band_points(da: np.ndarray, db: np.ndarray, cos: np.ndarray, sin: np.ndarra
                  reach_mm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(plane, point index, position along the line) of the points in a band and within reach."""
     plane, k = _band_hits(da, db, cos, sin, half_band_mm)
-    x, y = da.reshape(-1)[k], db.reshape(-1)[k]
+    x, y = da.reshape(-1).take(k), db.reshape(-1).take(k)
     near = np.flatnonzero(x * x + y * y <= reach_mm * reach_mm)
-    plane, x, y = plane[near], x[near], y[near]
+    plane, x, y = plane.take(near), x.take(near), y.take(near)
     along = cos[plane] * x + sin[plane] * y
-    return plane, k[near], along
+    return plane, k.take(near), along
 
 
 def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.ndarray, n_planes: int,
@@ -91,7 +110,7 @@ def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.
     """
     n_bins = 2 * n_half + 1
     stride = n_bins + 1
-    u_grid = (np.arange(n_bins) - n_half) * bin_mm
+    u_grid = _u_grid(n_half, bin_mm)
     size = n_planes * stride
     flat = np.rint(along / bin_mm).astype(np.int64)
     flat += plane * stride + n_half
@@ -107,7 +126,7 @@ def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.
     filled = mean.copy()
     if gaps.size:
         mean_flat = mean.reshape(-1)
-        filled.reshape(-1)[gaps] = np.interp(gaps, knots, mean_flat[knots], left=np.nan, right=np.nan)
+        filled.reshape(-1)[gaps] = np.interp(gaps, knots, mean_flat.take(knots), left=np.nan, right=np.nan)
     lonely = np.count_nonzero(have, axis=1) < 3               # the spare bin and one more: no profile
     if lonely.any():
         filled[lonely] = np.nan
@@ -119,7 +138,8 @@ def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.
 
 
 def _nan_box_mean(values: np.ndarray, half_width: int) -> np.ndarray:
-    """_box_smooth with cv2 running sums: mean of the finite values within half_width, NaN stays NaN."""
+    """NaN-aware moving average along the last axis: the mean of the finite values within half_width
+    bins, NaN where the value itself is NaN. Two cv2 running box sums (values, and how many)."""
     if half_width <= 0:
         return values
     ok = np.isfinite(values)
@@ -149,9 +169,10 @@ def section_profiles(points_wall_mm: np.ndarray, observed: np.ndarray, centre_ab
                      bin_mm, smooth_mm, cover_mm)
 
 
-def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, int]], centres_ab_mm: list,
-                            plane_angles_deg: np.ndarray, half_length_mm: float, band_mm: float,
-                            bin_mm: float = 0.5, smooth_mm: float = 3.0, cover_mm: float = 2.0,
+def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, int]],
+                            centres_ab_mm: list[np.ndarray], plane_angles_deg: np.ndarray,
+                            half_length_mm: float, band_mm: float, bin_mm: float = 0.5,
+                            smooth_mm: float = 3.0, cover_mm: float = 2.0,
                             wall_ab_mm: list | None = None) -> SectionProfiles:
     """section_profiles of several holds at once, straight from the hole-filled depth of the frame.
 
@@ -162,7 +183,7 @@ def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, i
     """
     n_half = int(np.ceil(half_length_mm / bin_mm))
     reach = n_half * bin_mm + bin_mm / 2
-    cos, sin = _unit(plane_angles_deg, np.float32)
+    cos, sin = _unit_cached(tuple(np.asarray(plane_angles_deg, dtype=np.float64).tolist()))
     n_planes = len(cos)
     width = rays.z_mm.shape[1]
     parts = []
@@ -177,12 +198,12 @@ def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, i
         # frame-flat pixel index: rows offset by y0, columns by x0
         flat = r * width
         flat += c + (y0 * width + x0)
-        parts.append((a.reshape(-1)[k] - ca, b.reshape(-1)[k] - cb, plane + i * n_planes, flat))
-    x, y, plane, flat = (np.concatenate(col) for col in zip(*parts, strict=True)) if len(parts) > 1 else parts[0]
+        parts.append((a.reshape(-1).take(k) - ca, b.reshape(-1).take(k) - cb, plane + i * n_planes, flat))
+    x, y, plane, flat = parts[0] if len(parts) == 1 else (np.concatenate(c) for c in zip(*parts, strict=True))
     near = np.flatnonzero(x * x + y * y <= reach * reach)
-    plane, flat = plane[near], flat[near]
-    p = plane % n_planes
-    along = cos[p] * x[near] + sin[p] * y[near]
+    plane, flat = plane.take(near), flat.take(near)
+    cos_rows, sin_rows = np.tile(cos, len(parts)), np.tile(sin, len(parts))      # per (hold, plane) row
+    along = cos_rows.take(plane) * x.take(near) + sin_rows.take(plane) * y.take(near)
     h, observed = rays.sample_flat(flat)
     return _profiles(plane, along, h, observed, n_planes * len(parts), n_half, bin_mm, smooth_mm, cover_mm)
 
@@ -193,14 +214,6 @@ def split_profiles(stacked: SectionProfiles, n_planes: int) -> list[SectionProfi
     for r in range(0, stacked.h_mean_mm.shape[0], n_planes):
         rows = slice(r, r + n_planes)
         out.append(SectionProfiles(stacked.u_mm, stacked.bin_mm, stacked.h_mean_mm[rows], stacked.count[rows],
-                                   stacked.count_observed[rows], stacked.h_smooth_mm[rows], stacked.covered[rows]))
+                                   stacked.count_observed[rows], stacked.h_smooth_mm[rows],
+                                   stacked.covered[rows]))
     return out
-
-
-def window_section_profiles(rays: WallRays, window: tuple[int, int, int, int], centre_ab_mm: np.ndarray,
-                            plane_angles_deg: np.ndarray, half_length_mm: float, band_mm: float,
-                            bin_mm: float = 0.5, smooth_mm: float = 3.0,
-                            cover_mm: float = 2.0) -> SectionProfiles:
-    """section_profiles of the pixels of one image window (see stacked_window_profiles)."""
-    return stacked_window_profiles(rays, [window], [centre_ab_mm], plane_angles_deg, half_length_mm, band_mm,
-                                   bin_mm, smooth_mm, cover_mm)

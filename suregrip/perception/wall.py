@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -83,13 +84,15 @@ class WallFrame:
         up = np.asarray(up_camera, dtype=float)
         e_y = up - (up @ e_z) * e_z
         if np.linalg.norm(e_y) < 1e-6:
-            raise InputError("camera pose: the wall's up direction is along the optical axis; cannot orient fingers")
+            raise InputError(
+                "camera pose: the wall's up direction is along the optical axis; cannot orient fingers"
+            )
         e_y /= np.linalg.norm(e_y)
         e_x = np.cross(e_y, e_z)
         origin = np.array([0.0, 0.0, plane.depth_on_axis_mm])
         return cls(origin, e_x, e_y, e_z)
 
-    @property
+    @cached_property
     def matrix(self) -> np.ndarray:
         """Rows e_x, e_y, e_z: wall = M @ (p - origin)."""
         return np.stack([self.e_x, self.e_y, self.e_z])

@@ -15,9 +15,9 @@ import numpy as np
 class TruncatedCone:
     """A truncated cone standing on the wall; incline_upper_deg makes the upper half steeper (or not).
 
-    The top radius follows from base diameter, height and incline_deg; the upper half (wall y above
-    the axis) then falls at incline_upper_deg to its own, smaller or larger, base. The two halves blend
-    over ±blend_deg about the horizontal so the surface stays continuous.
+    Both halves stand on the same base circle and rise to the same height, so the hold's footprint
+    stays centred on its axis; a steeper half has a wider flat top. The halves blend over ±blend_deg
+    about the horizontal so the surface stays continuous.
     """
 
     x_mm: float
@@ -28,12 +28,14 @@ class TruncatedCone:
     incline_upper_deg: float | None = None
     blend_deg: float = 8.0
 
-    @property
-    def top_radius_mm(self) -> float:
-        r = self.base_diameter_mm / 2 - self.height_mm / np.tan(np.deg2rad(self.incline_deg))
-        if r < 0:
+    def __post_init__(self) -> None:
+        worst = min(self.incline_deg, self.incline_upper_deg or self.incline_deg)
+        if self.base_diameter_mm / 2 - self.height_mm / np.tan(np.deg2rad(worst)) < 0:
             raise ValueError("cone: base too narrow for its height and incline")
-        return float(r)
+
+    @property
+    def base_radius_mm(self) -> float:
+        return self.base_diameter_mm / 2
 
     def incline_at(self, azimuth_deg: np.ndarray) -> np.ndarray:
         """Flank inclination along each azimuth (degrees counter-clockwise from wall +x)."""
@@ -47,12 +49,11 @@ class TruncatedCone:
         dx, dy = x - self.x_mm, y - self.y_mm
         r = np.hypot(dx, dy)
         t = np.tan(np.deg2rad(self.incline_at(np.rad2deg(np.arctan2(dy, dx)))))
-        return np.clip((self.top_radius_mm - r) * t + self.height_mm, 0, self.height_mm)
+        return np.clip((self.base_radius_mm - r) * t, 0, self.height_mm)
 
     @property
     def radius_mm(self) -> float:
-        worst = min(self.incline_deg, self.incline_upper_deg or self.incline_deg)
-        return self.top_radius_mm + self.height_mm / np.tan(np.deg2rad(worst))
+        return self.base_radius_mm
 
 
 @dataclass(frozen=True)
