@@ -634,14 +634,18 @@ def _mapping_root(label: str, root: yaml.Node | None, data: Any, what: str, need
 # ---------------------------------------------------------------------------------------------- public API
 
 
+def _read_model(p: Path, label: str, what: str, needs: str, model: type[BaseModel]):
+    """Read, parse and validate one file: its text, sha256, YAML node tree and model."""
+    text, sha = _read(p, label, what)
+    root, data = _parse(label, text)
+    root = _mapping_root(label, root, data, what, needs)
+    return text, sha, root, _validate(label, root, data, model)
+
+
 def load_protocol(path: str | Path) -> LoadedProtocol:
     """Read and validate a protocol file; InputError with FILE:LINE:COL for the first mistake."""
     p = Path(path)
-    label = str(path)
-    text, sha = _read(p, label, "protocol")
-    root, data = _parse(label, text)
-    root = _mapping_root(label, root, data, "protocol", "name:, title:, procedure:")
-    model = _validate(label, root, data, Protocol)
+    text, sha, _, model = _read_model(p, str(path), "protocol", "name:, title:, procedure:", Protocol)
     return LoadedProtocol(path=p, text=text, sha256=sha, model=model)
 
 
@@ -668,10 +672,7 @@ def load_rig(path: str | Path) -> LoadedRig:
     """Read and validate a rig file, load its gripper and check every file it names exists."""
     p = Path(path)
     label = str(path)
-    text, sha = _read(p, label, "rig")
-    root, data = _parse(label, text)
-    root = _mapping_root(label, root, data, "rig", "name:, gripper:, camera:")
-    model: Rig = _validate(label, root, data, Rig)
+    text, sha, root, model = _read_model(p, label, "rig", "name:, gripper:, camera:", Rig)
     shape = _Shape("model", model=Rig)
     gripper, gripper_path = GripperModel(), None
     if model.gripper is not None:
