@@ -558,11 +558,11 @@ def test_pdf_fetches_nothing(tmp_path):
 
 
 def test_with_the_analysis_layer(run_dirs, tmp_path):
-    analyse = pytest.importorskip("suregrip.analysis.analyse").analyse
-    load_runs = pytest.importorskip("suregrip.store.reading").load_runs
+    from suregrip.analysis.analyse import analyse
+    from suregrip.store.reading import load_runs
+
     result = analyse(load_runs([p.parent.parent for p in run_dirs.values()][:1]))
-    paper = REPO / "results" / "paper"
-    compare = analyse(load_runs([paper])) if paper.is_dir() else None
+    compare = analyse(load_runs([REPO / "results" / "paper"]))
     out = write_report(result, tmp_path / "r", compare=compare)
     text = out["html"].read_text()
     assert 'id="banner-simulated"' in text and "Figure could not be drawn" not in text
