@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import signal
+
+# Ctrl-C must always reach labrun, even when started from a shell that ignores SIGINT (background
+# jobs); set before the heavy imports below so an early Ctrl-C is not lost either.
+signal.signal(signal.SIGINT, signal.default_int_handler)
+
+import json
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -243,12 +248,14 @@ COMMANDS = {"detect", "render", "run", "resume", "validate", "schema", "report",
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: one line per problem, never a traceback."""
     args = list(sys.argv[1:] if argv is None else argv)
-    # Ctrl-C must always reach the run loop, even when started from a shell that ignores SIGINT
-    signal.signal(signal.SIGINT, signal.default_int_handler)
     if args and not args[0].startswith("-") and args[0] not in COMMANDS and args[0].endswith((".yaml", ".yml")):
         args.insert(0, "run")            # `labrun PROTOCOL.yaml` is `labrun run PROTOCOL.yaml`
     try:
-        app(args=args, prog_name="labrun", standalone_mode=False)
+        code = app(args=args, prog_name="labrun", standalone_mode=False)
+        if isinstance(code, int) and code:
+            if code == 130:          # typer turns a Ctrl-C outside the run loop into exit code 130
+                typer.echo("labrun: interrupted", err=True)
+            return code
     except SureGripError as exc:
         typer.echo(f"labrun: error: {exc}", err=True)
         return 130 if type(exc).__name__ == "RunInterrupted" else 2

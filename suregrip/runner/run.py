@@ -102,22 +102,22 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
         for trial in todo:
             cond = trial.condition(model)
             label = ", ".join(f"{k}={v}" for k, v in trial.factors.items())
-            progress.update(task, info=f"trial {trial.trial}/{len(trials)} rep {trial.rep} {label}")
             try:
+                progress.update(task, info=f"trial {trial.trial}/{len(trials)} rep {trial.rep} {label}")
                 _instruct(op, model, trial, cond, previous)
                 rows = _run_trial(folder, bench, rig, model, trial, cond, progress, task)
+                folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
+                done[trial.trial] = rows
+                _write_table(folder, columns)
             except KeyboardInterrupt:
+                # whatever this trial had reached, it counts as not done; resume runs it again
                 folder.append("trial_end", trial=trial.trial, row={"trial": trial.trial, "status": "aborted"})
+                done.pop(trial.trial, None)
                 folder.update_manifest(status="aborted", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
                 _write_table(folder, columns)
                 bench.close()
                 raise RunInterrupted(f"interrupted at trial {trial.trial}; nothing recorded is lost. "
                                      f"Continue with: labrun resume {folder.path}") from None
-            for row in rows:
-                row.setdefault("status", "ok")
-            folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
-            done[trial.trial] = rows
-            _write_table(folder, columns)
             previous = cond
             progress.advance(task)
             if rows[0]["status"] == "failed" and model.on_error == "abort":
