@@ -124,8 +124,7 @@ def test_sigkill_then_resume_loses_nothing_and_repeats_nothing(tmp_path, kill_af
         assert (merged["peak_force_N_before"] == merged["peak_force_N_after"]).all()
     # and the resumed run has the data an uninterrupted run with that seed has
     clean = tmp_path / "clean"
-    r = labrun(str(protocol), "--rig", str(rig.with_name("fast.yaml") if False else REPO / "rigs" / "sim.yaml"),
-               "--yes", "--seed", "3", "--out", str(clean))
+    r = labrun(str(protocol), "--rig", str(REPO / "rigs" / "sim.yaml"), "--yes", "--seed", "3", "--out", str(clean))
     assert r.returncode == 0, r.stderr[-2000:]
     ref = pd.read_csv(_run_dir(clean) / "trials.csv")
     pd.testing.assert_series_equal(df["peak_force_N"].reset_index(drop=True),
