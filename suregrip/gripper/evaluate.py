@@ -7,10 +7,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from suregrip.geometry import CameraPose, Intrinsics, project
-from suregrip.gripper.fit import FingerFit, fit_fingers, fit_fingers_arrays, split_fits
-from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics, grasp_metrics_stacked
+from suregrip.gripper.fit import FingerFit, fit_fingers_arrays, split_fits
+from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics_stacked
 from suregrip.gripper.model import GripperModel
-from suregrip.perception.handholds import Candidate, DetectParams, FrameGeometry, analyse_frame
+from suregrip.perception.handholds import DetectParams, FrameGeometry, analyse_frame
 from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
 
 
@@ -82,23 +82,13 @@ def _section_args(geom: FrameGeometry, gripper: GripperModel, params: DetectPara
     }
 
 
-def evaluate_candidate(geom: FrameGeometry, cand: Candidate, gripper: GripperModel, params: DetectParams,
-                       thresholds: Thresholds) -> tuple[SectionProfiles, FingerFit, GraspMetrics]:
-    """Sections through the candidate's centroid, the gripper fitted to them, and the verdict."""
-    profiles = stacked_window_profiles(cand.rays, [cand.window], [cand.centroid_ab_mm],
-                                       **_section_args(geom, gripper, params),
-                                       wall_ab_mm=None if cand.wall_ab_mm is None else [cand.wall_ab_mm])
-    fit = fit_fingers(profiles, gripper, params.slope_window_mm, params.min_observed_share)
-    return profiles, fit, grasp_metrics(fit, gripper, thresholds)
-
-
 def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None = None,
            params: DetectParams | None = None, thresholds: Thresholds | None = None,
            pose: CameraPose | None = None) -> Detection:
     """The SureGrip pipeline on one frame: handholds, each with contacts, slopes, GR, f_u, verdict.
 
     All candidates of the frame are sectioned and fitted together (one pass of array work per
-    frame, not per hold); each gets exactly what evaluate_candidate would give it.
+    frame, not per hold); each hold's result is what it would get alone.
     """
     gripper = gripper or GripperModel()
     params = params or DetectParams()

@@ -194,25 +194,6 @@ def _wls(weights: np.ndarray, s: np.ndarray, v: np.ndarray) -> tuple[np.ndarray,
     return np.where(few, np.nan, slope), np.where(few, np.nan, rms)
 
 
-def fit_fingers(profiles: SectionProfiles, gripper: GripperModel, slope_window_mm: float = 8.0,
-                min_observed_share: float = 0.5, sweep_step_deg: float = 0.1) -> FingerFit:
-    """Contacts, slopes and observed flags of every finger on one handhold's sections."""
-    return fit_fingers_stacked(profiles, 1, gripper, slope_window_mm, min_observed_share, sweep_step_deg)[0]
-
-
-def fit_fingers_stacked(profiles: SectionProfiles, n_holds: int, gripper: GripperModel,
-                        slope_window_mm: float = 8.0, min_observed_share: float = 0.5,
-                        sweep_step_deg: float = 0.1) -> list[FingerFit]:
-    """fit_fingers for n_holds holds whose profiles are stacked hold after hold (P rows each).
-
-    One pass of array work for all holds of a frame instead of one per hold; every hold's result
-    is what fit_fingers gives for it alone.
-    """
-    stacked, top = fit_fingers_arrays(profiles, n_holds, gripper, slope_window_mm, min_observed_share,
-                                      sweep_step_deg)
-    return split_fits(stacked, top, gripper.finger_count)
-
-
 def split_fits(stacked: FingerFit, top_relief_mm: np.ndarray, n_fingers: int) -> list[FingerFit]:
     """Per-hold FingerFit views of a stacked fit (finger_count rows per hold)."""
     fits = []
@@ -227,7 +208,8 @@ def split_fits(stacked: FingerFit, top_relief_mm: np.ndarray, n_fingers: int) ->
 def fit_fingers_arrays(profiles: SectionProfiles, n_holds: int, gripper: GripperModel,
                        slope_window_mm: float = 8.0, min_observed_share: float = 0.5,
                        sweep_step_deg: float = 0.1) -> tuple[FingerFit, np.ndarray]:
-    """fit_fingers_stacked as one FingerFit of n_holds * finger_count rows, and each hold's top relief."""
+    """Fit the gripper to n_holds holds whose profiles are stacked hold after hold: one FingerFit of
+    n_holds * finger_count rows, and each hold's top relief (one pass of array work per frame)."""
     half, du = profiles.half, profiles.bin_mm
     n_fingers = gripper.finger_count
     reach_bins = min(half, math.ceil(gripper.reach_mm / du))

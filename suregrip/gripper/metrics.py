@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from suregrip.gripper.fit import FingerFit
 from suregrip.gripper.model import GripperModel
 
 
@@ -28,13 +27,9 @@ class GraspMetrics:
     suitable: bool
 
 
-def grasp_metrics(fit: FingerFit, gripper: GripperModel, thresholds: Thresholds) -> GraspMetrics:
-    return grasp_metrics_stacked(fit.contact, fit.slope_deg, fit.observed, 1, gripper, thresholds)[0]
-
-
 def grasp_metrics_stacked(contact: np.ndarray, slope_deg: np.ndarray, observed: np.ndarray, n_holds: int,
                           gripper: GripperModel, thresholds: Thresholds) -> list[GraspMetrics]:
-    """grasp_metrics of n_holds holds whose per-finger arrays are stacked hold after hold."""
+    """Qualifying fingers, GR, f_u and verdict of n_holds holds whose per-finger arrays are stacked hold after hold."""
     steep = slope_deg >= thresholds.theta_s_min_deg - 1e-9      # NaN (no contact) compares False
     qualifies = contact & steep
     if thresholds.require_observed:

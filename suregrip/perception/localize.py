@@ -32,7 +32,7 @@ def _gradients(f: np.ndarray, exact_edges: bool) -> tuple[np.ndarray, np.ndarray
 
 def footprint_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray,
                           exact_edges: bool | None = None) -> np.ndarray:
-    """footprint_centroid from the two wall coordinates as separate (h, w) arrays.
+    """Area-weighted centroid (a, b) of the pixels inside, from the two wall coordinates as (h, w) arrays.
 
     exact_edges: whether the region may touch the window's edge (None: look). When it does not,
     only interior pixels carry weight, and there np.gradient is a plain central difference: the
@@ -63,15 +63,6 @@ def footprint_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray
 
 
 def mean_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """mean_centroid from the two wall coordinates as separate (h, w) arrays."""
+    """The paper's centroid: the plain mean of the region's points (wall coordinates as (h, w) arrays)."""
     return np.array([a_mm[inside].mean(), b_mm[inside].mean()])
 
-
-def footprint_centroid(ab_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """Area-weighted centroid (a, b) of the pixels inside, from wall coordinates on the pixel grid."""
-    return footprint_centroid_ab(ab_mm[..., 0], ab_mm[..., 1], inside)
-
-
-def mean_centroid(ab_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """The paper's centroid: the plain mean of the region's points."""
-    return mean_centroid_ab(ab_mm[..., 0], ab_mm[..., 1], inside)

@@ -18,12 +18,6 @@ class Region:
     area_px: int
 
 
-def candidate_mask(relief_mm: np.ndarray, margin_mm: float, median_ksize: int = 5,
-                   close_ksize: int = 9) -> np.ndarray:
-    """Pixels standing out of the wall by more than margin_mm, cleaned by a median and a closing."""
-    return clean_mask((relief_mm > margin_mm).astype(np.uint8) * 255, median_ksize, close_ksize)
-
-
 def _binary_median(mask: np.ndarray, ksize: int, value: int) -> np.ndarray:
     """cv2.medianBlur of a 0/value image, as a box count: the median is set when most of the box is.
 
@@ -42,7 +36,7 @@ def _binary_median(mask: np.ndarray, ksize: int, value: int) -> np.ndarray:
 
 
 def clean_binary_mask(mask_u8: np.ndarray, median_ksize: int = 5, close_ksize: int = 9) -> np.ndarray:
-    """clean_mask for a mask known to hold only 0 and 255 (what the pipeline's thresholds produce)."""
+    """The paper's clean-up of a 0/255 mask: a median against speckle (as a box count), a closing against gaps."""
     if median_ksize > 1:
         mask_u8 = _binary_median(mask_u8, median_ksize, 255)
     if close_ksize > 1:
@@ -51,19 +45,6 @@ def clean_binary_mask(mask_u8: np.ndarray, median_ksize: int = 5, close_ksize: i
         in_place = mask_u8 if median_ksize > 1 else None
         mask_u8 = cv2.morphologyEx(mask_u8, cv2.MORPH_CLOSE, kernel, dst=in_place)
     return mask_u8
-
-
-def clean_mask(raw: np.ndarray, median_ksize: int = 5, close_ksize: int = 9) -> np.ndarray:
-    """The paper's clean-up of the binary mask: a median against speckle, a closing against gaps."""
-    if median_ksize > 1:
-        # a two-valued image (0 and one value) gets the identical, faster box-count median
-        top = int(raw.max()) if raw.size else 0
-        two_valued = raw.dtype == np.uint8 and top > 0 and cv2.countNonZero(cv2.inRange(raw, 1, top - 1)) == 0
-        raw = _binary_median(raw, median_ksize, top) if two_valued else cv2.medianBlur(raw, median_ksize)
-    if close_ksize > 1:
-        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (close_ksize, close_ksize))
-        raw = cv2.morphologyEx(raw, cv2.MORPH_CLOSE, kernel)
-    return raw
 
 
 def find_regions(mask_u8: np.ndarray, min_area_px: int) -> list[Region]:

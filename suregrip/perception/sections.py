@@ -152,29 +152,12 @@ def _nan_box_mean(values: np.ndarray, half_width: int) -> np.ndarray:
     return out
 
 
-def section_profiles(points_wall_mm: np.ndarray, observed: np.ndarray, centre_ab_mm: np.ndarray,
-                     plane_angles_deg: np.ndarray, half_length_mm: float, band_mm: float,
-                     bin_mm: float = 0.5, smooth_mm: float = 3.0, cover_mm: float = 2.0) -> SectionProfiles:
-    """Bin points near each section line by their position u along it."""
-    n_half = int(np.ceil(half_length_mm / bin_mm))
-    reach = n_half * bin_mm + bin_mm / 2
-    pts = np.asarray(points_wall_mm)
-    if pts.dtype not in (np.float32, np.float64):
-        pts = pts.astype(np.float64)
-    da = pts[:, 0] - pts.dtype.type(centre_ab_mm[0])
-    db = pts[:, 1] - pts.dtype.type(centre_ab_mm[1])
-    cos, sin = _unit(plane_angles_deg, pts.dtype)
-    plane, k, along = _band_points(da, db, cos, sin, band_mm / 2, reach)
-    return _profiles(plane, along, pts[k, 2], np.asarray(observed)[k], len(cos), n_half,
-                     bin_mm, smooth_mm, cover_mm)
-
-
 def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, int]],
                             centres_ab_mm: list[np.ndarray], plane_angles_deg: np.ndarray,
                             half_length_mm: float, band_mm: float, bin_mm: float = 0.5,
                             smooth_mm: float = 3.0, cover_mm: float = 2.0,
                             wall_ab_mm: list | None = None) -> SectionProfiles:
-    """section_profiles of several holds at once, straight from the hole-filled depth of the frame.
+    """Section profiles of several holds at once, straight from the hole-filled depth of the frame.
 
     Hold i owns rows i*P .. i*P + P - 1 (split_profiles cuts them apart). Per window only the band
     test touches every pixel (wall_ab_mm: the windows' wall coordinates a, b if already computed);

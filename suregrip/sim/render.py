@@ -51,7 +51,3 @@ def render_depth_mm(scene: Scene, intr: Intrinsics, pose: CameraPose, tol_mm: fl
         active = active[~(hit | gone)]
     return out.reshape(intr.height, intr.width)
 
-
-def points_world_mm(z_mm: np.ndarray, intr: Intrinsics, pose: CameraPose) -> np.ndarray:
-    """The world point each pixel sees (NaN where the pixel sees nothing)."""
-    return pose.position_mm + z_mm[..., None] * pixel_rays(intr, pose)
