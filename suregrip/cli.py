@@ -57,9 +57,9 @@ def detect(
     """Find handholds in one depth frame and rate each for the gripper (JSON on stdout)."""
     from suregrip.devices.depth_files import load_depth, parse_intrinsics_flag
     from suregrip.gripper.evaluate import detect as run_detect
-    from suregrip.gripper.loading import load_gripper
     from suregrip.gripper.metrics import Thresholds
     from suregrip.perception.handholds import DetectParams
+    from suregrip.protocol.loading import load_gripper
 
     model = load_gripper(gripper)
     flags = parse_intrinsics_flag(intrinsics) if intrinsics is not None else None
@@ -242,7 +242,77 @@ def derive(
         typer.echo(f"note: {message}", err=True)
 
 
-COMMANDS = {"detect", "render", "run", "resume", "validate", "schema", "report", "derive"}
+rig_app = typer.Typer(help="Rig files: check that every device answers.", no_args_is_help=True)
+app.add_typer(rig_app, name="rig")
+
+
+@rig_app.command("check")
+def rig_check(
+    rig: Annotated[Path, typer.Argument(help="Rig file (rigs/*.yaml).")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON (DESIGN.md §4.6).")] = False,
+) -> None:
+    """Connect every device of a rig, print who it is and one reading; exit 1 if any does not answer."""
+    from suregrip.protocol.loading import load_rig
+    from suregrip.runner.rig_check import check_rig
+
+    result = check_rig(load_rig(rig))
+    if as_json:
+        typer.echo(json.dumps(result, indent=1))
+    else:
+        from suregrip.report.console import print_rig_check
+
+        print_rig_check(result)
+    failed = [d for d in result["devices"] if not d["ok"]]
+    for d in failed:
+        typer.echo(f"labrun: {d['role']} ({d['driver']}) failed: {d['error']}", err=True)
+    if failed:
+        raise typer.Exit(1)
+
+
+@app.command()
+def record(
+    rig: Annotated[Path, typer.Argument(help="Rig file whose camera records.")],
+    out: Annotated[Path, typer.Argument(help="Recording to write (.db3; .bag also for non-live cameras).")],
+    frames: Annotated[int, typer.Option(help="Number of depth frames.")] = 30,
+    scene: Annotated[str | None, typer.Option(help="Simulated camera: built-in scene to film (e.g. fig7).")]
+    = None,
+    seed: Annotated[int, typer.Option(help="Seed of a simulated camera's noise.")] = 0,
+) -> None:
+    """Capture depth frames from a rig's camera into a RealSense recording (for playback rigs)."""
+    from suregrip.protocol.loading import load_rig
+    from suregrip.runner.record import record as record_frames
+
+    path, identity = record_frames(load_rig(rig), out, frames, seed, scene)
+    typer.echo(f"{path}: {frames} frames from {identity}")
+
+
+@app.command()
+def peer(
+    names: Annotated[list[str], typer.Argument(help="Peers to start: mark10, imada, imada-zt, dynamixel, "
+                                                    "modbus-tcp, modbus-rtu.")],
+    folder: Annotated[Path, typer.Option("--dir", help="Folder of the serial peers' port links.")]
+    = Path("/tmp/suregrip"),
+    tcp_port: Annotated[int, typer.Option(help="Port of the Modbus TCP peer on 127.0.0.1.")] = 5020,
+    seed: Annotated[int, typer.Option(help="Seed of the peers' simulated pulls.")] = 0,
+) -> None:
+    """Start device peers that speak the real protocols, print their ports, serve until Ctrl-C."""
+    import time
+
+    from suregrip.sim.peers.launch import start_peers
+
+    running = start_peers(names, folder, tcp_port, seed)
+    try:
+        for name, _, where in running:
+            typer.echo(f"{name}: {where}")
+        typer.echo("serving; Ctrl-C stops", err=True)
+        while True:
+            time.sleep(0.5)
+    finally:
+        for _, peer_obj, _ in running:
+            peer_obj.stop()
+
+
+COMMANDS = {"detect", "render", "run", "resume", "validate", "schema", "report", "derive", "rig", "record", "peer"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from suregrip.errors import InputError
-from suregrip.gripper.loading import load_gripper
+from suregrip.protocol.loading import load_gripper
 from suregrip.gripper.model import GripperModel
 from suregrip.sim.scene import TruncatedCone
 from suregrip.sim.truth import cone_contacts

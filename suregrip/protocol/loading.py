@@ -649,8 +649,15 @@ def load_protocol(path: str | Path) -> LoadedProtocol:
     return LoadedProtocol(path=p, text=text, sha256=sha, model=model)
 
 
+def load_gripper(path: str | Path | None) -> GripperModel:
+    """A gripper file (`labrun detect --gripper`); None gives the PSG-10 of the paper."""
+    if path is None:
+        return GripperModel()
+    return _load_gripper_file(str(path), Path(path))
+
+
 def _load_gripper_file(label: str, path: Path) -> GripperModel:
-    """Like gripper.loading.load_gripper, but with line and column in every error."""
+    """A gripper definition, with file, line and column in every error."""
     text, _ = _read(path, label, "gripper")
     root, data = _parse(label, text)
     root = _mapping_root(label, root, data, "gripper", "name:, finger_count:")

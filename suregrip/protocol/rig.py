@@ -47,6 +47,85 @@ class SimLimb(Strict):
     vo_noise_mm: float = Field(0.05, ge=0, description="Visual-odometry position noise per frame.")
 
 
+# --- real drivers: every field (but `driver`) is a keyword argument of the driver's constructor ---
+
+class RealSenseCamera(Strict):
+    """A live Intel RealSense D435i through pyrealsense2."""
+
+    driver: Literal["realsense"]
+    serial: str | None = Field(None, description="Serial number of the camera to use; the first one found if absent.")
+    width: int = Field(640, ge=16, le=1920)
+    height: int = Field(480, ge=16, le=1080)
+    fps: int = Field(30, ge=1, le=300)
+    color: bool = Field(False, description="Also stream colour, aligned to depth.")
+    timeout_ms: int = Field(1000, ge=50, le=60000, description="A frame that has not come by then is a fault.")
+    warmup_frames: int = Field(5, ge=0, le=300, description="Frames dropped after start while auto-exposure settles.")
+
+
+class Mark10Gauge(Strict):
+    """Mark-10 Series 5 / 7 force gauge (or M5I / 7i indicator), GCL2 over USB or RS-232."""
+
+    driver: Literal["mark10"]
+    port: str = Field(description="Serial port, e.g. /dev/ttyUSB0 or /dev/serial/by-id/...")
+    baudrate: int = Field(115200, description="The gauge's menu setting (factory 115200; 9600 behind a stand).")
+    timeout_s: float = Field(1.0, gt=0, le=30, description="A reply that has not come by then is a fault.")
+    stream: bool = Field(True, description="Stream with AOUTn at the nearest rate >= the protocol's; else poll ?C.")
+    unit: str | None = Field("N", description="Unit command sent on connect (N, LB, KG, ...); null keeps the gauge's.")
+    tension_sign: Literal[-1, 1] = Field(-1, description="Sign the gauge gives tension (Mark-10: negative).")
+
+
+class ImadaGauge(Strict):
+    """IMADA DS2 / DST / DSV (D command) or ZTA / ZTS (XA commands) force gauge."""
+
+    driver: Literal["imada"]
+    port: str
+    series: Literal["ds2", "dst", "zt"] = Field("dst", description="ds2 / dst / dsv use D; zt uses XAR / XAG.")
+    baudrate: int = Field(19200, description="RS-232C 19200; DST/DSV over USB 256000 with rtscts.")
+    rtscts: bool = False
+    timeout_s: float = Field(1.0, gt=0, le=30)
+    tension_sign: Literal[-1, 1] = Field(-1, description="Sign the gauge gives tension.")
+
+
+class ModbusGauge(Strict):
+    """A load-cell transmitter or weighing indicator over Modbus RTU or TCP (pymodbus)."""
+
+    driver: Literal["modbus"]
+    transport: Literal["rtu", "tcp"] = "rtu"
+    port: str | None = Field(None, description="RTU: serial port (or a pyserial URL).")
+    host: str | None = Field(None, description="TCP: host name or address.")
+    tcp_port: int = Field(502, ge=1, le=65535)
+    baudrate: int = 9600
+    parity: Literal["N", "E", "O"] = "N"
+    stopbits: Literal[1, 2] = 1
+    device_id: int = Field(1, ge=0, le=255)
+    address: int = Field(0, ge=0, le=65535, description="First register of the value (0-based, as on the wire).")
+    register_kind: Literal["holding", "input"] = "holding"
+    data_type: Literal["float32", "int32", "int16"] = "float32"
+    word_order: Literal["big", "little"] = Field("big", description="big = high word first (ABCD); little = CDAB.")
+    decimals_address: int | None = Field(None, ge=0, le=65535, description="int types: register holding the "
+                                         "number of decimal places.")
+    scale: float = Field(1.0, description="Multiplies the decoded value (after decimal places).")
+    unit: str = Field("N", description="Unit of the scaled value: N, kgF, lbF, ...")
+    tension_sign: Literal[-1, 1] = Field(1, description="Sign the transmitter gives tension.")
+    tare_address: int | None = Field(None, ge=0, le=65535, description="Register written to tare on zero().")
+    tare_value: int = Field(0xAA55, ge=0, le=65535)
+    timeout_s: float = Field(1.0, gt=0, le=30)
+
+
+class DynamixelServo(Strict):
+    """A ROBOTIS Dynamixel X-series servo (XL330 / XM430) driving the gripper, Protocol 2.0."""
+
+    driver: Literal["dynamixel"]
+    port: str
+    baudrate: int = Field(57600, description="The servo's Baud Rate setting (factory 57600).")
+    id: int = Field(1, ge=0, le=252)
+    open_position: int = Field(2048, description="Goal position (pulses, 4096/rev) of the open gripper.")
+    close_position: int = Field(3072, description="Goal position past the closed gripper; it stalls on the hold.")
+    grip_current_mA: float = Field(300.0, gt=0, description="Goal current while closing (current-based position).")
+    grip_detect_mA: float = Field(150.0, gt=0, description="|present current| at or above this means it holds.")
+    move_timeout_s: float = Field(3.0, gt=0, le=60)
+
+
 class ConsoleOperator(Strict):
     driver: Literal["console"] = "console"
 
@@ -56,9 +135,9 @@ class Pose(Strict):
     rotation: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 
-CameraConfig = Annotated[SimCamera | PlaybackCamera, Field(discriminator="driver")]
-GaugeConfig = Annotated[SimGauge, Field(discriminator="driver")]
-ServoConfig = Annotated[SimServo, Field(discriminator="driver")]
+CameraConfig = Annotated[SimCamera | PlaybackCamera | RealSenseCamera, Field(discriminator="driver")]
+GaugeConfig = Annotated[SimGauge | Mark10Gauge | ImadaGauge | ModbusGauge, Field(discriminator="driver")]
+ServoConfig = Annotated[SimServo | DynamixelServo, Field(discriminator="driver")]
 LimbConfig = Annotated[SimLimb, Field(discriminator="driver")]
 
 

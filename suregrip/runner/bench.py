@@ -1,11 +1,31 @@
-"""Build the devices a rig file names, all sim roles sharing one SimWorld."""
+"""Build the devices a rig file names: sim roles share one SimWorld, real drivers get their config block.
+
+A real driver's config fields (all but `driver`) are its constructor's keyword arguments, so the
+rig file, `labrun schema` and the driver stay in step. Driver modules are imported only when a rig
+names them: a laptop without pyrealsense2 can still run the simulated bench.
+"""
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 
+from suregrip.devices.interfaces import DeviceError
 from suregrip.devices.operator import ConsoleOperator
+from suregrip.errors import SureGripError
+from suregrip.geometry import CameraPose
 from suregrip.sim.world import SimWorld
+
+ROLES = ("camera", "gauge", "servo", "limb")
+
+#: (role, driver) -> "module:Class" of the real drivers
+DRIVERS: dict[tuple[str, str], str] = {
+    ("camera", "realsense"): "suregrip.devices.realsense_camera:RealSenseCamera",
+    ("gauge", "mark10"): "suregrip.devices.mark10:Mark10Gauge",
+    ("gauge", "imada"): "suregrip.devices.imada:ImadaGauge",
+    ("gauge", "modbus"): "suregrip.devices.modbus_gauge:ModbusGauge",
+    ("servo", "dynamixel"): "suregrip.devices.dynamixel:DynamixelServo",
+}
 
 
 @dataclass
@@ -18,39 +38,90 @@ class Bench:
     world: SimWorld | None
 
     def identities(self) -> dict[str, str]:
-        return {role: getattr(self, role).identify() for role in ("camera", "gauge", "servo", "limb")}
+        out = {}
+        for role in ROLES:
+            try:
+                out[role] = getattr(self, role).identify()
+            except SureGripError as exc:
+                out[role] = f"(did not answer: {exc})"
+        return out
 
     def close(self) -> None:
-        for role in ("camera", "gauge", "servo", "limb"):
-            try:
-                getattr(self, role).close()
-            except Exception:  # noqa: BLE001 - closing must not hide the error that ended the run
-                pass
+        for role in ROLES:
+            close_quietly(getattr(self, role, None))
+
+
+def close_quietly(device: object) -> None:
+    try:
+        if device is not None:
+            device.close()
+    except Exception:  # noqa: BLE001 - closing must not hide the error that ended the run
+        pass
+
+
+def make_world(rig, seed: int) -> SimWorld | None:
+    """The simulated world, when any role of the rig is simulated."""
+    from suregrip.sim.noise import D435iNoise
+
+    m = rig.model
+    if not m.simulated:
+        return None
+    cam = m.camera
+    return SimWorld(
+        seed=seed,
+        distance_mm=getattr(cam, "distance_mm", 450.0),
+        noise=D435iNoise() if getattr(cam, "noise", True) else None,
+        scatter=getattr(m.gauge, "scatter", 0.08),
+        gauge_noise_N=getattr(m.gauge, "noise_N", 0.03),
+    )
+
+
+def build_device(role: str, rig, world: SimWorld | None) -> object:
+    """One role's device; a driver that cannot connect raises DeviceError naming device and port."""
+    from suregrip.sim import devices as sim
+
+    cfg = getattr(rig.model, role)
+    if cfg.driver == "sim":
+        if role == "camera":
+            return sim.SimCamera(world)
+        if role == "gauge":
+            return sim.SimGauge(world)
+        if role == "servo":
+            return sim.SimServo(world)
+        return sim.SimLimb(world, cfg.lag_s, cfg.compliance_mm, cfg.vo_noise_mm)
+    if role == "camera" and cfg.driver == "playback":
+        from suregrip.devices.playback import PlaybackCamera
+
+        device = PlaybackCamera(list(rig.playback_files), cfg.intrinsics)
+    else:
+        device = driver_class(role, cfg.driver)(**cfg.model_dump(exclude={"driver"}))
+    if role == "camera" and rig.model.camera_pose is not None:
+        p = rig.model.camera_pose
+        device.pose = CameraPose(rotation=p.rotation, position_mm=p.position_mm)
+    return device
+
+
+def driver_class(role: str, driver: str) -> type:
+    target = DRIVERS.get((role, driver))
+    if target is None:
+        raise SureGripError(f"rig: the {role} driver {driver!r} is not available in this version")
+    module, name = target.split(":")
+    try:
+        return getattr(importlib.import_module(module), name)
+    except ImportError as exc:
+        raise DeviceError(f"{role} {driver}", None, f"its driver cannot be imported ({exc}); "
+                          "reinstall with `pip install -e .`") from None
 
 
 def build_bench(rig, seed: int, assume_yes: bool) -> Bench:
     """`rig` is a LoadedRig; every driver named `sim` draws on one world seeded with `seed`."""
-    from suregrip.sim.devices import SimCamera, SimGauge, SimLimb, SimServo
-    from suregrip.sim.noise import D435iNoise
-
-    m = rig.model
-    world = None
-    if rig.model.simulated:
-        cam = m.camera
-        world = SimWorld(
-            seed=seed,
-            distance_mm=getattr(cam, "distance_mm", 450.0),
-            noise=D435iNoise() if getattr(cam, "noise", True) else None,
-            scatter=getattr(m.gauge, "scatter", 0.08),
-            gauge_noise_N=getattr(m.gauge, "noise_N", 0.03),
-        )
-    if m.camera.driver == "sim":
-        camera = SimCamera(world)
-    else:
-        from suregrip.devices.playback import PlaybackCamera
-
-        camera = PlaybackCamera(rig.playback_files, m.camera.intrinsics)
-    gauge = SimGauge(world)
-    servo = SimServo(world)
-    limb = SimLimb(world, m.limb.lag_s, m.limb.compliance_mm, m.limb.vo_noise_mm)
-    return Bench(camera, gauge, servo, limb, ConsoleOperator(assume_yes), world)
+    world = make_world(rig, seed)
+    built: dict[str, object] = {}
+    try:
+        for role in ROLES:
+            built[role] = build_device(role, rig, world)
+    except BaseException:
+        for device in built.values():
+            close_quietly(device)
+        raise
+    return Bench(**built, operator=ConsoleOperator(assume_yes), world=world)

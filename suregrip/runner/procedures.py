@@ -45,21 +45,34 @@ def _pull_once(ctx: Context) -> tuple[float, pd.DataFrame]:
     t, f = [], []
     peak = 0.0
     detached = False
-    for r in b.gauge.stream(p.timeout_s, p.sample_rate_hz):
-        t.append(r.t_s)
-        f.append(r.force_N)
-        peak = max(peak, r.force_N)
-        if peak >= p.min_peak_N and r.force_N < p.detach_drop_fraction * peak:
-            detached = True
-            break
+    try:
+        for r in b.gauge.stream(p.timeout_s, p.sample_rate_hz):
+            t.append(r.t_s)
+            f.append(r.force_N)
+            peak = max(peak, r.force_N)
+            if peak >= p.min_peak_N and r.force_N < p.detach_drop_fraction * peak:
+                detached = True
+                break
+    except DeviceError:
+        _release(b)               # the gauge failed mid-pull: still let go of the hold
+        raise
+    finally:
+        # whatever the gauge delivered is kept, also when it failed mid-pull
+        stream = pd.DataFrame({"t_s": np.asarray(t, float), "force_N": np.asarray(f, float)})
+        ctx.folder.write_samples(ctx.trial, "force", stream)
     b.servo.open()
-    stream = pd.DataFrame({"t_s": t, "force_N": f})
-    ctx.folder.write_samples(ctx.trial, "force", stream)
     if peak < p.min_peak_N:
         raise TrialFailed(f"peak force {peak:.2f} N is below min_peak_N {p.min_peak_N} N: the gripper never held")
     if not detached:
         raise TrialFailed(f"no detachment within timeout_s = {p.timeout_s} s (peak so far {peak:.2f} N)")
     return peak, stream
+
+
+def _release(bench) -> None:
+    try:
+        bench.servo.open()
+    except DeviceError:
+        pass                      # the error being raised already says what went wrong
 
 
 def run_pull(ctx: Context) -> list[dict]:
