@@ -162,8 +162,10 @@ def validate(
     loaded_rig = load_rig(resolve_rig_path(rig, loaded))
     check_protocol_against_rig(loaded, loaded_rig)
     n = len(expand(loaded.model))
-    typer.echo(f"{protocol}: ok, {loaded.model.procedure.kind}, {n} trials on rig {loaded_rig.model.name} "
-               f"({'simulated' if loaded_rig.model.simulated else 'hardware'})")
+    kind = loaded.model.procedure.kind
+    sim_roles = loaded_rig.model.simulated_roles(kind)
+    typer.echo(f"{protocol}: ok, {kind}, {n} trials on rig {loaded_rig.model.name} "
+               f"({'simulated ' + ', '.join(sim_roles) if sim_roles else 'hardware'})")
 
 
 @app.command()

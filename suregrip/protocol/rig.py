@@ -157,4 +157,21 @@ class Rig(Strict):
 
     @property
     def simulated(self) -> bool:
+        """Any role simulated: the rig needs a SimWorld."""
         return any(getattr(self, role).driver == "sim" for role in ("camera", "gauge", "servo", "limb"))
+
+    def simulated_roles(self, kind: str | None = None) -> list[str]:
+        """The simulated roles a procedure kind uses (all roles when kind is None): its data is not measured."""
+        roles = ROLES_USED.get(kind, ("camera", "gauge", "servo", "limb")) if kind else ("camera", "gauge", "servo",
+                                                                                          "limb")
+        return [role for role in roles if getattr(self, role).driver == "sim"]
+
+
+#: which roles each procedure kind drives; a simulated role it does not use leaves its data measured
+ROLES_USED: dict[str, tuple[str, ...]] = {
+    "pull": ("gauge", "servo"),
+    "detect": ("camera",),
+    "slope": ("camera",),
+    "evaluate": ("camera", "gauge", "servo"),
+    "grip_state": ("servo", "limb"),
+}

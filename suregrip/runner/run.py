@@ -50,6 +50,7 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
               operator_name: str | None = None, console: Console | None = None) -> RunResult:
     seed = seed if seed is not None else (protocol.model.order.seed or 0)
     folder = RunFolder.create(results_dir, protocol.model.name)
+    sim_roles = rig.model.simulated_roles(protocol.model.procedure.kind)
     manifest = {
         "protocol": {"name": protocol.model.name, "title": protocol.model.title, "path": str(protocol.path),
                      "sha256": protocol.sha256, "text": protocol.text},
@@ -62,10 +63,12 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         "start": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "end": None,
         "status": "running",
-        "simulated": rig.model.simulated,
-        "simulation_note": ("simulated rig: pull forces are calibrated on the published means of paper 000 "
-                            "(Tables I, II, Sec. V-D) with trial-to-trial scatter; they are not measurements")
-        if rig.model.simulated else None,
+        "simulated": bool(sim_roles),
+        "simulated_roles": sim_roles,
+        "simulation_note": (f"simulated {', '.join(sim_roles)}: pull forces are calibrated on the published means "
+                            "of paper 000 (Tables I, II, Sec. V-D) with trial-to-trial scatter, scenes are rendered; "
+                            "they are not measurements")
+        if sim_roles else None,
         "source": "measured",
         "procedure": protocol.model.procedure.kind,
         "n_trials": len(expand(protocol.model, seed)),

@@ -23,6 +23,7 @@ class PtyLink:
 
     def __init__(self, name: str, directory: str | Path | None = None) -> None:
         self._own_dir = directory is None
+        self._own_dir = directory is None
         self._dir = Path(directory) if directory else Path(tempfile.mkdtemp(prefix="suregrip-peer-"))
         self.path = str(self._dir / name)
         self.master = -1
@@ -96,9 +97,13 @@ class PtyLink:
 
     def close(self) -> None:
         self.unplug()
-        for p in (self.path,):
-            if os.path.lexists(p):
-                os.unlink(p)
+        if os.path.lexists(self.path):
+            os.unlink(self.path)
+        if self._own_dir:
+            try:
+                self._dir.rmdir()
+            except OSError:
+                pass              # something else was put there; leave it
         if self._own_dir:                    # the temporary folder made for this link, now empty
             try:
                 self._dir.rmdir()

@@ -1,0 +1,471 @@
+"""The gripper servo: ROBOTIS Dynamixel X-series on Protocol 2.0, through dynamixel-sdk.
+
+`DynamixelBus` is one serial bus with any number of ids (the gripper here, a limb's joints later);
+`DynamixelServo` closes the gripper in current-based position mode and tells a hold from a miss by
+the current it draws.
+"""
+
+from __future__ import annotations
+
+import termios
+import threading
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+import dynamixel_sdk as dxl
+from serial import SerialException
+
+from suregrip.devices.interfaces import DeviceError
+
+PULSES_PER_REV = 4096
+DEG_PER_PULSE = 360.0 / PULSES_PER_REV
+
+
+@dataclass(frozen=True)
+class Item:
+    """One control-table item: where it is, how wide, whether the servo stores it two's complement."""
+
+    address: int
+    size: int
+    signed: bool = False
+
+
+#: X-series Protocol 2.0 control table (XL330-M288 and XM430-W350/W210 share these addresses), hardware.md B2
+CONTROL_TABLE: dict[str, Item] = {
+    "model_number": Item(0, 2),
+    "firmware_version": Item(6, 1),
+    "id": Item(7, 1),
+    "baud_rate": Item(8, 1),
+    "return_delay_time": Item(9, 1),
+    "drive_mode": Item(10, 1),
+    "operating_mode": Item(11, 1),
+    "homing_offset": Item(20, 4, True),
+    "pwm_limit": Item(36, 2),
+    "current_limit": Item(38, 2),
+    "velocity_limit": Item(44, 4),
+    "max_position_limit": Item(48, 4),
+    "min_position_limit": Item(52, 4),
+    "torque_enable": Item(64, 1),
+    "led": Item(65, 1),
+    "status_return_level": Item(68, 1),
+    "hardware_error_status": Item(70, 1),
+    "position_p_gain": Item(84, 2),
+    "goal_pwm": Item(100, 2, True),
+    "goal_current": Item(102, 2, True),
+    "goal_velocity": Item(104, 4, True),
+    "profile_acceleration": Item(108, 4),
+    "profile_velocity": Item(112, 4),
+    "goal_position": Item(116, 4, True),
+    "realtime_tick": Item(120, 2),
+    "moving": Item(122, 1),
+    "moving_status": Item(123, 1),
+    "present_pwm": Item(124, 2, True),
+    "present_current": Item(126, 2, True),
+    "present_velocity": Item(128, 4, True),
+    "present_position": Item(132, 4, True),
+    "present_input_voltage": Item(144, 2),
+    "present_temperature": Item(146, 1),
+}
+EEPROM_END = 64                     # items below this address can be written only with torque off
+MODE_CURRENT_BASED_POSITION = 5
+
+
+@dataclass(frozen=True)
+class DynamixelModel:
+    name: str
+    number: int
+    current_unit_mA: float          # one unit of goal / present current / current limit
+
+
+MODELS: dict[int, DynamixelModel] = {m.number: m for m in (
+    DynamixelModel("XL330-M288", 1200, 1.0),
+    DynamixelModel("XM430-W350", 1020, 2.69),
+    DynamixelModel("XM430-W210", 1030, 2.69),
+)}
+
+_COMM_HINTS = {
+    dxl.COMM_RX_TIMEOUT: "no reply: check power, id and baud rate",
+    dxl.COMM_RX_CORRUPT: "corrupt packet (bad CRC or cut short): check the cable, the baud rate and that "
+                         "no other program uses the port",
+    dxl.COMM_PORT_BUSY: "port busy: another transaction is using it",
+    dxl.COMM_TX_FAIL: "could not send the instruction packet: check the USB adapter",
+    dxl.COMM_TX_ERROR: "instruction packet too long",
+    dxl.COMM_NOT_AVAILABLE: "not available (broadcast id or protocol)",
+}
+_ERROR_HINTS = {
+    1: "result fail: the servo could not process the instruction",
+    2: "instruction error: undefined instruction, or Action without Reg Write",
+    3: "CRC error: the servo received a damaged packet; check the cable",
+    4: "data range error: the value is out of range for that item",
+    5: "data length error: too few bytes for that item",
+    6: "data limit error: the value exceeds a limit (position limits 48/52, current limit 38)",
+    7: "access error: EEPROM items (address < 64, e.g. operating mode) can be written only with torque off, "
+       "read-only items never",
+}
+_ALERT = 0x80
+_PORT_LOST = (SerialException, OSError, termios.error)
+
+
+def _encode(value: int, size: int) -> bytes:
+    if not -(1 << (8 * size - 1)) <= value < (1 << (8 * size)):
+        raise ValueError(f"{value} does not fit in {size} byte(s)")
+    return (value & ((1 << 8 * size) - 1)).to_bytes(size, "little")
+
+
+class _Port(dxl.PortHandler):
+    """The SDK's port, waiting instead of spinning, with a floor under the reply window.
+
+    The SDK reads with timeout=0 in a busy loop (a core at 100 % per transaction) and allows a reply
+    2 x 16 ms latency + 2 ms + transmission time: a busy host (a Raspberry Pi, a loaded CI runner)
+    misses that and reports a present servo as silent. A 1 ms read timeout returns as soon as the
+    bytes asked for are in, so replies are no slower.
+    """
+
+    def __init__(self, port: str, min_reply_timeout_ms: float) -> None:
+        super().__init__(port)
+        self.min_reply_timeout_ms = min_reply_timeout_ms
+
+    def setupPort(self, cflag_baud: int) -> bool:  # noqa: N802 - the SDK's name
+        ok = super().setupPort(cflag_baud)
+        self.ser.timeout = 0.001
+        return ok
+
+    def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 - the SDK's name
+        super().setPacketTimeout(packet_length)
+        self.packet_timeout = max(self.packet_timeout, self.min_reply_timeout_ms)
+
+
+class DynamixelBus:
+    """One Protocol 2.0 bus: typed, signed-aware reads and writes; every fault becomes a DeviceError.
+
+    A lost port (cable pulled) raises DeviceError "disconnected"; the next call opens the port again,
+    so a bench can carry on after the cable is back. `generation` counts (re)opens, so users can tell
+    that the line was down. Thread-safe: one transaction at a time. `reply_timeout_s` is the least
+    time a servo gets to answer (the SDK's own window is about 36 ms at 57600 baud); it only delays
+    the report of a silent id.
+    """
+
+    def __init__(self, port: str, baudrate: int = 57600, reply_timeout_s: float = 0.1) -> None:
+        self.port, self.baudrate, self.reply_timeout_s = port, baudrate, reply_timeout_s
+        self.packets = dxl.PacketHandler(2.0)
+        self.generation = 0
+        self._handler: _Port | None = None
+        self._lock = threading.RLock()
+
+    # -- port
+    def _open(self, device: str) -> _Port:
+        if self._handler is not None:
+            return self._handler
+        handler = _Port(self.port, self.reply_timeout_s * 1000.0)
+        try:
+            ok = handler.setBaudRate(self.baudrate)     # opens the port; openPort() would open it at 1 Mbps first
+        except _PORT_LOST as exc:
+            raise DeviceError(device, self.port, f"cannot open the port ({exc}): check the USB cable and the "
+                                                 "port path") from None
+        if not ok:
+            raise DeviceError(device, self.port, f"baud rate {self.baudrate} is not one dynamixel-sdk supports "
+                                                 "(57600, 115200, 1000000, ...)")
+        self._handler = handler
+        self.generation += 1
+        return handler
+
+    def connect(self, device: str = "dynamixel bus") -> int:
+        """Open the port unless it is open; the generation, which changes on every (re)open."""
+        with self._lock:
+            self._open(device)
+            return self.generation
+
+    def close(self) -> None:
+        """Close the port; a later call opens it again."""
+        with self._lock:
+            handler, self._handler = self._handler, None
+            if handler is not None and handler.ser is not None:
+                try:
+                    handler.closePort()
+                except _PORT_LOST:
+                    pass
+
+    def _call(self, device: str, what: str, fn, *args):
+        """Run one SDK transaction; a port that fails underneath it is closed and reported as disconnected."""
+        with self._lock:
+            handler = self._open(device)
+            try:
+                return fn(handler, *args)
+            except _PORT_LOST as exc:
+                self.close()
+                raise DeviceError(device, self.port, f"disconnected while {what} ({exc}): check the USB cable; "
+                                                     "the next call reopens the port") from None
+            finally:
+                handler.is_using = False    # the SDK leaves it set when an exception escapes a transaction
+
+    def _check(self, device: str, what: str, comm: int, error: int = 0) -> None:
+        if comm != dxl.COMM_SUCCESS:
+            hint = _COMM_HINTS.get(comm, "communication failed")
+            raise DeviceError(device, self.port, f"{hint} ({what}; {self.packets.getTxRxResult(comm)})")
+        if error:
+            hint = "hardware error (Alert): read Hardware Error Status (70), then reboot the servo" \
+                if error & _ALERT else _ERROR_HINTS.get(error & 0x7F, f"status error {error}")
+            raise DeviceError(device, self.port, f"{hint} ({what}; {self.packets.getRxPacketError(error)})")
+
+    # -- transactions
+    def ping(self, dxl_id: int) -> tuple[int, int]:
+        """(model number, firmware version); the SDK's ping() drops the firmware byte, so the reply is parsed here."""
+        device = f"dynamixel id {dxl_id}"
+        tx = [0] * 10
+        tx[4], tx[5], tx[6], tx[7] = dxl_id, 3, 0, dxl.INST_PING
+        rx, comm, error = self._call(device, "pinging", self.packets.txRxPacket, tx)
+        self._check(device, "ping", comm, error)
+        return rx[9] | rx[10] << 8, rx[11]
+
+    def scan(self) -> dict[int, tuple[int, int]]:
+        """Every id that answers a broadcast ping: {id: (model number, firmware)}; takes about a second."""
+        device = "dynamixel bus"
+        found, comm = self._call(device, "scanning", self.packets.broadcastPing)
+        if comm not in (dxl.COMM_SUCCESS, dxl.COMM_RX_TIMEOUT):
+            self._check(device, "broadcast ping", comm)
+        return {i: (m, fw) for i, (m, fw) in sorted(found.items())}
+
+    def read_bytes(self, dxl_id: int, address: int, size: int) -> bytes:
+        device = f"dynamixel id {dxl_id}"
+        data, comm, error = self._call(device, f"reading address {address}", self.packets.readTxRx,
+                                       dxl_id, address, size)
+        self._check(device, f"reading {size} byte(s) at address {address}", comm, error)
+        return bytes(data)
+
+    def read(self, dxl_id: int, address: int, size: int, signed: bool = False) -> int:
+        return int.from_bytes(self.read_bytes(dxl_id, address, size), "little", signed=signed)
+
+    def write_bytes(self, dxl_id: int, address: int, data: bytes) -> None:
+        device = f"dynamixel id {dxl_id}"
+        comm, error = self._call(device, f"writing address {address}", self.packets.writeTxRx,
+                                 dxl_id, address, len(data), list(data))
+        self._check(device, f"writing {bytes(data).hex(' ')} at address {address}", comm, error)
+
+    def write(self, dxl_id: int, address: int, size: int, value: int) -> None:
+        """Write an integer; negative values are sent two's complement."""
+        self.write_bytes(dxl_id, address, _encode(int(value), size))
+
+    def sync_read(self, ids: Iterable[int], address: int, size: int, signed: bool = False) -> dict[int, int]:
+        """One item from several ids in one instruction; the status error of each id is checked too."""
+        ids = list(ids)
+        device = f"dynamixel ids {','.join(map(str, ids))}"
+        return self._call(device, f"sync-reading address {address}", self._sync_read, ids, address, size, signed)
+
+    def _sync_read(self, handler: dxl.PortHandler, ids: list[int], address: int, size: int,
+                   signed: bool) -> dict[int, int]:
+        # GroupSyncRead discards each reply's error byte; syncReadTx + readRx keep it.
+        what = f"sync read of {size} byte(s) at address {address}"
+        comm = self.packets.syncReadTx(handler, address, size, ids, len(ids), False)
+        self._check(f"dynamixel ids {','.join(map(str, ids))}", what, comm)
+        out = {}
+        for dxl_id in ids:
+            data, comm, error = self.packets.readRx(handler, dxl_id, size)
+            self._check(f"dynamixel id {dxl_id}", what, comm, error)
+            out[dxl_id] = int.from_bytes(bytes(data), "little", signed=signed)
+        return out
+
+    def bulk_read(self, items: Mapping[int, tuple[int, int]]) -> dict[int, bytes]:
+        """A different item from each id in one instruction: {id: (address, size)} -> {id: raw bytes}."""
+        device = f"dynamixel ids {','.join(map(str, items))}"
+        return self._call(device, "bulk-reading", self._bulk_read, dict(items))
+
+    def _bulk_read(self, handler: dxl.PortHandler, items: dict[int, tuple[int, int]]) -> dict[int, bytes]:
+        param = []
+        for dxl_id, (address, size) in items.items():
+            param += [dxl_id, *address.to_bytes(2, "little"), *size.to_bytes(2, "little")]
+        comm = self.packets.bulkReadTx(handler, param, len(param), False)
+        self._check(f"dynamixel ids {','.join(map(str, items))}", "bulk read", comm)
+        out = {}
+        for dxl_id, (address, size) in items.items():
+            data, comm, error = self.packets.readRx(handler, dxl_id, size)
+            self._check(f"dynamixel id {dxl_id}", f"bulk read of {size} byte(s) at address {address}", comm, error)
+            out[dxl_id] = bytes(data)
+        return out
+
+    def sync_write(self, address: int, size: int, values: Mapping[int, int]) -> None:
+        """One item to several ids in one broadcast instruction (no status reply, so no per-id check)."""
+        device = f"dynamixel ids {','.join(map(str, values))}"
+        group = None
+
+        def send(handler: dxl.PortHandler) -> int:
+            nonlocal group
+            group = dxl.GroupSyncWrite(handler, self.packets, address, size)
+            for dxl_id, value in values.items():
+                group.addParam(dxl_id, list(_encode(int(value), size)))
+            return group.txPacket()
+
+        comm = self._call(device, f"sync-writing address {address}", send)
+        self._check(device, f"sync write at address {address}", comm)
+
+    def read_item(self, dxl_id: int, name: str) -> int:
+        item = CONTROL_TABLE[name]
+        return self.read(dxl_id, item.address, item.size, item.signed)
+
+    def write_item(self, dxl_id: int, name: str, value: int) -> None:
+        item = CONTROL_TABLE[name]
+        self.write(dxl_id, item.address, item.size, value)
+
+
+@dataclass(frozen=True)
+class MotionState:
+    moving: bool
+    current_mA: float
+    position: int                   # pulses
+
+
+class DynamixelServo:
+    """The gripper: an X-series servo in current-based position mode, closing until it stalls on the hold.
+
+    Connecting pings the id (unknown model: DeviceError), turns torque off, sets operating mode 5 and
+    the goal current from grip_current_mA, and turns torque on. `close_grip()` returns True when the
+    current shows a hold, False when the goal was reached without load. `close()` closes the port and
+    leaves torque as it is: a passive spine gripper keeps its hold either way, and dropping torque
+    while hanging on a wall is not the driver's call.
+
+    `bus` shares one DynamixelBus between several servos (gripper and limb joints on one cable);
+    such a bus is not closed by `close()`. `poll_s` is the polling period while moving,
+    `in_position_pulses` how close to the goal counts as arrived, `reply_timeout_s` goes to the bus.
+    """
+
+    def __init__(self, port: str, baudrate: int = 57600, id: int = 1, open_position: int = 2048,
+                 close_position: int = 3072, grip_current_mA: float = 300.0, grip_detect_mA: float = 150.0,
+                 move_timeout_s: float = 3.0, *, bus: DynamixelBus | None = None, poll_s: float = 0.01,
+                 in_position_pulses: int = 20, reply_timeout_s: float = 0.1) -> None:
+        self.port, self.id = port, id
+        self.device = f"dynamixel id {id}"
+        self.open_position, self.close_position = open_position, close_position
+        self.grip_current_mA, self.grip_detect_mA = grip_current_mA, grip_detect_mA
+        self.move_timeout_s, self.poll_s, self.in_position_pulses = move_timeout_s, poll_s, in_position_pulses
+        if grip_detect_mA >= grip_current_mA:
+            raise DeviceError(self.device, port, f"grip_detect_mA ({grip_detect_mA}) must be below grip_current_mA "
+                                                 f"({grip_current_mA}): a stalled servo draws the goal current")
+        self.bus = bus if bus is not None else DynamixelBus(port, baudrate, reply_timeout_s)
+        self._owns_bus = bus is None
+        self.model: DynamixelModel | None = None
+        self.firmware = 0
+        self._generation = -1
+        try:
+            self._connect()
+        except BaseException:
+            self.close()
+            raise
+
+    # -- set-up
+    def _connect(self) -> None:
+        number, self.firmware = self.bus.ping(self.id)
+        model = MODELS.get(number)
+        if model is None:
+            known = ", ".join(f"{m.name} ({n})" for n, m in MODELS.items())
+            raise DeviceError(self.device, self.port, f"model number {number} is not a supported Dynamixel "
+                                                      f"(known: {known})")
+        self.model = model
+        self._configure()
+        self._generation = self.bus.generation
+
+    def _configure(self) -> None:
+        goal_current = round(self.grip_current_mA / self._unit_mA)
+        limit = self.bus.read_item(self.id, "current_limit")
+        if goal_current > limit:
+            raise DeviceError(self.device, self.port, f"grip_current_mA {self.grip_current_mA} exceeds the servo's "
+                                                      f"Current Limit (38) of {limit * self._unit_mA:.0f} mA")
+        self.bus.write_item(self.id, "torque_enable", 0)
+        self.bus.write_item(self.id, "operating_mode", MODE_CURRENT_BASED_POSITION)
+        self.bus.write_item(self.id, "goal_current", goal_current)
+        self.bus.write_item(self.id, "torque_enable", 1)
+
+    def _ready(self) -> None:
+        """After the port was reopened, check the servo is still ours and set it up again if it lost power."""
+        if self.bus.connect(self.device) == self._generation:
+            return
+        number, self.firmware = self.bus.ping(self.id)
+        if self.model is None or number != self.model.number:
+            self._connect()
+            return
+        mode = self.bus.read_item(self.id, "operating_mode")
+        if mode != MODE_CURRENT_BASED_POSITION or not self.bus.read_item(self.id, "torque_enable"):
+            self._configure()
+        self._generation = self.bus.generation
+
+    @property
+    def _unit_mA(self) -> float:
+        assert self.model is not None
+        return self.model.current_unit_mA
+
+    # -- Servo role
+    def identify(self) -> str:
+        self._ready()
+        assert self.model is not None
+        return f"Dynamixel {self.model.name} id {self.id} fw {self.firmware} on {self.port}"
+
+    def open(self) -> None:
+        """Drive to open_position and wait until it stops there (DeviceError after move_timeout_s)."""
+        self._goal(self.open_position)
+        deadline = time.monotonic() + self.move_timeout_s
+        while True:
+            state = self._state()
+            if self._arrived(state, self.open_position):
+                return
+            if time.monotonic() > deadline:
+                raise self._timeout("open", self.open_position, state, "check for a jam or the position limits")
+            time.sleep(self.poll_s)
+
+    def close_grip(self) -> bool:
+        """Drive towards close_position; True when it stalls on a hold (current), False when it closed on nothing."""
+        self._goal(self.close_position)
+        deadline = time.monotonic() + self.move_timeout_s
+        high = 0                    # consecutive polls at or above grip_detect_mA: one is an acceleration spike
+        while True:
+            state = self._state()
+            high = high + 1 if abs(state.current_mA) >= self.grip_detect_mA else 0
+            if high >= 2:
+                return True
+            if self._arrived(state, self.close_position):
+                return False
+            if time.monotonic() > deadline:
+                raise self._timeout("close_grip", self.close_position, state,
+                                    f"it stopped short with less than grip_detect_mA {self.grip_detect_mA}; "
+                                    "check for a jam or raise grip_current_mA")
+            time.sleep(self.poll_s)
+
+    def gripped(self) -> bool:
+        """Whether it holds now: |present current| at or above grip_detect_mA."""
+        return abs(self.current_mA()) >= self.grip_detect_mA
+
+    def position_deg(self) -> float:
+        self._ready()
+        return self.bus.read_item(self.id, "present_position") * DEG_PER_PULSE
+
+    def current_mA(self) -> float:
+        self._ready()
+        return self.bus.read_item(self.id, "present_current") * self._unit_mA
+
+    def close(self) -> None:
+        """Close the port (when this servo opened it); torque stays as it is."""
+        if self._owns_bus:
+            self.bus.close()
+
+    # -- helpers
+    def _goal(self, position: int) -> None:
+        self._ready()
+        self.bus.write_item(self.id, "goal_position", position)
+
+    def _state(self) -> MotionState:
+        """Moving (122) through present position (132) in one read."""
+        start = CONTROL_TABLE["moving"].address
+        raw = self.bus.read_bytes(self.id, start, CONTROL_TABLE["present_position"].address + 4 - start)
+
+        def field(name: str) -> int:
+            item = CONTROL_TABLE[name]
+            return int.from_bytes(raw[item.address - start:item.address - start + item.size], "little",
+                                  signed=item.signed)
+
+        return MotionState(bool(field("moving")), field("present_current") * self._unit_mA, field("present_position"))
+
+    def _arrived(self, state: MotionState, goal: int) -> bool:
+        return not state.moving and abs(state.position - goal) <= self.in_position_pulses
+
+    def _timeout(self, what: str, goal: int, state: MotionState, hint: str) -> DeviceError:
+        return DeviceError(self.device, self.port, f"{what} timed out after {self.move_timeout_s} s at "
+                                                   f"{state.position} pulses (goal {goal}, moving {state.moving:d}, "
+                                                   f"current {state.current_mA:.0f} mA): {hint}")
