@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from suregrip.errors import InputError
-from suregrip.protocol.loading import load_gripper
 from suregrip.gripper.model import GripperModel
+from suregrip.protocol.loading import load_gripper
 from suregrip.sim.scene import TruncatedCone
 from suregrip.sim.truth import cone_contacts
 from tests.conftest import REPO

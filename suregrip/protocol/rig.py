@@ -84,6 +84,8 @@ class ImadaGauge(Strict):
     rtscts: bool = False
     timeout_s: float = Field(1.0, gt=0, le=30)
     tension_sign: Literal[-1, 1] = Field(-1, description="Sign the gauge gives tension.")
+    small_units: bool = Field(False, description="Low-capacity models: the letters K and O mean gF and ozF "
+                              "(not kgF and lbF).")
 
 
 class ModbusGauge(Strict):

@@ -23,7 +23,6 @@ class PtyLink:
 
     def __init__(self, name: str, directory: str | Path | None = None) -> None:
         self._own_dir = directory is None
-        self._own_dir = directory is None
         self._dir = Path(directory) if directory else Path(tempfile.mkdtemp(prefix="suregrip-peer-"))
         self.path = str(self._dir / name)
         self.master = -1
@@ -104,11 +103,6 @@ class PtyLink:
                 self._dir.rmdir()
             except OSError:
                 pass              # something else was put there; leave it
-        if self._own_dir:                    # the temporary folder made for this link, now empty
-            try:
-                self._dir.rmdir()
-            except OSError:
-                pass
 
     def _close_fds(self) -> None:
         for fd in (self.master, self._slave):

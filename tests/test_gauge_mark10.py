@@ -1,0 +1,310 @@
+"""Mark-10 driver against its GCL2 peer on a pty, through real pyserial: the bytes sent, the parse, every fault."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+import serial
+
+from suregrip.devices.interfaces import DeviceError, Gauge
+from suregrip.devices.mark10 import Mark10Gauge, aout_for, parse_reading, split_lines
+from suregrip.devices.units import newtons_per
+from suregrip.sim.peers.load import Constant, PullCycle
+from suregrip.sim.peers.mark10 import Mark10Peer
+
+TIMEOUT_S = 0.5
+
+
+@pytest.fixture
+def peer():
+    with Mark10Peer(load=Constant(12.3)) as p:
+        yield p
+
+
+def ask(port: serial.Serial, command: bytes, wait_s: float = 0.5) -> bytes:
+    """Send raw bytes to the peer and return its reply up to the first CR LF (or all lines for wait)."""
+    port.reset_input_buffer()
+    port.write(command)
+    port.timeout = wait_s
+    return port.read_until(b"\r\n")
+
+
+# --- the peer speaks GCL2 ------------------------------------------------------------------------------
+
+
+def test_peer_answers_gcl2_byte_exact(peer):
+    peer.load = Constant(12.3)
+    with serial.Serial(peer.port, 115200, timeout=0.5) as port:
+        assert ask(port, b"?C\r") == b"-2.77 lbF\r\n"              # factory unit lbF; tension negative
+        assert ask(port, b"N\r\n?C\r\n") == b"-12.3 N\r\n"           # CR LF accepted, LF ignored
+        assert ask(port, b"KG\r?\r") == b"-1.25 kgF\r\n"
+        assert ask(port, b"N\rNUM\r?C\r") == b"-12.3\r\n"
+        assert ask(port, b"FULL\rBOGUS\r") == b"*10\r\n"
+        assert ask(port, b"A" * 26 + b"\r") == b"*51\r\n"
+        assert ask(port, b"NM\r") == b"*11\r\n"                      # a torque unit on a force gauge
+        assert ask(port, b"AOUT3\r") == b"*21\r\n"
+        assert ask(port, b"FLTC11\r") == b"*22\r\n"
+        assert ask(port, b"RM\r") == b"M5-100\r\n"
+        assert ask(port, b"RS\r") == b"3456789\r\n"
+        assert ask(port, b"RV\r") == b"1.07\r\n"
+        assert ask(port, b"LIST\r").startswith(b"V1.07;N;CUR;")
+        peer.load = Constant(-4.2)                                     # compression: no sign
+        assert ask(port, b"?C\r") == b"4.2 N\r\n"
+        assert ask(port, b"?PC\r") == b"4.2 N\r\n"
+        assert ask(port, b"IPOL1\r?C\r") == b"-4.2 N\r\n"
+        assert ask(port, b"IPOL0\rZ\r?PT\r") == b"0.0 N\r\n"             # peaks since Z
+    series5 = Mark10Peer(load=Constant(1.0), invalid_specifier="*12").start()
+    try:
+        with serial.Serial(series5.port, 115200, timeout=0.5) as port:
+            assert ask(port, b"AOUT7\r") == b"*12\r\n"
+    finally:
+        series5.stop()
+
+
+def test_peer_aout_paces_lines_and_aout1_is_50_per_s(peer):
+    with serial.Serial(peer.port, 115200, timeout=0.05) as port:
+        for command, lines_hz in ((b"AOUT250\r", 250), (b"AOUT1\r", 50)):
+            port.write(command)
+            t0 = time.monotonic()
+            data = bytearray()
+            while time.monotonic() - t0 < 0.25:
+                data += port.read(4096)
+            port.write(b"AOUT0\r")
+            time.sleep(0.05)
+            port.reset_input_buffer()
+            assert data.count(b"\r\n") == pytest.approx(lines_hz * 0.25, rel=0.25)
+            assert set(bytes(data).split(b"\r\n")[:-1]) == {b"-2.77 lbF"}
+
+
+# --- the driver: bytes sent and parse -----------------------------------------------------------------
+
+
+def test_connect_identify_read_bytes(peer):
+    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+    try:
+        assert isinstance(gauge, Gauge)
+        assert bytes(peer.received) == b"AOUT0\rFULL\r?C\rN\r?C\r"
+        assert gauge.identify() == "Mark-10 M5-100 s/n 3456789 fw 1.07"
+        reading = gauge.read()
+        assert reading.force_N == pytest.approx(12.3)
+        assert abs(reading.t_s - time.monotonic()) < 1.0
+        assert bytes(peer.received).endswith(b"RM\rRS\rRV\r?C\r")
+    finally:
+        gauge.close()
+
+
+def test_identify_falls_back_when_gauge_answers_star10():
+    with Mark10Peer(load=Constant(1.0), identity=False) as peer:
+        gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+        assert "model, serial and firmware not reported" in gauge.identify()
+        gauge.close()
+
+
+@pytest.mark.parametrize("unit", ["LB", "lbF", "KG", "OZ", "G", "KN", "mN", "N"])
+def test_units_converted_to_positive_tension_N(peer, unit):
+    peer.load = Constant(44.48)
+    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S, unit=unit)
+    try:
+        cmd = {"lbF": "LB", "mN": "MN"}.get(unit, unit)
+        assert f"\r{cmd}\r?C\r".encode() in bytes(peer.received)
+        shown = peer.unit
+        # the gauge rounds to its resolution in its own unit; tension comes back positive, in N
+        assert gauge.read().force_N == pytest.approx(44.48, abs=newtons_per(shown) * 10 ** -peer.decimals_for(shown))
+        assert gauge.unit == shown
+    finally:
+        gauge.close()
+
+
+def test_gauge_unit_kept_when_unit_is_none():
+    with Mark10Peer(load=Constant(44.482216152605), unit="lbF") as peer:
+        gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S, unit=None)
+        assert bytes(peer.received) == b"AOUT0\rFULL\r?C\r"              # no unit command
+        assert gauge.read().force_N == pytest.approx(10.00 * 4.4482216152605)     # "-10.00 lbF"
+        assert gauge.unit == "lbF"
+        gauge.close()
+
+
+def test_compression_is_negative_tension_and_tension_sign_plus():
+    with Mark10Peer(load=Constant(-4.2), unit="N") as peer:
+        gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+        assert gauge.read().force_N == pytest.approx(-4.2)
+        gauge.close()
+        inverted = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S, tension_sign=1)
+        peer.ipol = True                     # IPOL1: the gauge shows tension positive
+        peer.load = Constant(7.5)
+        assert inverted.read().force_N == pytest.approx(7.5)
+        inverted.close()
+
+
+def test_unknown_unit_is_a_device_error(peer):
+    with pytest.raises(DeviceError, match="not a Mark-10 force unit"):
+        Mark10Gauge(peer.port, unit="furlongs")
+
+
+def test_zero_and_peak():
+    load = PullCycle(peak_N=20.0, scatter=0.0, rise_s=0.25, rest_N=0.5, noise_N=0.0)
+    with Mark10Peer(load=load, unit="N") as peer:
+        gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+        gauge.zero()
+        assert bytes(peer.received).endswith(b"Z\r?C\rCLR\r?C\r")
+        time.sleep(0.4)
+        assert 12.0 < gauge.peak() <= 20.0                  # the peer samples the pull at about 1 kHz
+        assert bytes(peer.received).endswith(b"?PT\r")
+        assert gauge.read().force_N == pytest.approx(0.5)
+        gauge.close()
+
+
+# --- faults --------------------------------------------------------------------------------------------
+
+
+def test_missing_port_names_port_and_what_to_check():
+    with pytest.raises(DeviceError) as err:
+        Mark10Gauge("/tmp/no-such-dir/ttyUSB7", timeout_s=TIMEOUT_S)
+    message = str(err.value)
+    assert "Mark-10" in message and "/tmp/no-such-dir/ttyUSB7" in message and "ls /dev/serial/by-id" in message
+
+
+def test_partial_lines_split_across_writes():
+    with Mark10Peer(load=Constant(3.3), unit="N", split_replies=True) as peer:
+        gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+        assert [gauge.read().force_N for _ in range(3)] == pytest.approx([3.3] * 3)
+        assert gauge.garbage_lines == 0
+        gauge.close()
+
+
+def test_garbage_lines_skipped_and_counted():
+    with Mark10Peer(load=Constant(2.5), unit="N", garbage_every=2) as peer:
+        gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+        assert [gauge.read().force_N for _ in range(4)] == pytest.approx([2.5] * 4)
+        before = gauge.garbage_lines
+        assert before >= 2
+        readings = list(gauge.stream(0.3, 250))
+        assert len(readings) > 30 and {r.force_N for r in readings} == {2.5}
+        assert gauge.garbage_lines - before >= len(readings) // 2 - 1
+        gauge.close()
+
+
+@pytest.mark.parametrize(("code", "meaning"), [("*10", "illegal command"), ("*11", "not applicable"),
+                                               ("*12", "invalid specifier"), ("*21", "invalid specifier"),
+                                               ("*22", "value too large"), ("*51", "too long")])
+def test_error_codes_are_device_errors(peer, code, meaning):
+    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+    peer.fail_with = code
+    with pytest.raises(DeviceError) as err:
+        gauge.read()
+    assert code in str(err.value) and meaning in str(err.value) and peer.port in str(err.value)
+    peer.fail_with = None
+    assert gauge.read().force_N == pytest.approx(12.3)
+    gauge.close()
+
+
+def test_overload_in_poll_and_stream(peer):
+    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+    peer.overload_above_N = 10.0
+    with pytest.raises(DeviceError, match="overload"):
+        gauge.read()
+    with pytest.raises(DeviceError, match="overload"):
+        list(gauge.stream(1.0, 250))
+    assert bytes(peer.received).endswith(b"AOUT250\rAOUT0\r")
+    peer.overload_above_N = None
+    assert gauge.read().force_N == pytest.approx(12.3)
+    gauge.close()
+
+
+def test_silent_gauge_times_out_then_recovers(peer):
+    gauge = Mark10Gauge(peer.port, timeout_s=0.2)
+    peer.mute = True
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError, match=r"no reply to \?C within timeout_s \(0.2 s\)"):
+        gauge.read()
+    assert time.monotonic() - t0 < 1.0
+    with pytest.raises(DeviceError, match="no reply within timeout_s"):
+        list(gauge.stream(2.0, 250))
+    peer.mute = False
+    assert gauge.read().force_N == pytest.approx(12.3)
+    gauge.close()
+
+
+def test_unplug_mid_stream_then_replug_same_driver(peer):
+    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+    got = []
+    timer = threading.Timer(0.3, peer.link.unplug)
+    timer.start()
+    with pytest.raises(DeviceError) as err:
+        for reading in gauge.stream(5.0, 250):
+            got.append(reading)
+    timer.join()
+    message = str(err.value)
+    assert "Mark-10" in message and peer.port in message and "disconnected" in message
+    assert len(got) > 20
+    with pytest.raises(DeviceError, match="reopening the port failed"):     # still unplugged
+        gauge.read()
+    peer.link.replug()
+    mark = len(peer.received)
+    assert gauge.read().force_N == pytest.approx(12.3)                      # same object, reopened lazily
+    assert bytes(peer.received[mark:]).startswith(b"AOUT0\rFULL\r?C\rN\r?C\r")
+    gauge.close()
+
+
+# --- streaming -----------------------------------------------------------------------------------------
+
+
+def test_aout_rate_choice():
+    assert aout_for(1) == (2, 2.0)
+    assert aout_for(30) == (50, 50.0)
+    assert aout_for(100) == (125, 125.0)
+    assert aout_for(250) == (250, 250.0)
+    assert aout_for(1000) == (250, 250.0)
+
+
+def test_stream_rate_timestamps_and_stop(peer):
+    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+    readings = list(gauge.stream(0.4, 200))
+    assert bytes(peer.received).endswith(b"AOUT250\rAOUT0\r")
+    assert peer.aout == 0
+    assert len(readings) == pytest.approx(100, rel=0.2)
+    times = [r.t_s for r in readings]
+    assert all(b > a for a, b in zip(times, times[1:], strict=False))
+    assert 0.0 <= times[0] and times[-1] < 0.4 + 0.2
+    assert {r.force_N for r in readings} == {12.3}
+    assert gauge.read().force_N == pytest.approx(12.3)                     # input flushed, polls still work
+    gauge.close()
+
+
+def test_stream_stops_when_consumer_breaks_early(peer):
+    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+    for i, _ in enumerate(gauge.stream(10.0, 100)):
+        if i == 10:
+            break
+    assert bytes(peer.received).endswith(b"AOUT125\rAOUT0\r")
+    assert peer.aout == 0
+    assert gauge.read().force_N == pytest.approx(12.3)
+    gauge.close()
+
+
+def test_stream_false_polls(peer):
+    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S, stream=False)
+    mark = len(peer.received)
+    readings = list(gauge.stream(0.3, 50))
+    assert 3 <= len(readings) <= 16                    # 50 Hz for 0.3 s; late polls are skipped, not bunched
+    assert set(bytes(peer.received[mark:]).split(b"\r")[:-1]) == {b"?C"}
+    gauge.close()
+
+
+# --- the parser ----------------------------------------------------------------------------------------
+
+
+def test_parse_reading_and_split_lines():
+    assert parse_reading("-18.78 lbF") == (-18.78, "lbF")
+    assert parse_reading("4.285 N") == (4.285, "N")
+    assert parse_reading("-18.78") == (-18.78, None)
+    for bad in ("", "OVERLOAD", "*10", "1.2.3 N", "12 furlongs", "nan N", "\x00\xfe#"):
+        assert parse_reading(bad) is None
+    buf = bytearray(b"-1.5 N\r\n2.0 N\r\n-3.")
+    assert split_lines(buf) == ["-1.5 N", "2.0 N"]
+    buf += b"25 N\r"
+    assert split_lines(buf) == ["-3.25 N"]
+    buf += b"\n"
+    assert split_lines(buf) == [] and not buf
