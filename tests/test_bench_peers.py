@@ -1,0 +1,170 @@
+"""The runner on a rig of peers: real drivers, real client libraries, the devices' real bytes.
+
+The pull protocol runs end to end on a Mark-10 (or Modbus) gauge peer, a Dynamixel peer and a
+recorded camera, and leaves the same results files as on the simulated rig; a gauge unplugged
+mid-pull fails that trial with device, port and cause, the run goes on as `on_error` says, the
+driver reconnects, and nothing recorded before is lost.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from suregrip.sim.peers.dynamixel import DynamixelPeer
+from suregrip.sim.peers.launch import OBSTACLE_POSITION
+from suregrip.sim.peers.load import PullCycle
+from suregrip.sim.peers.mark10 import Mark10Peer
+from suregrip.sim.peers.modbus import ModbusPeer
+from tests.conftest import REPO, labrun
+
+RECORDING = REPO / "rigs" / "recordings" / "cone60.db3"
+
+
+def _protocol(tmp_path: Path, on_error: str = "pause") -> Path:
+    """pull_cone.yaml with one repetition (12 trials), otherwise unchanged."""
+    text = (REPO / "protocols" / "pull_cone.yaml").read_text()
+    assert "repetitions: 4" in text and "on_error: pause" in text
+    text = text.replace("repetitions: 4", "repetitions: 1").replace("on_error: pause", f"on_error: {on_error}")
+    p = tmp_path / "pull_cone.yaml"
+    p.write_text(text)
+    return p
+
+
+def _rig(tmp_path: Path, gauge: str, servo_port: str) -> Path:
+    p = tmp_path / "peers.yaml"
+    p.write_text(f"""name: peers
+gripper: {REPO / 'rigs' / 'psg10.yaml'}
+camera: {{driver: playback, files: [{RECORDING}]}}
+gauge: {gauge}
+servo: {{driver: dynamixel, port: {servo_port}, id: 1, open_position: 2048, close_position: 3072,
+        grip_current_mA: 300, grip_detect_mA: 150}}
+""")
+    return p
+
+
+def _run_dir(out: Path) -> Path:
+    (run,) = [p for p in out.glob("*/*") if (p / "manifest.json").exists()]
+    return run
+
+
+def _files(run: Path) -> set[str]:
+    return {str(p.relative_to(run)) for p in run.rglob("*") if p.is_file()}
+
+
+@pytest.fixture
+def servo():
+    with DynamixelPeer({1: "XL330-M288"}, obstacle_position={1: OBSTACLE_POSITION}) as peer:
+        yield peer
+
+
+@pytest.fixture(scope="module")
+def sim_run(tmp_path_factory) -> Path:
+    tmp = tmp_path_factory.mktemp("sim")
+    r = labrun("run", str(_protocol(tmp)), "--yes", "--seed", "3", "--out", str(tmp / "out"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    return _run_dir(tmp / "out")
+
+
+def _same_results_as_sim(run: Path, sim_run: Path) -> pd.DataFrame:
+    assert _files(run) == _files(sim_run)
+    df, ref = pd.read_csv(run / "trials.csv"), pd.read_csv(sim_run / "trials.csv")
+    assert list(df.columns) == list(ref.columns)
+    assert list(df["trial"]) == list(ref["trial"])
+    assert (df[["surface_incline_deg", "pull_angle_deg", "fingers"]].values
+            == ref[["surface_incline_deg", "pull_angle_deg", "fingers"]].values).all()
+    for f in sorted((run / "samples").iterdir()):
+        s, r = pd.read_parquet(f), pd.read_parquet(sim_run / "samples" / f.name)
+        assert list(s.columns) == list(r.columns) and len(s) > 5
+        assert s["t_s"].is_monotonic_increasing
+    return df
+
+
+def test_pull_protocol_on_a_mark10_and_dynamixel_rig(tmp_path, servo, sim_run):
+    load = PullCycle(peak_N=12.0, scatter=0.1, rise_s=0.3, seed=5)
+    with Mark10Peer(load=load, unit="lbF") as gauge:
+        rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}, unit: null}}", servo.port)
+        check = labrun("rig", "check", str(rig), "--json")
+        assert check.returncode == 0, check.stdout + check.stderr
+        devices = {d["role"]: d for d in json.loads(check.stdout)["devices"]}
+        assert "Mark-10" in devices["gauge"]["identity"] and "XL330" in devices["servo"]["identity"]
+        r = labrun("run", str(_protocol(tmp_path)), "--rig", str(rig), "--yes", "--seed", "3",
+                   "--out", str(tmp_path / "out"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    run = _run_dir(tmp_path / "out")
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["status"] == "complete" and manifest["simulated"] is False
+    assert "Mark-10" in manifest["devices"]["gauge"] and "Dynamixel" in manifest["devices"]["servo"]
+    df = _same_results_as_sim(run, sim_run)
+    assert (df["status"] == "ok").all(), df[["trial", "error"]]
+    # the gauge spoke lbF with tension negative; the run holds positive newtons near the peer's peaks
+    assert df["peak_force_N"].between(8.0, 16.0).all(), df["peak_force_N"]
+    assert b"AOUT" in gauge.received and b"Z\r" in gauge.received
+    assert servo.value(1, 116, 4) == 2048                    # goal position: let go after the last pull
+
+
+def test_pull_protocol_on_a_modbus_rig(tmp_path, servo, sim_run):
+    with ModbusPeer("tcp", load=PullCycle(peak_N=20.0, rise_s=0.3, seed=6)) as gauge:
+        rig = _rig(tmp_path, f"{{driver: modbus, transport: tcp, host: 127.0.0.1, tcp_port: {gauge.tcp_port}, "
+                             "tare_address: 10}", servo.port)
+        r = labrun("run", str(_protocol(tmp_path)), "--rig", str(rig), "--yes", "--seed", "3",
+                   "--out", str(tmp_path / "out"))
+        tares = gauge.tares
+    assert r.returncode == 0, r.stderr[-2000:]
+    df = _same_results_as_sim(_run_dir(tmp_path / "out"), sim_run)
+    assert (df["status"] == "ok").all(), df[["trial", "error"]]
+    assert df["peak_force_N"].between(13.0, 30.0).all()
+    assert tares >= len(df)                                   # zeroed before every pull
+
+
+def _unplug_during_pull(peer: Mark10Peer, nth_zero: int, after_s: float, down_s: float) -> threading.Thread:
+    """Pull the gauge's cable `after_s` into the pull that the nth zero starts; plug it back later."""
+
+    def act() -> None:
+        deadline = time.monotonic() + 60
+        while peer.received.count(b"Z\r") < nth_zero and time.monotonic() < deadline:
+            time.sleep(0.005)
+        time.sleep(after_s)
+        peer.link.unplug()
+        time.sleep(down_s)
+        peer.link.replug()
+
+    t = threading.Thread(target=act, daemon=True)
+    t.start()
+    return t
+
+
+@pytest.mark.parametrize("on_error", ["skip", "abort"])
+def test_gauge_unplugged_mid_pull(tmp_path, servo, on_error):
+    with Mark10Peer(load=PullCycle(peak_N=12.0, rise_s=0.6, seed=7)) as gauge:
+        rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}}}", servo.port)
+        watcher = _unplug_during_pull(gauge, nth_zero=3, after_s=0.2, down_s=0.5)
+        r = labrun("run", str(_protocol(tmp_path, on_error)), "--rig", str(rig), "--yes", "--seed", "3",
+                   "--out", str(tmp_path / "out"))
+        watcher.join(5)
+    run = _run_dir(tmp_path / "out")
+    df = pd.read_csv(run / "trials.csv")
+    manifest = json.loads((run / "manifest.json").read_text())
+    failed = df[df["status"] == "failed"]
+    # trial 3 lost its gauge mid-pull; a trial that starts while the cable is still out fails too
+    assert list(failed["trial"]) in ([3], [3, 4]), df[["trial", "status", "error"]]
+    for error in failed["error"]:
+        assert "mark-10" in error.lower() and gauge.port in error and "disconnect" in error.lower()
+    assert (df[df["trial"] < 3]["status"] == "ok").all()
+    # what the gauge sent before the cable came out is kept
+    partial = pd.read_parquet(run / "samples" / "trial0003_force.parquet")
+    assert len(partial) > 3 and partial["force_N"].max() > 0.2
+    events = [json.loads(line) for line in (run / "journal.jsonl").read_text().splitlines()]
+    assert sum(e["event"] == "trial_end" for e in events) == len(df)
+    if on_error == "skip":
+        assert r.returncode == 0, r.stderr[-2000:]
+        assert manifest["status"] == "complete" and len(df) == 12
+        assert (df[df["trial"] > failed["trial"].max()]["status"] == "ok").all()   # the driver reconnected
+    else:
+        assert manifest["status"] == "aborted" and len(df) == 3
+        assert "on_error: abort" in r.stderr
