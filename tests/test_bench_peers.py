@@ -168,3 +168,53 @@ def test_gauge_unplugged_mid_pull(tmp_path, servo, on_error):
     else:
         assert manifest["status"] == "aborted" and len(df) == 3
         assert "on_error: abort" in r.stderr
+
+
+def test_on_error_pause_asks_the_operator_and_retries(tmp_path, servo):
+    """At a terminal, `on_error: pause` waits for the operator to fix the gauge, then runs the trial again."""
+    import os
+    import subprocess
+    import sys
+
+    text = _protocol(tmp_path).read_text()
+    text = text[: text.index("instructions:")] + text[text.index("# Inputs of the threshold"):]
+    proto = tmp_path / "pull_cone.yaml"
+    proto.write_text(text)
+    with Mark10Peer(load=PullCycle(peak_N=12.0, rise_s=0.6, seed=8)) as gauge:
+        rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}}}", servo.port)
+        watcher = _unplug_during_pull(gauge, nth_zero=2, after_s=0.2, down_s=30.0)   # stays out until fixed
+        master, slave = os.openpty()                 # the operator's terminal
+        exe = Path(sys.executable).with_name("labrun")
+        proc = subprocess.Popen([str(exe), "run", str(proto), "--rig", str(rig), "--seed", "3",
+                                 "--out", str(tmp_path / "out")], stdin=slave, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, env=dict(os.environ, COLUMNS="200"))
+        os.close(slave)
+        err: list[str] = []
+
+        def read_stderr() -> None:               # raw reads: the prompt ends without a newline
+            while chunk := os.read(proc.stderr.fileno(), 4096):
+                err.append(chunk.decode(errors="replace"))
+
+        reader = threading.Thread(target=read_stderr, daemon=True)
+        reader.start()
+
+        def said() -> str:
+            return " ".join("".join(err).split())
+
+        deadline = time.monotonic() + 60
+        while "press Enter to retry" not in said() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert "press Enter to retry" in said(), said()[-2000:]
+        gauge.link.replug()                          # the operator plugs the cable back in
+        os.write(master, b"\n")
+        out, _ = proc.communicate(timeout=90)
+        reader.join(5)
+        os.close(master)
+        watcher.join(0)
+    assert proc.returncode == 0, "".join(err)[-2000:]
+    run = _run_dir(tmp_path / "out")
+    df = pd.read_csv(run / "trials.csv")
+    assert len(df) == 12 and (df["status"] == "ok").all(), df[["trial", "status", "error"]]
+    events = [json.loads(line) for line in (run / "journal.jsonl").read_text().splitlines()]
+    errors = [e for e in events if e["event"] == "trial_error"]
+    assert [e["trial"] for e in errors] == [2] and "disconnect" in errors[0]["error"]

@@ -47,3 +47,53 @@ def test_record_refuses_a_bad_scene_and_suffix(tmp_path):
     assert r.returncode == 2 and "not built in" in r.stderr and r.stderr.count("\n") == 1
     r = labrun("record", str(REPO / "rigs" / "sim.yaml"), str(tmp_path / "x.mp4"), "--frames", "1")
     assert r.returncode == 2 and ".db3" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_peer_command_serves_a_bench_that_rig_check_reaches(tmp_path):
+    """`labrun peer mark10 dynamixel` prints where each listens; a rig pointing there checks out."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("labrun")
+    folder = tmp_path / "ports"
+    proc = subprocess.Popen([str(exe), "peer", "mark10", "dynamixel", "--dir", str(folder)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = [proc.stdout.readline().strip() for _ in range(2)]
+        ports = dict(line.split(": ", 1) for line in lines)
+        assert ports == {"mark10": str(folder / "mark10"), "dynamixel": str(folder / "dynamixel")}
+        rig = tmp_path / "rig.yaml"
+        rig.write_text(f"name: peers\ngauge: {{driver: mark10, port: {ports['mark10']}}}\n"
+                       f"servo: {{driver: dynamixel, port: {ports['dynamixel']}, close_position: 3072}}\n")
+        r = labrun("rig", "check", str(rig), "--json")
+        assert r.returncode == 0, r.stdout + r.stderr
+        devices = {d["role"]: d for d in json.loads(r.stdout)["devices"]}
+        assert devices["gauge"]["driver"] == "mark10" and "force_N" in devices["gauge"]["reading"]
+        assert devices["servo"]["reading"]["position_deg"] == 180.0           # the open position, 2048
+        assert json.loads(r.stdout)["simulated"] is True                      # camera and limb are sim
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(10)
+    assert proc.returncode == 130 and not os.path.lexists(folder / "mark10")
+
+
+def test_rig_check_names_each_device_that_does_not_answer(tmp_path):
+    rig = tmp_path / "rig.yaml"
+    rig.write_text(f"name: unplugged\ngauge: {{driver: mark10, port: {tmp_path}/ttyUSB9}}\n"
+                   "servo: {driver: modbus, port: x}\n")
+    r = labrun("rig", "check", str(rig))
+    assert r.returncode == 2 and "servo.driver" in r.stderr          # a gauge driver in the servo role
+    rig.write_text(f"name: unplugged\ngauge: {{driver: mark10, port: {tmp_path}/ttyUSB9}}\n"
+                   f"servo: {{driver: dynamixel, port: {tmp_path}/ttyUSB8}}\n")
+    r = labrun("rig", "check", str(rig), "--json")
+    assert r.returncode == 1
+    devices = {d["role"]: d for d in json.loads(r.stdout)["devices"]}
+    assert devices["camera"]["ok"] and devices["limb"]["ok"]
+    assert not devices["gauge"]["ok"] and "ttyUSB9" in devices["gauge"]["error"]
+    assert not devices["servo"]["ok"] and "ttyUSB8" in devices["servo"]["error"]
+    failed = [line for line in r.stderr.splitlines() if line.startswith("labrun: ")]
+    assert len(failed) == 2 and "gauge (mark10)" in failed[0] and "servo (dynamixel)" in failed[1]
+    assert "Traceback" not in r.stderr

@@ -160,6 +160,7 @@ def _run_trial(folder, bench, rig, model, trial: Trial, cond: dict, progress, ta
         except TrialFailed as exc:
             return [{**base, "status": "failed", "error": str(exc)}]
         except (DeviceError, InputError) as exc:
+            folder.append("trial_error", trial=trial.trial, attempt=attempts, error=str(exc))
             if model.on_error == "pause" and attempts == 1 and not bench.operator.assume_yes:
                 if bench.operator.confirm(f"trial {trial.trial}: {exc}. Fix it and press Enter to retry"):
                     continue

@@ -68,7 +68,14 @@ def start_peers(names: list[str], folder: Path, tcp_port: int = 5020, seed: int 
     running: list[tuple[str, object, str]] = []
     try:
         for i, name in enumerate(dict.fromkeys(names)):
-            peer = PEERS[name](folder, tcp_port, seed + i).start()
+            peer = PEERS[name](folder, tcp_port, seed + i)
+            try:
+                peer.start()
+            except (OSError, RuntimeError) as exc:
+                peer.stop()
+                where = f"127.0.0.1:{tcp_port}" if name == "modbus-tcp" else str(folder / name)
+                raise InputError(f"peer {name}: cannot listen on {where} ({exc}); is another peer running there? "
+                                 "Stop it, or choose another --tcp-port / --dir") from None
             running.append((name, peer, str(peer.port)))
     except BaseException:
         for _, peer, _ in running:
