@@ -6,6 +6,8 @@ moved freely (DESIGN.md §5: follow the thresholds, not the paper's sentence).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from suregrip.errors import InputError
@@ -59,3 +61,43 @@ def w_n(r: np.ndarray, sigma2: np.ndarray, window: int) -> np.ndarray:
     num, den = cr[hi] - cr[lo], cw[hi] - cw[lo]
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(den > 0, num / den, np.nan)
+
+
+@dataclass(frozen=True)
+class TrialSeries:
+    """One grip-state trial, sample by sample: what DESIGN.md §4.4 stores, and W's steady extremes."""
+
+    t_s: np.ndarray
+    v_des_mm_s: np.ndarray        # |V_des| per sample
+    v_vo_mm_s: np.ndarray         # |V_vo| per sample
+    sigma2: np.ndarray            # variance of V_vo (mean over axes), the weight of eq. 2
+    R: np.ndarray
+    W: np.ndarray
+    W_min: float
+    W_max: float
+
+    def frame(self) -> dict[str, np.ndarray]:
+        return {"t_s": self.t_s, "v_des_mm_s": self.v_des_mm_s, "v_vo_mm_s": self.v_vo_mm_s,
+                "sigma2": self.sigma2, "R": self.R, "W": self.W}
+
+
+def evaluate_trial(t_s: np.ndarray, desired_mm: np.ndarray, odometry_mm: np.ndarray, odometry_var_mm2: np.ndarray,
+                   baseline_s: float, window: int) -> TrialSeries:
+    """Positions of a straight-line move (commanded and seen) → R_n, W_n and W's extremes after one window.
+
+    The first `window` values of W average over a part-filled window and are left out of the extremes.
+    """
+    t = np.asarray(t_s, float)
+    v_des, _ = velocity_from_positions(t, np.asarray(desired_mm, float), baseline_s)
+    v_vo, v_var = velocity_from_positions(t, np.asarray(odometry_mm, float), baseline_s,
+                                          np.asarray(odometry_var_mm2, float))
+    r = r_n(v_des, v_vo)
+    sigma2 = np.where(np.isfinite(v_var), v_var, np.nan)
+    w = w_n(r, np.where(np.isfinite(sigma2), sigma2, 1.0), window)
+    w = np.where(np.isfinite(r), w, np.nan)
+    finite = w[np.isfinite(w)]
+    if not len(finite):
+        raise InputError("no sample of the move has both a commanded speed and an odometry velocity")
+    steady = finite[window:] if len(finite) > window else finite
+    return TrialSeries(t, np.linalg.norm(v_des, axis=1), np.linalg.norm(v_vo, axis=1), sigma2, r, w,
+                       float(np.min(steady)), float(np.max(steady)))

@@ -13,10 +13,11 @@ import numpy as np
 import pandas as pd
 
 from suregrip.devices.interfaces import DeviceError
+from suregrip.errors import InputError
 from suregrip.gripper.cone import cone_contacts
 from suregrip.gripper.evaluate import detect
 from suregrip.gripper.model import GripperModel
-from suregrip.gripstate.evaluation import r_n, velocity_from_positions, w_n
+from suregrip.gripstate.evaluation import evaluate_trial
 from suregrip.protocol.fingers import format_fingers, parse_fingers
 from suregrip.sim.scene import TruncatedCone
 
@@ -190,24 +191,16 @@ def run_grip_state(ctx: Context) -> list[dict]:
         cmd.append(s.commanded_mm)
         vo.append(s.odometry_mm)
         var.append(s.odometry_var_mm2)
-    t = np.asarray(t)
-    v_des, _ = velocity_from_positions(t, np.asarray(cmd), p.baseline_s)
-    v_vo, v_var = velocity_from_positions(t, np.asarray(vo), p.baseline_s, np.asarray(var))
-    r = r_n(v_des, v_vo)
-    sigma2 = np.where(np.isfinite(v_var), v_var, np.nan)
-    w = w_n(r, np.where(np.isfinite(sigma2), sigma2, 1.0), p.window)
-    w = np.where(np.isfinite(r), w, np.nan)
-    if not np.isfinite(w).any():
-        raise DeviceError("limb", None, "no usable odometry samples in the move")
+    try:
+        series = evaluate_trial(np.asarray(t), np.asarray(cmd), np.asarray(vo), np.asarray(var), p.baseline_s,
+                                p.window)
+    except InputError as exc:
+        raise DeviceError("limb", None, f"odometry: {exc}") from None
+    w = series.W
     ctx.live("W " + "".join(SPARK[min(int(x * 8), 7)] for x in w[np.isfinite(w)][:: max(1, len(w) // 40)]))
-    ctx.folder.write_samples(ctx.trial, "gripstate", pd.DataFrame({
-        "t_s": t, "v_des_mm_s": np.linalg.norm(v_des, axis=1), "v_vo_mm_s": np.linalg.norm(v_vo, axis=1),
-        "sigma2": sigma2, "R": r, "W": w,
-    }))
-    # after the first full window, the decision is made from the steady part of W
-    steady = w[np.isfinite(w)][p.window:]
+    ctx.folder.write_samples(ctx.trial, "gripstate", pd.DataFrame(series.frame()))
     return [{"case": case, "gripper": "closed" if closed else "open",
-             "W_min": round(float(np.nanmin(steady)), 4), "W_max": round(float(np.nanmax(steady)), 4)}]
+             "W_min": round(series.W_min, 4), "W_max": round(series.W_max, 4)}]
 
 
 PROCEDURES = {"pull": run_pull, "detect": run_detect, "slope": run_slope, "evaluate": run_evaluate,
