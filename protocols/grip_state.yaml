@@ -13,6 +13,22 @@ procedure:
   rate_hz: 30.0              # camera frame rate, so one R_n per frame
   window: 10                 # N of the weighted moving average W_n (eq. 2)
   baseline_s: 0.2            # velocities are differences of positions 0.2 s apart
+  # Trials recorded by another robot stack (`labrun import grip_state.yaml INDEX.csv`): where to find
+  # the commanded and the visual-odometry positions. These are the defaults; uncomment to change them.
+  # recorded:
+  #   desired_topic: /desired_pose           # geometry_msgs/PoseStamped
+  #   desired_position: pose.position
+  #   odometry_topic: /odom                  # nav_msgs/Odometry or geometry_msgs/PoseWithCovarianceStamped
+  #   odometry_position: pose.pose.position
+  #   odometry_variance: pose.covariance[0]  # x variance; [0,7,14] = mean of x, y, z
+  #   # variance_mm2: 0.0025                 # a constant instead, for stacks that publish no covariance
+  #   units: m                               # of bag positions (ROS: metres); CSV files are in mm
+  #   time: header                           # header stamp, or bag (when the bag recorded the message)
+  #   csv:                                   # column names of CSV trials, one row per sample
+  #     t_s: t_s
+  #     desired_mm: [des_x_mm, des_y_mm, des_z_mm]
+  #     odometry_mm: [vo_x_mm, vo_y_mm, vo_z_mm]
+  #     var_mm2: var_mm2
 
 # The four cases of Fig. 3: closed on the hold (hooked or not) and opened (released or still caught).
 factors:

@@ -135,6 +135,29 @@ def resume(
     _report_run(resume_run(run_dir, yes, force))
 
 
+@app.command("import")
+def import_cmd(
+    protocol: Annotated[Path, typer.Argument(help="grip_state protocol whose recorded: block names topics, fields "
+                                                  "and columns.")],
+    index: Annotated[Path, typer.Argument(help="Index CSV: file (relative to the index), case, optional rep.")],
+    out: Annotated[Path, typer.Option(help="Results folder.")] = Path("results"),
+) -> None:
+    """Import grip-state trials recorded elsewhere (CSV, ROS 1 .bag, ROS 2 bag) as a measured run folder."""
+    from suregrip.protocol.loading import load_protocol
+    from suregrip.protocol.schema import GRIP_CASES
+    from suregrip.runner.import_run import check_importable, import_trials
+    from suregrip.store.recorded_trials import read_index
+
+    loaded = load_protocol(protocol)
+    check_importable(loaded)
+    rows = read_index(index, GRIP_CASES)
+    result = import_trials(loaded, rows, out, index_path=index)
+    _report_run(result)
+    for row in result.folder.read_trials().itertuples():
+        if row.status == "failed":
+            typer.echo(f"trial {row.trial} failed: {row.error}", err=True)
+
+
 def _report_run(result) -> None:
     from suregrip.analysis.summary import run_summary
     from suregrip.report.console import print_frame
@@ -314,7 +337,8 @@ def peer(
             peer_obj.stop()
 
 
-COMMANDS = {"detect", "render", "run", "resume", "validate", "schema", "report", "derive", "rig", "record", "peer"}
+COMMANDS = {"detect", "render", "run", "resume", "validate", "schema", "report", "derive", "rig", "record", "peer",
+            "import"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,6 +7,7 @@ misspelt key is caught before a run starts, not silently ignored.
 from __future__ import annotations
 
 import difflib
+import re
 import string
 from typing import Annotated, Any, Literal
 
@@ -117,6 +118,68 @@ class EvaluateProcedure(Strict):
     pull: PullProcedure = PullProcedure(kind="pull")
 
 
+#: a message field path such as `pose.pose.position`; a variance path may end in `[i]` or `[i,j,k]` (mean)
+_FIELD_PATH = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+_INDEXED_PATH = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*(\[\d+(,\d+)*\])?")
+
+
+class RecordedCsv(Strict):
+    """Column names of a grip-state trial recorded as CSV: one row per sample, positions and variance in mm."""
+
+    t_s: str = Field("t_s", min_length=1, description="Time column, seconds.")
+    desired_mm: tuple[str, str, str] = Field(("des_x_mm", "des_y_mm", "des_z_mm"),
+                                             description="Commanded position columns x, y, z (mm).")
+    odometry_mm: tuple[str, str, str] = Field(("vo_x_mm", "vo_y_mm", "vo_z_mm"),
+                                              description="Visual-odometry position columns x, y, z (mm).")
+    var_mm2: str = Field("var_mm2", min_length=1, description="Odometry position variance column (mm²); not read "
+                         "when recorded.variance_mm2 is given.")
+
+
+class RecordedTopics(Strict):
+    """Where `labrun import` finds a grip-state trial recorded by another robot stack (ROS 1 / ROS 2 bag or CSV).
+
+    The desired positions are resampled onto the odometry times by linear interpolation.
+    """
+
+    desired_topic: str = Field("/desired_pose", min_length=1, description="Topic of the commanded pose.")
+    desired_position: str = Field("pose.position", description="Field path of the commanded position "
+                                  "(geometry_msgs/PoseStamped: pose.position).")
+    odometry_topic: str = Field("/odom", min_length=1, description="Topic of the visual-odometry pose.")
+    odometry_position: str = Field("pose.pose.position", description="Field path of the odometry position "
+                                   "(nav_msgs/Odometry, PoseWithCovarianceStamped: pose.pose.position).")
+    odometry_variance: str | None = Field("pose.covariance[0]", description="Field path of the position variance "
+                                          "in units²; [0,7,14] takes the mean of x, y, z.")
+    variance_mm2: float | None = Field(None, gt=0, description="Constant odometry variance (mm²) for bags and CSV "
+                                       "files that carry none; replaces odometry_variance and csv.var_mm2.")
+    units: Literal["m", "mm"] = Field("m", description="Unit of the bag positions (ROS: metres).")
+    time: Literal["header", "bag"] = Field("header", description="Sample time: the message header stamp, or the "
+                                           "time the bag recorded the message.")
+    csv: RecordedCsv = Field(default_factory=RecordedCsv, description="Column names of CSV trials.")
+
+    @field_validator("desired_position", "odometry_position")
+    @classmethod
+    def _position_path(cls, v: str) -> str:
+        if not _FIELD_PATH.fullmatch(v):
+            raise ValueError(f"{v!r} is not a field path (names joined by dots, e.g. pose.pose.position)")
+        return v
+
+    @field_validator("odometry_variance")
+    @classmethod
+    def _variance_path(cls, v: str | None) -> str | None:
+        if v is not None and not _INDEXED_PATH.fullmatch(v):
+            raise ValueError(f"{v!r} is not a field path (e.g. pose.covariance[0], or pose.covariance[0,7,14] "
+                             "for the mean of x, y, z)")
+        return v
+
+    @model_validator(mode="after")
+    def _one_variance(self) -> RecordedTopics:
+        if self.variance_mm2 is not None and "odometry_variance" in self.model_fields_set \
+                and self.odometry_variance is not None:
+            raise FieldError(("variance_mm2",), "give either odometry_variance (a field) or variance_mm2 "
+                             "(a constant), not both", at_key=True)
+        return self
+
+
 class GripStateProcedure(Strict):
     """Move the limb in a straight line after closing/opening and record commanded vs seen motion."""
 
@@ -126,6 +189,8 @@ class GripStateProcedure(Strict):
     rate_hz: float = Field(30.0, gt=0, le=1000)
     window: int = Field(10, ge=1, description="N of the weighted moving average W_n (eq. 2).")
     baseline_s: float = Field(0.2, gt=0, description="Velocity is differentiated over this baseline.")
+    recorded: RecordedTopics = Field(default_factory=RecordedTopics, description="Topics, fields and columns of "
+                                     "trials recorded elsewhere (labrun import).")
 
 
 Procedure = Annotated[

@@ -190,6 +190,8 @@ def resume_run(path: str | Path, assume_yes: bool, force: bool, console: Console
 
     folder = RunFolder.open(path)
     m = folder.read_manifest()
+    if m.get("imported_from") is not None:
+        raise InputError(f"{folder.path}: an imported run (labrun import) cannot be resumed; run labrun import again")
     if m.get("status") == "complete":
         raise InputError(f"{folder.path}: this run is already complete; start a new one with labrun PROTOCOL.yaml")
     protocol = load_protocol(m["protocol"]["path"])
