@@ -165,7 +165,8 @@ def _report_run(result) -> None:
     manifest = result.folder.read_manifest()
     if (result.folder.path / "trials.csv").exists() and result.n_ok:
         title, table = run_summary(manifest["procedure"], result.folder.read_trials())
-        note = ("SIMULATED rig: forces are calibrated on the papers' published means, not measured."
+        roles = manifest.get("simulated_roles") or []
+        note = (f"SIMULATED {', '.join(roles) or 'rig'}: these values come from the simulated bench, not measured."
                 if manifest.get("simulated") else None)
         print_frame(title, table, note)
     typer.echo(f"{result.folder.path}: {result.status}, {result.n_ok} ok, {result.n_failed} failed "

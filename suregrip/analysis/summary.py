@@ -50,6 +50,11 @@ def run_summary(kind: str, df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
         return "Sample evaluation (cf. Sec. V-D)", by_group(df, ["sample"], ["GR", "f_u", "peak_force_N"])
     if kind == "grip_state":
         ok = ok_trials(df)
-        return "Grip-state W extremes per case", ok.groupby(["case", "gripper"]).agg(
+        table = ok.groupby(["case", "gripper"]).agg(
             W_min=("W_min", "min"), W_max=("W_max", "max"), n=("trial", "count")).reset_index()
+        if "decision" in ok.columns:        # live runs decide each trial; imports and old runs may not
+            right = (ok["decision"] == ok["case"]).groupby([ok["case"], ok["gripper"]]).sum()
+            table["decided_right"] = [int(right.get((c, g), 0)) for c, g in zip(table["case"], table["gripper"],
+                                                                                  strict=True)]
+        return "Grip-state W extremes per case", table
     return kind, df

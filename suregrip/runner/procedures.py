@@ -17,7 +17,8 @@ from suregrip.errors import InputError
 from suregrip.gripper.cone import cone_contacts
 from suregrip.gripper.evaluate import detect
 from suregrip.gripper.model import GripperModel
-from suregrip.gripstate.evaluation import evaluate_trial
+from suregrip.gripstate.classify import DecisionStream, classify
+from suregrip.gripstate.evaluation import GripStateMonitor, evaluate_trial
 from suregrip.protocol.fingers import format_fingers, parse_fingers
 from suregrip.sim.scene import TruncatedCone
 
@@ -177,30 +178,47 @@ def run_evaluate(ctx: Context) -> list[dict]:
 SPARK = "▁▂▃▄▅▆▇█"
 
 
+def _sparkline(values: list[float], width: int = 40) -> str:
+    finite = [v for v in values if v == v]
+    step = max(1, len(finite) // width)
+    return "".join(SPARK[min(max(int(v * 8), 0), 7)] for v in finite[::step])
+
+
 def run_grip_state(ctx: Context) -> list[dict]:
     p = ctx.procedure
     case = str(ctx.condition["case"])
     closed = case.startswith("grasp")
+    gripper = "closed" if closed else "open"
     if closed:
         ctx.bench.servo.close_grip()
     else:
         ctx.bench.servo.open()
-    t, cmd, vo, var = [], [], [], []
-    for s in ctx.bench.limb.move_straight(np.asarray(p.move_mm), p.duration_s, p.rate_hz):
-        t.append(s.t_s)
-        cmd.append(s.commanded_mm)
-        vo.append(s.odometry_mm)
-        var.append(s.odometry_var_mm2)
+    monitor = GripStateMonitor(p.baseline_s, p.window)
+    decider = DecisionStream(gripper, p.W_th_grasp, p.W_th_release, settle=p.window)
+    t, cmd, vo, var, live_w = [], [], [], [], []
+    decision = None
     try:
+        for s in ctx.bench.limb.move_straight(np.asarray(p.move_mm), p.duration_s, p.rate_hz):
+            t.append(s.t_s)
+            cmd.append(s.commanded_mm)
+            vo.append(s.odometry_mm)
+            var.append(s.odometry_var_mm2)
+            sample = monitor.update(s.t_s, s.commanded_mm, s.odometry_mm, s.odometry_var_mm2)
+            live_w.append(sample.W)
+            decision = decider.update(s.t_s, sample.W) or decision
+            if len(t) % 5 == 0:
+                said = f" → {decision.outcome}" if decision is not None else ""
+                ctx.live(f"W {sample.W:.2f} {_sparkline(live_w)}{said}")
         series = evaluate_trial(np.asarray(t), np.asarray(cmd), np.asarray(vo), np.asarray(var), p.baseline_s,
                                 p.window)
     except InputError as exc:
         raise DeviceError("limb", None, f"odometry: {exc}") from None
-    w = series.W
-    ctx.live("W " + "".join(SPARK[min(int(x * 8), 7)] for x in w[np.isfinite(w)][:: max(1, len(w) // 40)]))
     ctx.folder.write_samples(ctx.trial, "gripstate", pd.DataFrame(series.frame()))
-    return [{"case": case, "gripper": "closed" if closed else "open",
-             "W_min": round(series.W_min, 4), "W_max": round(series.W_max, 4)}]
+    final = classify(series.t_s, series.W, gripper, p.W_th_grasp, p.W_th_release, settle=p.window)
+    return [{"case": case, "gripper": gripper,
+             "W_min": round(series.W_min, 4), "W_max": round(series.W_max, 4),
+             "decision": final.outcome, "decided_at_s": round(final.decision_time_s, 3),
+             "margin": round(final.margin, 4)}]
 
 
 PROCEDURES = {"pull": run_pull, "detect": run_detect, "slope": run_slope, "evaluate": run_evaluate,
