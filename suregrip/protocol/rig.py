@@ -9,7 +9,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from suregrip.protocol.schema import FieldError
 
 
 class Strict(BaseModel):
@@ -128,6 +130,60 @@ class DynamixelServo(Strict):
     move_timeout_s: float = Field(3.0, gt=0, le=60)
 
 
+class DHJoint(Strict):
+    """One revolute joint in standard DH: T = Rz(theta) Tz(d) Tx(a) Rx(alpha), theta = joint angle + offset."""
+
+    a_mm: float = Field(description="Link length: along x_i from z_(i-1) to z_i, mm.")
+    alpha_deg: float = Field(description="Link twist: about x_i from z_(i-1) to z_i, degrees.")
+    d_mm: float = Field(0.0, description="Link offset: along z_(i-1), mm.")
+    theta_offset_deg: float = Field(0.0, description="Added to the joint angle to give the DH theta, degrees.")
+
+
+Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+
+class DynamixelLimb(Strict):
+    """A robot limb of Dynamixel X-series joints on one Protocol 2.0 bus, kinematics from a DH table."""
+
+    driver: Literal["dynamixel"]
+    port: str = Field(description="Serial port of the bus, e.g. /dev/serial/by-id/usb-ROBOTIS_U2D2_...")
+    baudrate: int = Field(57600, description="The servos' Baud Rate setting (factory 57600).")
+    ids: list[Annotated[int, Field(ge=0, le=252)]] = Field(min_length=1, description="Dynamixel id of each "
+                                                           "joint, base to tool.")
+    dh: list[DHJoint] = Field(description="Standard DH parameters of each joint, base to tool.")
+    zero_position: list[int] = Field(description="Present position (pulses, 4096/rev) of each joint at joint "
+                                     "angle 0 of the DH table.")
+    direction: list[Literal[-1, 1]] = Field(description="+1 when increasing pulses increase the DH joint angle, "
+                                            "-1 when the servo is mounted the other way.")
+    limits_deg: list[tuple[float, float]] = Field(description="[lo, hi] joint angle of each joint, degrees; IK "
+                                                  "stays inside, and the servos' position limits are set from them.")
+    base_rotation: Matrix3 | None = Field(None, description="Rotation from the DH base frame to the world frame "
+                                          "(x along the wall, y up, z out of it), in which moves are given; "
+                                          "identity if absent.")
+    damping: float = Field(0.05, ge=0, le=1, description="Damped least-squares IK: lambda = damping x reach "
+                           "(sum of link lengths); larger is steadier near singularities, less exact.")
+    odometry_var_mm2: float | None = Field(None, gt=0, description="Variance per axis of the encoder odometry, "
+                                           "mm^2; absent: from the encoders' 1-pulse quantisation.")
+    settle_s: float = Field(0.0, ge=0, le=10, description="Keep sampling this long after a move, goal held.")
+    plan_tolerance_mm: float = Field(0.5, gt=0, description="Refuse a move whose planned joints miss the "
+                                     "straight line by more than this.")
+    reply_timeout_s: float = Field(0.1, gt=0, le=5, description="Least time a servo gets to answer.")
+
+    @model_validator(mode="after")
+    def _one_entry_per_joint(self) -> DynamixelLimb:
+        n = len(self.ids)
+        if len(set(self.ids)) != n:
+            raise FieldError(("ids",), f"ids {self.ids} repeat an id: each joint needs its own")
+        for name in ("dh", "zero_position", "direction", "limits_deg"):
+            if len(getattr(self, name)) != n:
+                raise FieldError((name,), f"{name} has {len(getattr(self, name))} entries but ids has {n}: "
+                                          "give one per joint, in the order of ids")
+        for k, (lo, hi) in enumerate(self.limits_deg):
+            if lo >= hi:
+                raise FieldError(("limits_deg", k), f"joint {k + 1}: lo {lo:g} must be below hi {hi:g}")
+        return self
+
+
 class ConsoleOperator(Strict):
     driver: Literal["console"] = "console"
 
@@ -140,7 +196,7 @@ class Pose(Strict):
 CameraConfig = Annotated[SimCamera | PlaybackCamera | RealSenseCamera, Field(discriminator="driver")]
 GaugeConfig = Annotated[SimGauge | Mark10Gauge | ImadaGauge | ModbusGauge, Field(discriminator="driver")]
 ServoConfig = Annotated[SimServo | DynamixelServo, Field(discriminator="driver")]
-LimbConfig = Annotated[SimLimb, Field(discriminator="driver")]
+LimbConfig = Annotated[SimLimb | DynamixelLimb, Field(discriminator="driver")]
 
 
 class Rig(Strict):

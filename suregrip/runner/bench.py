@@ -25,6 +25,7 @@ DRIVERS: dict[tuple[str, str], str] = {
     ("gauge", "imada"): "suregrip.devices.imada:ImadaGauge",
     ("gauge", "modbus"): "suregrip.devices.modbus_gauge:ModbusGauge",
     ("servo", "dynamixel"): "suregrip.devices.dynamixel:DynamixelServo",
+    ("limb", "dynamixel"): "suregrip.devices.dynamixel_limb:DynamixelLimb",
 }
 
 

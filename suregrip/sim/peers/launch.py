@@ -2,7 +2,8 @@
 
 Serial peers appear as links in one folder (default /tmp/suregrip/<name>), the Modbus TCP peer on
 127.0.0.1:<tcp_port>. Their gauges pull like a person does: each zero starts a pull that peaks and
-lets go; the Dynamixel peer's gripper stalls on a hold part-way through closing.
+lets go; the Dynamixel peer's gripper (id 1) stalls on a hold part-way through closing, and ids 2-4
+are the joints of rigs/bench-limb.yaml's leg.
 """
 
 from __future__ import annotations
@@ -38,7 +39,9 @@ def _imada_zt(folder: Path, tcp_port: int, seed: int):
 def _dynamixel(folder: Path, tcp_port: int, seed: int):
     from suregrip.sim.peers.dynamixel import DynamixelPeer
 
-    return DynamixelPeer({1: "XL330-M288"}, obstacle_position={1: OBSTACLE_POSITION}, directory=folder)
+    # id 1 the gripper (rigs/bench-*.yaml), ids 2-4 the leg of rigs/bench-limb.yaml, all on one bus
+    servos = {1: "XL330-M288", 2: "XM430-W350", 3: "XM430-W350", 4: "XM430-W350"}
+    return DynamixelPeer(servos, obstacle_position={1: OBSTACLE_POSITION}, directory=folder)
 
 
 def _modbus_tcp(folder: Path, tcp_port: int, seed: int):
