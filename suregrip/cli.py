@@ -187,7 +187,7 @@ def validate(
     check_protocol_against_rig(loaded, loaded_rig)
     n = len(expand(loaded.model))
     kind = loaded.model.procedure.kind
-    sim_roles = loaded_rig.model.simulated_roles(kind)
+    sim_roles = loaded_rig.model.simulated_roles(kind, loaded.model.procedure)
     typer.echo(f"{protocol}: ok, {kind}, {n} trials on rig {loaded_rig.model.name} "
                f"({'simulated ' + ', '.join(sim_roles) if sim_roles else 'hardware'})")
 

@@ -754,6 +754,14 @@ def check_protocol_against_rig(protocol: LoadedProtocol, rig: LoadedRig) -> None
         root, _ = _parse(str(rig.path), rig.text)
         raise _at(str(rig.path), root, "camera_pose", f"required for the detect protocol {protocol.model.name!r}",
                   "handhold positions are compared in world mm; give the camera-to-world position_mm and rotation")
+    if getattr(protocol.model.procedure, "odometry", None) == "camera" and camera is not None:
+        colour = {"sim": getattr(camera, "hand_eye", False), "realsense": getattr(camera, "color", False)}
+        if not colour.get(camera.driver, False):
+            where = _walk(_parse(str(rig.path), rig.text)[0], _Shape("model", model=Rig), ("camera",))
+            fix = {"sim": "hand_eye: true", "realsense": "color: true"}.get(camera.driver)
+            raise _at(str(rig.path), where.node, "camera",
+                      f"the protocol {protocol.model.name!r} uses camera odometry, which needs colour frames "
+                      f"aligned to depth", f"set {fix}" if fix else "use a realsense or a sim hand_eye camera")
 
 
 def _with_header(schema: dict[str, Any], title: str) -> dict[str, Any]:

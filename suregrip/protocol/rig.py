@@ -22,6 +22,9 @@ class SimCamera(Strict):
     driver: Literal["sim"]
     distance_mm: float = Field(450.0, ge=150, le=5000, description="Camera to wall, for scenes it places itself.")
     noise: bool = Field(True, description="D435i depth noise, stereo shadows and speckle.")
+    hand_eye: bool = Field(False, description="A hand-eye camera on the limb: colour and depth of a textured "
+                           "hold wall from the limb's pose (visual odometry in grip-state trials).")
+    hand_eye_distance_mm: float = Field(300.0, ge=160, le=1000, description="Hand-eye camera to wall.")
 
 
 class PlaybackCamera(Strict):
@@ -218,10 +221,12 @@ class Rig(Strict):
         """Any role simulated: the rig needs a SimWorld."""
         return any(getattr(self, role).driver == "sim" for role in ("camera", "gauge", "servo", "limb"))
 
-    def simulated_roles(self, kind: str | None = None) -> list[str]:
-        """The simulated roles a procedure kind uses (all roles when kind is None): its data is not measured."""
-        roles = ROLES_USED.get(kind, ("camera", "gauge", "servo", "limb")) if kind else ("camera", "gauge", "servo",
-                                                                                          "limb")
+    def simulated_roles(self, kind: str | None = None, procedure: object = None) -> list[str]:
+        """The simulated roles a procedure uses (all roles when kind is None): its data is not measured."""
+        all_roles = ("camera", "gauge", "servo", "limb")
+        roles = ROLES_USED.get(kind, all_roles) if kind else all_roles
+        if getattr(procedure, "odometry", None) == "camera":      # grip state seen by the hand-eye camera
+            roles = ("camera", *roles)
         return [role for role in roles if getattr(self, role).driver == "sim"]
 
 

@@ -189,6 +189,9 @@ class GripStateProcedure(Strict):
     rate_hz: float = Field(30.0, gt=0, le=1000)
     window: int = Field(10, ge=1, description="N of the weighted moving average W_n (eq. 2).")
     baseline_s: float = Field(0.2, gt=0, description="Velocity is differentiated over this baseline.")
+    odometry: Literal["limb", "camera"] = Field("limb", description="Where the seen motion comes from: the "
+                                                "limb's own (encoders, or the simulated limb's VO model), or "
+                                                "visual odometry on the rig camera's colour + depth frames.")
     W_th_grasp: float = Field(0.735, gt=0, lt=1, description="Live decision, gripper closed: hooked when W >= "
                               "this (default: midpoint of the paper's 0.58-0.89; `labrun derive` gives your rig's).")
     W_th_release: float = Field(0.835, gt=0, lt=1, description="Live decision, gripper open: released when W <= "

@@ -84,6 +84,10 @@ def build_device(role: str, rig, world: SimWorld | None) -> object:
     cfg = getattr(rig.model, role)
     if cfg.driver == "sim":
         if role == "camera":
+            if cfg.hand_eye:
+                from suregrip.sim.hand_eye import SimHandEyeCamera
+
+                return SimHandEyeCamera(world, cfg.hand_eye_distance_mm, cfg.noise)
             return sim.SimCamera(world)
         if role == "gauge":
             return sim.SimGauge(world)

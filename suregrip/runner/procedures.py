@@ -12,13 +12,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from suregrip.devices.interfaces import DeviceError
+from suregrip.devices.interfaces import DeviceError, LimbSample
 from suregrip.errors import InputError
+from suregrip.geometry import SQUARE_TO_WALL, CameraPose
 from suregrip.gripper.cone import cone_contacts
 from suregrip.gripper.evaluate import detect
 from suregrip.gripper.model import GripperModel
 from suregrip.gripstate.classify import DecisionStream, classify
 from suregrip.gripstate.evaluation import GripStateMonitor, evaluate_trial
+from suregrip.gripstate.odometry import RGBDOdometry
 from suregrip.protocol.fingers import format_fingers, parse_fingers
 from suregrip.sim.scene import TruncatedCone
 
@@ -184,6 +186,32 @@ def _sparkline(values: list[float], width: int = 40) -> str:
     return "".join(SPARK[min(max(int(v * 8), 0), 7)] for v in finite[::step])
 
 
+def _camera_odometry(ctx: Context) -> Callable[[LimbSample], LimbSample]:
+    """Replace each limb sample's odometry by visual odometry on a hand-eye frame taken at that moment."""
+    cam = ctx.bench.camera
+    rotation = cam.pose.rotation if cam.pose is not None else SQUARE_TO_WALL
+    vo = RGBDOdometry(cam.intrinsics, initial_pose=CameraPose(rotation, np.zeros(3)))
+    lost = 0
+
+    def seen(sample: LimbSample) -> LimbSample:
+        nonlocal lost
+        frame = cam.capture(1)[0]
+        colour = getattr(cam, "last_color", None)
+        if colour is None:
+            raise DeviceError("camera", None, "gives no colour frames, which visual odometry needs: set color: true "
+                              "(realsense) or hand_eye: true (sim) in the rig file")
+        result = vo.track(colour, frame.depth)
+        lost = 0 if result.ok else lost + 1
+        if lost > 10:
+            raise DeviceError("camera", None, f"visual odometry lost track for {lost} frames in a row "
+                              f"({result.n_inliers} inliers): is the camera looking at the wall?")
+        # the first frame is the reference (variance 0): floor it at (0.01 mm)^2
+        return LimbSample(sample.t_s, sample.commanded_mm, np.asarray(result.position_mm, float),
+                          max(float(result.var_mm2), 1e-4))
+
+    return seen
+
+
 def run_grip_state(ctx: Context) -> list[dict]:
     p = ctx.procedure
     case = str(ctx.condition["case"])
@@ -195,10 +223,13 @@ def run_grip_state(ctx: Context) -> list[dict]:
         ctx.bench.servo.open()
     monitor = GripStateMonitor(p.baseline_s, p.window)
     decider = DecisionStream(gripper, p.W_th_grasp, p.W_th_release, settle=p.window)
+    seen = _camera_odometry(ctx) if p.odometry == "camera" else None
     t, cmd, vo, var, live_w = [], [], [], [], []
     decision = None
     try:
         for s in ctx.bench.limb.move_straight(np.asarray(p.move_mm), p.duration_s, p.rate_hz):
+            if seen is not None:
+                s = seen(s)
             t.append(s.t_s)
             cmd.append(s.commanded_mm)
             vo.append(s.odometry_mm)

@@ -50,7 +50,7 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
               operator_name: str | None = None, console: Console | None = None) -> RunResult:
     seed = seed if seed is not None else (protocol.model.order.seed or 0)
     folder = RunFolder.create(results_dir, protocol.model.name)
-    sim_roles = rig.model.simulated_roles(protocol.model.procedure.kind)
+    sim_roles = rig.model.simulated_roles(protocol.model.procedure.kind, protocol.model.procedure)
     manifest = {
         "protocol": {"name": protocol.model.name, "title": protocol.model.title, "path": str(protocol.path),
                      "sha256": protocol.sha256, "text": protocol.text},

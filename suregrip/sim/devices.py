@@ -126,6 +126,7 @@ class SimLimb:
         vo = actual + rng.normal(0.0, 1.0, actual.shape) * sigma[:, None]
         for i in range(len(t)):
             self._pose = actual[i]
+            self.world.limb_offset_mm = actual[i]      # a hand-eye camera rides along
             yield LimbSample(float(t[i]), cmd[i], vo[i], float(sigma[i] ** 2))
 
     def pose_mm(self) -> np.ndarray:

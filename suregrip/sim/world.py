@@ -57,6 +57,7 @@ class SimWorld:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     scene: RenderedScene | None = None
     gripper_closed: bool = False
+    limb_offset_mm: np.ndarray = field(default_factory=lambda: np.zeros(3))   # where SimLimb really is
     _cache: dict = field(default_factory=dict)
 
     def stage(self, trial: int, condition: dict, procedure) -> None:
