@@ -122,8 +122,9 @@ def test_pull_protocol_on_a_modbus_rig(tmp_path, servo, sim_run):
     assert tares >= len(df)                                   # zeroed before every pull
 
 
-def _unplug_during_pull(peer: Mark10Peer, nth_zero: int, after_s: float, down_s: float) -> threading.Thread:
-    """Pull the gauge's cable `after_s` into the pull that the nth zero starts; plug it back later."""
+def _unplug_during_pull(peer: Mark10Peer, nth_zero: int, after_s: float, down_s: float | None) -> threading.Thread:
+    """Pull the gauge's cable `after_s` into the pull that the nth zero starts; plug it back after down_s
+    (None: the test plugs it back itself)."""
 
     def act() -> None:
         deadline = time.monotonic() + 60
@@ -131,8 +132,9 @@ def _unplug_during_pull(peer: Mark10Peer, nth_zero: int, after_s: float, down_s:
             time.sleep(0.005)
         time.sleep(after_s)
         peer.link.unplug()
-        time.sleep(down_s)
-        peer.link.replug()
+        if down_s is not None:
+            time.sleep(down_s)
+            peer.link.replug()
 
     t = threading.Thread(target=act, daemon=True)
     t.start()
@@ -182,7 +184,7 @@ def test_on_error_pause_asks_the_operator_and_retries(tmp_path, servo):
     proto.write_text(text)
     with Mark10Peer(load=PullCycle(peak_N=12.0, rise_s=0.6, seed=8)) as gauge:
         rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}}}", servo.port)
-        watcher = _unplug_during_pull(gauge, nth_zero=2, after_s=0.2, down_s=30.0)   # stays out until fixed
+        watcher = _unplug_during_pull(gauge, nth_zero=2, after_s=0.2, down_s=None)   # stays out until fixed
         master, slave = os.openpty()                 # the operator's terminal
         exe = Path(sys.executable).with_name("labrun")
         proc = subprocess.Popen([str(exe), "run", str(proto), "--rig", str(rig), "--seed", "3",
@@ -210,7 +212,7 @@ def test_on_error_pause_asks_the_operator_and_retries(tmp_path, servo):
         out, _ = proc.communicate(timeout=90)
         reader.join(5)
         os.close(master)
-        watcher.join(0)
+        watcher.join(5)
     assert proc.returncode == 0, "".join(err)[-2000:]
     run = _run_dir(tmp_path / "out")
     df = pd.read_csv(run / "trials.csv")
