@@ -22,21 +22,20 @@ import time
 from pathlib import Path
 
 from suregrip.devices.units import newtons_per
+from suregrip.sim.peers.line_peer import LinePeer
 from suregrip.sim.peers.load import PullCycle
-from suregrip.sim.peers.pty_link import PtyPeer
 
 D_UNIT_NAMES = {"N": "N", "K": "kgf", "O": "lbf"}
 D_SMALL_UNIT_NAMES = {"N": "N", "K": "gf", "O": "ozf"}
 ZT_CODES = {"none": "00", "mN": "01", "N": "02", "kN": "03", "g": "04", "kg": "05", "gf": "07", "kgf": "08",
             "ozf": "10", "lbf": "11", "klbf": "12"}
 ZT_LINES_PER_S = {"XAG": 2000.0, "XAg": 10.0}
-MAX_BACKLOG_S = 1.0
 BANNER = b"Gauge Started.\r"
 GARBAGE = b"\x00\xfe#~?\xff\x13\r"
 _LIMITS = re.compile(r"E(\d{4})(\d{4})")
 
 
-class ImadaPeer(PtyPeer):
+class ImadaPeer(LinePeer):
     """An IMADA gauge of `series` ("ds2", "dst", "zt") reading `load` (tension in N), behind a pty.
 
     Fault switches (attributes): `mute`, `garbage_every` (a garbage line before every n-th output line),
@@ -44,6 +43,7 @@ class ImadaPeer(PtyPeer):
     `D` / `XAR`).
     """
 
+    garbage = GARBAGE
     name = "imada"
 
     def __init__(self, series: str = "dst", load=None, unit: str | None = None, decimals: int = 2,
@@ -201,26 +201,9 @@ class ImadaPeer(PtyPeer):
 
     def _emit_due(self, now: float) -> None:
         lines_hz = ZT_LINES_PER_S[self.stream_cmd or "XAG"]
-        if self._t0 is None:
-            self._t0, self._k = now, 0
-        due = int((now - self._t0) * lines_hz) + 1
-        if due <= self._k:
-            return
-        if due - self._k > lines_hz * MAX_BACKLOG_S + 1:
-            self.skipped_lines += due - self._k - 1
-            self._k = due - 1
-        out = [self._with_garbage(self._zt_line(self._sample(self._t0 + k / lines_hz))) for k in range(self._k, due)]
-        self.lines_streamed += due - self._k
-        self._k = due
-        self._write(b"".join(out))
+        self._stream_due(now, lines_hz, lambda t: self._zt_line(self._sample(t)))
 
     # --- output ---------------------------------------------------------------------------------------
-
-    def _with_garbage(self, line: bytes) -> bytes:
-        self.lines_out += 1
-        if self.garbage_every and self.lines_out % self.garbage_every == 0:
-            return GARBAGE + line
-        return line
 
     def _reply(self, line: bytes) -> None:
         data = self._with_garbage(line)
@@ -229,14 +212,6 @@ class ImadaPeer(PtyPeer):
             data = BANNER + data
         self._write(data)
 
-    def _write(self, data: bytes) -> None:
-        if self.split_replies and len(data) > 1:
-            half = len(data) // 2
-            self.send(data[:half])
-            time.sleep(self.split_gap_s)
-            self.send(data[half:])
-        else:
-            self.send(data)
 
 
 def _signed(value: float, decimals: int) -> str:

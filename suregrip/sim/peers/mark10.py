@@ -21,8 +21,8 @@ import time
 from pathlib import Path
 
 from suregrip.devices.units import newtons_per
+from suregrip.sim.peers.line_peer import LinePeer
 from suregrip.sim.peers.load import PullCycle
-from suregrip.sim.peers.pty_link import PtyPeer
 
 UNIT_BY_COMMAND = {"LB": "lbF", "OZ": "ozF", "KG": "kgF", "G": "gF", "N": "N", "MN": "mN", "KN": "kN"}
 TORQUE_COMMANDS = {"LBFT", "LBIN", "OZIN", "KGM", "KGMM", "GCM", "NM", "NCM", "NMM", "PCW", "PCCW",
@@ -30,14 +30,13 @@ TORQUE_COMMANDS = {"LBFT", "LBIN", "OZIN", "KGM", "KGMM", "GCM", "NM", "NCM", "N
 M5_100_DECIMALS = {"lbF": 2, "ozF": 1, "kgF": 2, "gF": 0, "N": 1, "kN": 4, "mN": 0}
 AOUT_LINES_PER_S = {0: 0.0, 1: 50.0, 2: 2.0, 5: 5.0, 10: 10.0, 25: 25.0, 50: 50.0, 125: 125.0, 250: 250.0}
 MAX_COMMAND = 25
-MAX_BACKLOG_S = 1.0        # a stalled peer thread catches up at most this much output, then drops it
 GARBAGE = b"\x00\xfe#~?\xff\x13\r\n"
 OVERLOAD = b"OVERLOAD\r\n"
 
 _NUMBERED = re.compile(r"(AOUT|IPOL|OPOL|FLTC|FLTP|AOFF)(\d+)")
 
 
-class Mark10Peer(PtyPeer):
+class Mark10Peer(LinePeer):
     """A Mark-10 gauge reading `load` (tension in N), on the far side of a pty.
 
     Fault switches (attributes, may be changed while running): `mute` (answers nothing, streams nothing),
@@ -46,6 +45,7 @@ class Mark10Peer(PtyPeer):
     request), `identity` (False: RN/RM/RV/RS are unknown commands).
     """
 
+    garbage = GARBAGE
     name = "mark10"
 
     def __init__(self, load=None, model: str = "M5-100", serial_number: str = "3456789", firmware: str = "1.07",
@@ -203,33 +203,8 @@ class Mark10Peer(PtyPeer):
     def _emit_due(self, now: float) -> None:
         """Stream lines on an absolute schedule from the AOUT command, so the rate does not drift."""
         lines_hz = AOUT_LINES_PER_S[self.aout]
-        if self._t0 is None:
-            self._t0, self._k = now, 0
-        due = int((now - self._t0) * lines_hz) + 1
-        if due <= self._k:
-            return
-        if due - self._k > lines_hz * MAX_BACKLOG_S + 1:
-            self.skipped_lines += due - self._k - 1
-            self._k = due - 1
-        out = [self._with_garbage(self._line(-self._sample(self._t0 + k / lines_hz))) for k in range(self._k, due)]
-        self.lines_streamed += due - self._k
-        self._k = due
-        self._write(b"".join(out))
-
-    def _with_garbage(self, line: bytes) -> bytes:
-        self.lines_out += 1
-        if self.garbage_every and self.lines_out % self.garbage_every == 0:
-            return GARBAGE + line
-        return line
+        self._stream_due(now, lines_hz, lambda t: self._line(-self._sample(t)))
 
     def _reply(self, line: bytes) -> None:
         self._write(self._with_garbage(line))
 
-    def _write(self, data: bytes) -> None:
-        if self.split_replies and len(data) > 1:
-            half = len(data) // 2
-            self.send(data[:half])
-            time.sleep(self.split_gap_s)
-            self.send(data[half:])
-        else:
-            self.send(data)

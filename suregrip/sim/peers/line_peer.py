@@ -1,0 +1,58 @@
+"""What the line-oriented gauge peers (Mark-10, IMADA) share: scheduled streaming and the fault switches.
+
+Streaming runs on an absolute schedule from the start command, so 250 or 2000 lines/s hold for a
+minute without drift; a peer thread that stalls catches up at most MAX_BACKLOG_S of output and
+counts the rest as skipped, as a gauge's output buffer would overflow.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from suregrip.sim.peers.pty_link import PtyPeer
+
+MAX_BACKLOG_S = 1.0
+
+
+class LinePeer(PtyPeer):
+    """A PtyPeer answering and streaming whole lines; subclasses set `garbage` (a line of junk)."""
+
+    garbage = b"\x00\xfe#~?\xff\x13\r\n"
+    garbage_every = 0            # a garbage line before every n-th output line (0: never)
+    split_replies = False        # each write in two parts, split_gap_s apart (partial lines)
+    split_gap_s = 0.02
+
+    def _reset_stream(self) -> None:
+        self._t0: float | None = None
+        self._k = 0
+
+    def _stream_due(self, now: float, lines_hz: float, line_at: Callable[[float], bytes]) -> None:
+        """Write every line the schedule says is due by `now`; line_at(t) makes the line sampled at t."""
+        if getattr(self, "_t0", None) is None:
+            self._t0, self._k = now, 0
+        due = int((now - self._t0) * lines_hz) + 1
+        if due <= self._k:
+            return
+        if due - self._k > lines_hz * MAX_BACKLOG_S + 1:
+            self.skipped_lines += due - self._k - 1
+            self._k = due - 1
+        out = [self._with_garbage(line_at(self._t0 + k / lines_hz)) for k in range(self._k, due)]
+        self.lines_streamed += due - self._k
+        self._k = due
+        self._write(b"".join(out))
+
+    def _with_garbage(self, line: bytes) -> bytes:
+        self.lines_out += 1
+        if self.garbage_every and self.lines_out % self.garbage_every == 0:
+            return self.garbage + line
+        return line
+
+    def _write(self, data: bytes) -> None:
+        if self.split_replies and len(data) > 1:
+            half = len(data) // 2
+            self.send(data[:half])
+            time.sleep(self.split_gap_s)
+            self.send(data[half:])
+        else:
+            self.send(data)
