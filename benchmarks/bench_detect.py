@@ -71,8 +71,8 @@ def p95(values: list[float]) -> float:
     return float(np.percentile(values, 95))
 
 
-def bench_scene(name: str, rs: RenderedScene, frames: int, pool_size: int) -> dict:
-    gripper, params, thresholds = GripperModel(), DetectParams(), Thresholds()
+def bench_scene(name: str, rs: RenderedScene, frames: int, pool_size: int, params: DetectParams) -> dict:
+    gripper, thresholds = GripperModel(), Thresholds()
     noise = D435iNoise()
     pool = [rs.frame(noise, seed) for seed in range(pool_size)]
     holds = sorted({len(detect(f, rs.intr, gripper, params, thresholds, rs.pose).handholds) for f in pool})
@@ -106,18 +106,21 @@ def main() -> None:
         os.sched_setaffinity(0, {core})
         pinned = f", pinned to CPU {core}"
 
-    scenes = [("fig7 (4 holds) + D435i", fig7_scene()),
-              ("ClimbLab testfield + D435i", climblab_scene("testfield"))]
-    rows = [bench_scene(name, rs, args.frames, args.pool) for name, rs in scenes]
+    scenes = [("fig7 (4 holds) + D435i", fig7_scene(), DetectParams()),
+              ("testfield 0.45 m, mode wall", climblab_scene("testfield"), DetectParams(wall="mode"))]
+    # the default 'auto' wall picks the local wall on the test field (natural terrain, holds split)
+    scenes += [(f"testfield {d / 1000:.2f} m, auto=local", climblab_scene("testfield", d), DetectParams())
+               for d in (450.0, 800.0)]
+    rows = [bench_scene(name, rs, args.frames, args.pool, params) for name, rs, params in scenes]
 
     print(f"detect + evaluate, {args.frames} frames per scene from {args.pool} noisy frames, "
           f"1 thread (cv2 {cv2.__version__}, numpy {np.__version__}{pinned})")
-    head = (f"{'scene':<28} {'image':>7} {'holds':>5} {'median':>8} {'p95':>8} "
+    head = (f"{'scene':<30} {'image':>7} {'holds':>5} {'median':>8} {'p95':>8} "
             f"{'floor med':>9} {'floor p95':>9} {'fps':>6} {'x30fps':>6} {'faults':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['scene']:<28} {r['size']:>7} {r['holds']:>5} {r['median_ms']:>6.2f}ms "
+        print(f"{r['scene']:<30} {r['size']:>7} {r['holds']:>5} {r['median_ms']:>6.2f}ms "
               f"{r['p95_ms']:>6.2f}ms {r['floor_median_ms']:>7.2f}ms {r['floor_p95_ms']:>7.2f}ms "
               f"{r['fps']:>6.0f} {r['x_camera']:>5.1f}x {r['faults']:>6.1f}")
     print("floor = mode histogram + threshold + medianBlur 5 + closing 9x9 + findContours (OpenCV alone);")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -20,16 +21,39 @@ def test_handholds_found_lie_on_holds(gripper, which, at_least):
     assert len(det.handholds) >= at_least
     found = np.array([h.centroid_world_mm[:2] for h in det.handholds])
     on = on_holds(found, grid, cells, within_mm=10.0)
-    print(f"\nClimbLab {which}: {len(found)} handholds, {on.sum()} on holds")
-    assert on.all(), [h.id for h, o in zip(det.handholds, on, strict=True) if not o]
-    # and each stands proud, in the terrain's own relief, of the wall the detector found
-    wall_relief = rs.pose.position_mm[2] - det.wall_depth_mm
+    # a region the image border cuts has the centroid of its visible part only
+    w, h_img = rs.intr.width, rs.intr.height
+    boxes = [cv2.boundingRect(h.contour_px) for h in det.handholds]
+    clipped = np.array([x <= 1 or y <= 1 or x + bw >= w - 1 or y + bh >= h_img - 1 for x, y, bw, bh in boxes])
+    print(f"\nClimbLab {which} ({det.geometry.wall} wall): {len(found)} handholds, {on.sum()} on holds, "
+          f"{clipped.sum()} cut by the image border")
+    assert on[~clipped].all(), [h.id for h, o, c in zip(det.handholds, on, clipped, strict=True) if not (o or c)]
+    assert on.mean() >= 0.9
+    # and each stands proud, in the terrain's own relief, of the wall the detector found: one depth
+    # for 'mode'; for 'local' the terrain's own local wall (a grey opening, as hold_cells uses)
     true_relief = grid.relief(found[:, 0], found[:, 1])
-    assert np.all(true_relief >= wall_relief + 4.0), true_relief - wall_relief
+    if det.geometry.wall == "mode":
+        wall_relief = rs.pose.position_mm[2] - det.wall_depth_mm
+        assert np.all(true_relief >= wall_relief + 4.0), true_relief - wall_relief
+    else:
+        proud = true_relief - _local_wall(grid).relief(found[:, 0], found[:, 1])
+        assert np.all(proud[~clipped] >= 4.0), proud
     # every handhold has a full finger fit
     for h in det.handholds:
         assert h.fit.contact.sum() + (~h.fit.contact).sum() == gripper.finger_count
         assert 0.0 <= h.metrics.GR <= 1.0
+
+
+def _local_wall(grid, opening_mm: float = 160.0):
+    """The terrain's own wall behind its holds: a grey opening with a disc (independent of the detector)."""
+    from scipy.ndimage import grey_opening
+
+    from suregrip.sim.scene import HeightfieldGrid
+
+    z = np.where(np.isnan(grid.z_mm), np.nanmin(grid.z_mm), grid.z_mm)
+    k = max(3, int(round(opening_mm / float(np.abs(np.diff(grid.x_mm)).mean()))) | 1)
+    yy, xx = np.mgrid[-(k // 2): k // 2 + 1, -(k // 2): k // 2 + 1]
+    return HeightfieldGrid(grid.x_mm, grid.y_mm, grey_opening(z, footprint=(xx * xx + yy * yy) <= (k // 2) ** 2))
 
 
 def test_hold_truth_is_not_everything():

@@ -20,7 +20,8 @@ class Handhold:
     centroid_px: np.ndarray
     centroid_camera_mm: np.ndarray
     centroid_world_mm: np.ndarray | None
-    centroid_wall_mm: np.ndarray     # (a right, b up, relief of the top) in the frame's wall axes
+    centroid_wall_mm: np.ndarray     # (a right, b up, h of the top) in the frame's wall axes (with wall='local',
+                                     # h is the local wall there plus fit.top_relief_mm above it)
     area_px: int
     fit: FingerFit
     metrics: GraspMetrics
@@ -110,7 +111,9 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
         return out
     fits = split_fits(fit_all, top, gripper.finger_count)
     profiles = split_profiles(stacked, gripper.n_planes)
-    wall_pts = np.array([[cands[i].centroid_ab_mm[0], cands[i].centroid_ab_mm[1], top[i]] for i in keep])
+    # the top's relief is above the wall behind the hold; its point in the frame's axes adds that wall
+    wall_pts = np.array([[cands[i].centroid_ab_mm[0], cands[i].centroid_ab_mm[1], top[i] + cands[i].wall_h_mm]
+                         for i in keep])
     cams = geom.frame.to_camera(wall_pts)
     pixels = project(cams, intr)
     worlds = pose.to_world(cams) if pose is not None else None

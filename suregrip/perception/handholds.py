@@ -20,16 +20,27 @@ import numpy as np
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
 from suregrip.perception.fill import hole_fill_values
+from suregrip.perception.local_wall import LocalWall, cell_px_for, estimate_local_wall, flat_share
 from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab
 from suregrip.perception.mask import Region, clean_binary_mask, find_regions
+from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
 
 
 @dataclass(frozen=True)
 class DetectParams:
-    """Every size in the pipeline; the defaults are the paper's where it gives one."""
+    """Every size in the pipeline; the defaults are the paper's where it gives one.
 
-    wall: Literal["mode", "plane"] = "mode"
+    wall: what relief is measured above.
+      'mode'  the paper: one wall depth, the mode of the frame (a flat board seen square-on);
+      'plane' a RANSAC plane (a flat board seen at an angle);
+      'local' the wall behind each hold (natural terrain: folded, tilted, holds touching), see
+              local_wall.py; touching holds are then split into one handhold each (split.py);
+      'auto'  (default) 'mode' when the frame is a flat board, that is at least flat_share of
+              the measured pixels lie within flat_tol_mm of the mode, else 'local'.
+    """
+
+    wall: Literal["auto", "mode", "plane", "local"] = "auto"
     margin_mm: float = 4.0             # 0 reproduces eq. (5)
     median_ksize: int = 5
     close_ksize: int = 9
@@ -42,6 +53,19 @@ class DetectParams:
     slope_window_mm: float = 12.0
     min_observed_share: float = 0.5
     reach_margin_mm: float = 6.0
+    # wall='auto': a flat board has at least flat_share of its measured pixels within flat_tol_mm
+    # of the mode (four holds on a board: ~0.9; the ClimbLab test field: 0.26 at 0.45 m, 0.33 at 0.8 m)
+    flat_tol_mm: float = 5.0
+    flat_share: float = 0.5
+    # wall='local': the wall is a grey opening of the relief with a flat square of local_window_mm
+    # (larger than any hold: a hold narrower than the square is removed from the wall), computed
+    # on a coarse grid of local_cell_mm cells
+    local_window_mm: float = 160.0
+    local_cell_mm: float = 4.0
+    # wall='local': touching holds are split when each dome rises split_dynamic_mm above the saddle
+    # between them; a dome's marker is its cap within split_cap_mm of its top. 0 disables the split.
+    split_dynamic_mm: float = 5.0
+    split_cap_mm: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("median_ksize", "close_ksize"):
@@ -50,8 +74,17 @@ class DetectParams:
                 raise InputError(f"detect parameters: {name} = {k} must be a positive odd size")
         if self.margin_mm < 0:
             raise InputError(f"detect parameters: margin_mm = {self.margin_mm} must be >= 0")
-        if self.wall not in ("mode", "plane"):
-            raise InputError(f"detect parameters: wall must be 'mode' or 'plane', not {self.wall!r}")
+        if self.wall not in ("auto", "mode", "plane", "local"):
+            raise InputError(
+                f"detect parameters: wall must be 'auto', 'mode', 'plane' or 'local', not {self.wall!r}"
+            )
+        for name in ("local_window_mm", "local_cell_mm"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"detect parameters: {name} = {getattr(self, name)} must be > 0")
+        if not 0 <= self.flat_share <= 1:
+            raise InputError(f"detect parameters: flat_share = {self.flat_share} must lie in [0, 1]")
+        if self.split_dynamic_mm < 0 or self.split_cap_mm < 0:
+            raise InputError("detect parameters: split_dynamic_mm and split_cap_mm must be >= 0")
         if self.centroid not in ("footprint", "mean"):
             raise InputError(
                 f"detect parameters: centroid must be 'footprint' or 'mean', not {self.centroid!r}"
@@ -98,14 +131,20 @@ class WallRays:
     tables: tuple                # per axis (col (H,), row (W,)), see _ray_tables
     offsets_mm: np.ndarray       # (3,) k_i = M_i . origin
     relief_table: np.float32 | None = None   # T_h when it is the same for every pixel
+    # wall='local': (H, W) float32 height of the local wall in the frame's relief; relief is then
+    # measured above it (sample_flat, crop), so the fit and min_height_mm see the wall behind each hold
+    wall_h_mm: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, raw: np.ndarray, intr: Intrinsics, frame: WallFrame, wall_depth_mm: float,
-              windows: list[tuple[int, int, int, int]] | None = None) -> WallRays:
+              windows: list[tuple[int, int, int, int]] | None = None,
+              wall_h_mm: np.ndarray | None = None) -> WallRays:
         """Depth in mm, hole-filled, over the windows (x0, y0, x1, y1) or the whole frame if None.
 
         Outside the windows z_mm is undefined. The fill is the whole frame's either way (see
-        fill.py), so which windows were asked for never changes a value.
+        fill.py), so which windows were asked for never changes a value. Where there is nothing
+        to fill from, a hole takes the wall: wall_depth_mm, or the local wall when wall_h_mm is
+        given (only with a frame square to the camera, whose relief is wall_depth_mm - z).
         """
         height, width = raw.shape
         scale = np.float32(intr.depth_scale_mm)
@@ -132,13 +171,17 @@ class WallRays:
         if holes.size:
             z_flat = z.reshape(-1)
             values = hole_fill_values(raw.reshape(-1), holes, raw.shape, float(scale), complete=complete)
-            values[np.isnan(values)] = wall_depth_mm
+            lost = np.isnan(values)
+            if wall_h_mm is None:
+                values[lost] = wall_depth_mm
+            elif lost.any():
+                values[lost] = wall_depth_mm - wall_h_mm.reshape(-1).take(holes[lost])
             z_flat[holes] = values
         m = frame.matrix
         tables = _ray_tables(intr, tuple(m.ravel().tolist()))
         col, row = tables[2]
         const = row[0] if col is None and row.min() == row.max() else None    # row is kept when col is None
-        return cls(raw, z, tables, m @ frame.origin, const)
+        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm)
 
     @property
     def observed(self) -> np.ndarray:
@@ -173,10 +216,15 @@ class WallRays:
             r, c = np.divmod(flat, self.z_mm.shape[1])
             h = z * (row[c] if col is None else col[r] if row is None else col[r] + row[c])
         h -= np.float32(self.offsets_mm[2])
+        if self.wall_h_mm is not None:
+            h -= self.wall_h_mm.reshape(-1).take(flat)
         return h, _measured(self.raw.reshape(-1).take(flat))
 
     def crop(self, x0: int, y0: int, x1: int, y1: int) -> Crop:
+        """Wall-frame points of a window; the relief is above the local wall when there is one."""
         pts = np.stack([self.coordinate(i, y0, y1, x0, x1) for i in range(3)], axis=-1)
+        if self.wall_h_mm is not None:
+            pts[..., 2] -= self.wall_h_mm[y0:y1, x0:x1]
         return Crop(x0, y0, pts, _measured(self.raw[y0:y1, x0:x1]))
 
 
@@ -212,6 +260,7 @@ class Candidate:
     window: tuple[int, int, int, int]    # x0, y0, x1, y1 (exclusive)
     rays: WallRays = field(repr=False)
     wall_ab_mm: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)  # a, b over the window
+    wall_h_mm: float = 0.0     # height of the (local) wall at the centroid in the frame's relief; 0 for 'mode'
 
     @property
     def surround(self) -> Crop:
@@ -228,6 +277,8 @@ class FrameGeometry:
     wall_depth_mm: float
     candidates: list[Candidate] = field(default_factory=list)
     rays: WallRays | None = None     # depth hole-filled over the candidates' windows
+    wall: str = "mode"               # the wall estimate used ('auto' resolved: 'mode', 'plane' or 'local')
+    local_wall: LocalWall | None = field(default=None, repr=False)
 
 
 def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
@@ -273,26 +324,6 @@ def _window(g: FrameGeometry, x0: int, y0: int, x1: int, y1: int) -> Crop:
     return WallRays.build(g.raw, g.intr, g.frame, g.wall_depth_mm, [(x0, y0, x1, y1)]).crop(x0, y0, x1, y1)
 
 
-def _mode_mask(raw: np.ndarray, scale: float, margin_mm: float) -> tuple[float, np.ndarray]:
-    """Wall depth as the mode of raw counts (1 mm bins), and the 0/255 mask of pixels margin_mm in front."""
-    hist = np.bincount(raw[::2, ::2].ravel(), minlength=2)
-    hist[0] = 0
-    if not hist.any() and cv2.countNonZero(raw) == 0:   # the sample saw no depth; did the frame?
-        raise InputError(_NO_DEPTH)
-    if scale < 1.0:   # bins of 1 mm whatever the depth unit
-        per = max(int(round(1.0 / scale)), 1)
-        hist = np.add.reduceat(hist, np.arange(0, len(hist), per))
-        d_w = (float(np.argmax(hist)) + 0.5) * per * scale
-    else:
-        d_w = float(np.argmax(hist)) * scale
-    limit = (d_w - margin_mm) / scale
-    # 0 < raw < limit, as inclusive integer bounds for cv2.inRange
-    upper = int(np.ceil(limit)) - 1
-    if upper < 1:
-        return d_w, np.zeros(raw.shape, np.uint8)
-    return d_w, cv2.inRange(raw, 1, min(upper, 65535))
-
-
 @lru_cache(maxsize=16)
 def _square_axes(up_camera: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wall axes of a camera square to the wall (they depend on the pose only, not the wall depth)."""
@@ -312,6 +343,69 @@ def _near_depth_mm(box: np.ndarray, mask: np.ndarray, scale: float) -> float | N
     return float(box[seen].min()) * scale if seen.any() else None
 
 
+def _mode_hist(raw: np.ndarray, scale: float) -> tuple[float, np.ndarray, int, float]:
+    """Wall depth as the mode of raw counts in 1 mm bins: (depth mm, histogram, mode bin, bin width mm)."""
+    hist = np.bincount(raw[::2, ::2].ravel(), minlength=2)
+    hist[0] = 0
+    if not hist.any() and cv2.countNonZero(raw) == 0:   # the sample saw no depth; did the frame?
+        raise InputError(_NO_DEPTH)
+    if scale < 1.0:   # bins of 1 mm whatever the depth unit
+        per = max(int(round(1.0 / scale)), 1)
+        hist = np.add.reduceat(hist, np.arange(0, len(hist), per))
+        m = int(np.argmax(hist))
+        return (m + 0.5) * per * scale, hist, m, per * scale
+    m = int(np.argmax(hist))
+    return float(m) * scale, hist, m, scale
+
+
+def _below_mask(raw: np.ndarray, d_w: float, scale: float, margin_mm: float) -> np.ndarray:
+    """The 0/255 mask of raw counts margin_mm in front of the wall depth d_w (one cv2.inRange)."""
+    limit = (d_w - margin_mm) / scale
+    # 0 < raw < limit, as inclusive integer bounds for cv2.inRange
+    upper = int(np.ceil(limit)) - 1
+    if upper < 1:
+        return np.zeros(raw.shape, np.uint8)
+    return cv2.inRange(raw, 1, min(upper, 65535))
+
+
+def _mode_mask(raw: np.ndarray, scale: float, margin_mm: float) -> tuple[float, np.ndarray]:
+    """Wall depth as the mode of raw counts (1 mm bins), and the 0/255 mask of pixels margin_mm in front."""
+    d_w = _mode_hist(raw, scale)[0]
+    return d_w, _below_mask(raw, d_w, scale, margin_mm)
+
+
+def _is_flat(hist: np.ndarray, mode_bin: int, bin_mm: float, params: DetectParams) -> bool:
+    """wall='auto': whether the frame is a flat board (enough of it within flat_tol_mm of the mode)."""
+    tol = int(round(params.flat_tol_mm / max(bin_mm, 1e-9)))
+    return flat_share(hist, mode_bin, tol) >= params.flat_share
+
+
+def _local_mask(relief: np.ndarray, valid: np.ndarray, d_w: float, intr: Intrinsics,
+                params: DetectParams) -> tuple[LocalWall, np.ndarray, np.ndarray]:
+    """wall='local': the local wall, the relief above it (float32, (H, W)) and the 0/255 mask of
+    measured pixels more than margin_mm above it."""
+    cell = cell_px_for(d_w, intr.fx, params.local_cell_mm)
+    lw = estimate_local_wall(relief, valid, cell, params.local_window_mm, cell * d_w / intr.fx)
+    above = cv2.subtract(relief, lw.wall_mm)
+    mask = cv2.compare(above, float(params.margin_mm), cv2.CMP_GT)
+    mask &= valid.view(np.uint8) * np.uint8(255)
+    return lw, above, mask
+
+
+def _local_regions(mask: np.ndarray, lw: LocalWall, params: DetectParams) -> list[Region]:
+    """wall='local': one region per hold, touching holds cut along the valleys between them."""
+    if params.split_dynamic_mm <= 0:
+        return find_regions(mask, params.min_area_px)
+    rel = lw.relief_coarse_mm
+    n, markers = hold_markers(rel, lw.seen_coarse, params.split_dynamic_mm, params.split_cap_mm,
+                              params.min_height_mm)
+    if n == 0:
+        return []
+    inside = lw.seen_coarse & (np.nan_to_num(rel, nan=0.0) > params.margin_mm)
+    labels = watershed_labels(rel, inside | (markers > 0), markers, n, scale_mm=0.25)
+    return regions_from_labels(mask, labels, n, params.min_area_px)
+
+
 def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams, reach_mm: float,
                   pose: CameraPose | None = None) -> FrameGeometry:
     """Everything about a frame that does not depend on the gripper's fingers."""
@@ -319,19 +413,41 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     scale = intr.depth_scale_mm
     up_camera = np.array([0.0, -1.0, 0.0]) if pose is None else pose.rotation.T @ np.array([0.0, 1.0, 0.0])
     frame = None
-    if params.wall == "mode" and raw.dtype == np.uint16:
-        # fast path on raw counts: mode, then one threshold for the mask
-        d_w, raw_mask = _mode_mask(raw, scale, params.margin_mm)
+    wall = params.wall
+    lw: LocalWall | None = None
+    above: np.ndarray | None = None
+    valid: np.ndarray | None = None
+    if wall != "plane" and raw.dtype == np.uint16:
+        # fast path on raw counts: mode, then one threshold for the mask (or the local wall)
+        d_w, hist, mode_bin, bin_mm = _mode_hist(raw, scale)
+        if wall == "auto":
+            wall = "mode" if _is_flat(hist, mode_bin, bin_mm, params) else "local"
         plane = WallPlane.square(d_w)
         # the axes of a square camera depend on the pose only: derived once, not per frame
         origin = np.array([0.0, 0.0, plane.depth_on_axis_mm])
         frame = WallFrame(origin, *_square_axes(tuple(up_camera.tolist())))
+        if wall == "mode":
+            raw_mask = _below_mask(raw, d_w, scale, params.margin_mm)
+        else:
+            z = raw.astype(np.float32)
+            if scale != 1:
+                z *= np.float32(scale)
+            valid = raw > 0
+            relief = np.subtract(np.float32(d_w), z)             # square to the camera: relief = d_w - z
+            lw, above, raw_mask = _local_mask(relief, valid, d_w, intr, params)
     else:
         z, valid = depth_to_mm(raw, intr)
-        if params.wall == "mode":
+        if wall != "plane":
             d_w = wall_depth_mode_mm(z)
+            if wall == "auto":
+                zi = np.rint(z[::2, ::2][valid[::2, ::2]]).astype(np.int64)
+                wall = "mode" if _is_flat(np.bincount(zi), int(round(d_w)), 1.0, params) else "local"
             plane = WallPlane.square(d_w)
-            relief = np.where(valid, d_w - z, -np.inf)
+            if wall == "local":
+                relief = np.float32(d_w) - z
+                lw, above, raw_mask = _local_mask(relief, valid, d_w, intr, params)
+            else:
+                relief = np.where(valid, d_w - z, -np.inf)
         else:
             vv, uu = np.mgrid[0 : intr.height : 4, 0 : intr.width : 4]
             zs = z[::4, ::4]
@@ -340,12 +456,13 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
             vv, uu = np.mgrid[0 : intr.height, 0 : intr.width]
             relief = np.where(valid, plane.relief_mm(deproject(uu, vv, z, intr)), -np.inf)
             d_w = plane.depth_on_axis_mm
-        raw_mask = (relief > params.margin_mm).astype(np.uint8) * 255
+        if lw is None:
+            raw_mask = (relief > params.margin_mm).astype(np.uint8) * 255
     if frame is None:
         frame = WallFrame.from_plane(plane, up_camera)
-    g = FrameGeometry(raw, intr, plane, frame, float(d_w))
+    g = FrameGeometry(raw, intr, plane, frame, float(d_w), wall=wall, local_wall=lw)
     mask = clean_binary_mask(raw_mask, params.median_ksize, params.close_ksize)
-    regions = find_regions(mask, params.min_area_px)
+    regions = find_regions(mask, params.min_area_px) if lw is None else _local_regions(mask, lw, params)
     if not regions:
         return g
     reach = reach_mm + params.reach_margin_mm
@@ -356,8 +473,13 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         x, y, w, h = region.box
         near = _near_depth_mm(raw[y : y + h, x : x + w], region.mask, scale)
         z_near = d_w if near is None else near
-        if params.wall == "mode" and d_w - z_near < params.min_height_mm:
+        if wall == "mode" and d_w - z_near < params.min_height_mm:
             continue
+        if above is not None:
+            seen = region.mask & valid[y : y + h, x : x + w]
+            top = cv2.minMaxLoc(above[y : y + h, x : x + w], seen.view(np.uint8))[1] if seen.any() else 0.0
+            if top < params.min_height_mm:
+                continue
         # one window per hold: the region and the gripper's reach around it
         rx = max(math.ceil(reach * intr.fx / max(z_near, 1.0) - w / 2) + 2, 2)
         ry = max(math.ceil(reach * intr.fy / max(z_near, 1.0) - h / 2) + 2, 2)
@@ -365,7 +487,8 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         kept.append((region, window))
     if not kept:
         return g
-    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept])
+    wall_h = None if lw is None else lw.wall_mm
+    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept], wall_h)
     for region, (x0, y0, x1, y1) in kept:
         x, y, w, h = region.box
         # the region plus two pixels of wall, so a shadowed flank's jump in area counts half
@@ -382,4 +505,15 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         else:
             ab = mean_centroid_ab(a[box], b[box], inside)
         g.candidates.append(Candidate(region, ab, (x0, y0, x1, y1), rays, (a, b)))
+    if lw is not None:
+        # the local wall under each centroid: where the centroid's foot on the reference plane is seen
+        ab = np.array([c.centroid_ab_mm for c in g.candidates])
+        cam = frame.to_camera(np.column_stack([ab, np.zeros(len(ab))]))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = np.rint(cam[:, 0] / cam[:, 2] * intr.fx + intr.ppx)
+            v = np.rint(cam[:, 1] / cam[:, 2] * intr.fy + intr.ppy)
+        u = np.clip(np.nan_to_num(u), 0, width - 1).astype(np.int64)
+        v = np.clip(np.nan_to_num(v), 0, height - 1).astype(np.int64)
+        for c, h_w in zip(g.candidates, lw.wall_mm[v, u], strict=True):
+            c.wall_h_mm = float(h_w)
     return g

@@ -1,0 +1,135 @@
+"""The wall behind each hold on natural terrain: a grey-level opening of the relief on a coarse grid.
+
+On a flat board one wall depth (the paper's mode) is the wall everywhere. A bouldering field is
+folded and tilted, so relief has to be measured above the wall *behind each hold*. The local wall
+is the largest surface a flat square of side `window_mm` can be pushed up to from below (a grey
+opening): it keeps planes, tilts and concave folds exactly and removes every bump narrower than the
+square, i.e. every hold. A convex fold (a ridge of the wall) is cut flat and reads as a little relief.
+
+Everything runs on a coarse grid of about cell_mm cells (block means of the measured pixels, so
+sensor noise averages out and the morphology is cheap), then the wall is interpolated back to
+full resolution. Pure: arrays in, arrays out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+_FAR = np.float32(1e6)   # stands for "no data" in the erosion: never the minimum
+
+
+@dataclass(frozen=True)
+class LocalWall:
+    """The local wall of a frame, in relief mm above the frame's reference wall plane."""
+
+    cell_px: int                 # coarse cell side in image pixels
+    wall_mm: np.ndarray          # (H, W) float32: height of the local wall (reference-plane relief)
+    relief_coarse_mm: np.ndarray  # (h, w) float32: relief above the local wall per cell, NaN where unseen
+    seen_coarse: np.ndarray      # (h, w) bool: the cell holds measured pixels
+
+    @property
+    def coarse_shape(self) -> tuple[int, int]:
+        return self.relief_coarse_mm.shape
+
+
+def cell_px_for(depth_mm: float, fx: float, cell_mm: float) -> int:
+    """Image pixels per coarse cell so a cell is about cell_mm on the wall (at least 1)."""
+    return max(int(round(cell_mm * fx / max(depth_mm, 1.0))), 1)
+
+
+def coarse_mean(values: np.ndarray, valid: np.ndarray, cell_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """Block means of the valid pixels over cells of cell_px (ceil-sized grid), and which cells saw any."""
+    height, width = values.shape
+    size = (-(-width // cell_px), -(-height // cell_px))
+    w = valid.astype(np.float32)
+    v = np.where(valid, values, 0).astype(np.float32)
+    if cell_px == 1:
+        return np.where(valid, v, np.nan).astype(np.float32), valid.copy()
+    s = cv2.resize(v, size, interpolation=cv2.INTER_AREA)
+    n = cv2.resize(w, size, interpolation=cv2.INTER_AREA)
+    seen = n > 0.05
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(seen, s / np.maximum(n, 1e-6), np.nan).astype(np.float32)
+    return mean, seen
+
+
+def opening_wall(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int,
+                 fallback_mm: float = 0.0) -> np.ndarray:
+    """Grey opening (erode then dilate, flat square of window_cells) of a coarse relief with gaps.
+
+    Unseen cells never win the erosion; where a whole window was unseen the dilation ignores them
+    too, and what is still unknown afterwards (a window with no data at all) takes fallback_mm.
+    A square flat element reproduces any plane exactly (its minimum and maximum sit in opposite
+    corners), so a tilted wall has no relief of its own.
+    """
+    k = max(int(window_cells) | 1, 3)
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    # past the image edge the wall is continued by point reflection (2 f(edge) - f(mirror)), which
+    # continues a tilt; a flat element clipped by the edge would cut a tilted wall short there
+    r = k // 2
+    f = np.where(seen, relief_coarse, np.nan).astype(np.float32)
+    edge = cv2.copyMakeBorder(f, r, r, r, r, cv2.BORDER_REPLICATE)
+    mirror = cv2.copyMakeBorder(f, r, r, r, r, cv2.BORDER_REFLECT_101)
+    f = 2 * edge - mirror
+    f[r:-r, r:-r] = np.where(seen, relief_coarse, np.nan)
+    f[~np.isfinite(f)] = _FAR
+    low = cv2.erode(f, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(_FAR))
+    unknown = low >= _FAR / 2
+    low[unknown] = -_FAR
+    wall = cv2.dilate(low, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(-_FAR))[r:-r, r:-r]
+    wall = np.ascontiguousarray(wall)
+    wall[wall <= -_FAR / 2] = fallback_mm
+    return wall
+
+
+def _smooth_seen(values: np.ndarray, seen: np.ndarray, k: int) -> np.ndarray:
+    """Box mean over k x k cells of the seen cells only (NaN stays where nothing is seen)."""
+    if k <= 1:
+        return values
+    w = seen.astype(np.float32)
+    num = cv2.blur(np.where(seen, values, 0).astype(np.float32), (k, k), borderType=cv2.BORDER_REFLECT)
+    den = cv2.blur(w, (k, k), borderType=cv2.BORDER_REFLECT)
+    return np.where(seen, num / np.maximum(den, 1e-6), np.nan).astype(np.float32)
+
+
+def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, window_mm: float,
+                        cell_wall_mm: float, smooth_cells: int = 3, wall_band_mm: float = 3.0) -> LocalWall:
+    """Local wall of a full-resolution relief image (mm above a reference plane, valid = measured).
+
+    cell_wall_mm: how many mm of wall one coarse cell spans (to size the window in cells).
+    The wall is box-smoothed over smooth_cells before it goes back to full resolution, which
+    softens the flat element's terraces; the opening stays below the relief, the smoothing
+    barely moves it. wall_band_mm: cells within this of the opening count as wall when its
+    noise bias is corrected.
+    """
+    coarse, seen = coarse_mean(relief_mm, valid, cell_px)
+    window_cells = int(round(window_mm / max(cell_wall_mm, 1e-6)))
+    fallback = float(np.nanmedian(coarse)) if seen.any() else 0.0
+    # the erosion takes a minimum over thousands of cells, so noise biases it low by a few sigma:
+    # open a smoothed copy, then lift the result by the mean residual of the wall cells near it
+    base = _smooth_seen(coarse, seen, smooth_cells)
+    wall_c = opening_wall(base, seen, window_cells, fallback)
+    resid = np.where(seen, coarse - wall_c, 0).astype(np.float32)
+    on_wall = (seen & (resid < np.float32(wall_band_mm))).astype(np.float32)
+    k = (max(window_cells // 2, 3) | 1,) * 2
+    num = cv2.boxFilter(resid * on_wall, -1, k, borderType=cv2.BORDER_REFLECT)
+    den = cv2.boxFilter(on_wall, -1, k, borderType=cv2.BORDER_REFLECT)
+    wall_c += np.where(den > 1e-3, num / np.maximum(den, 1e-3), 0).astype(np.float32)
+    if smooth_cells > 1:
+        wall_c = cv2.blur(wall_c, (smooth_cells, smooth_cells), borderType=cv2.BORDER_REPLICATE)
+    height, width = relief_mm.shape
+    wall = wall_c if cell_px == 1 else cv2.resize(wall_c, (width, height), interpolation=cv2.INTER_LINEAR)
+    rel_c = (coarse - wall_c).astype(np.float32)
+    return LocalWall(cell_px, np.ascontiguousarray(wall, dtype=np.float32), rel_c, seen)
+
+
+def flat_share(hist: np.ndarray, mode_bin: int, tol_bins: int) -> float:
+    """Share of the histogram's counts within tol_bins of mode_bin: how much of the frame is one plane."""
+    total = hist.sum()
+    if total <= 0:
+        return 0.0
+    lo, hi = max(mode_bin - tol_bins, 0), min(mode_bin + tol_bins + 1, len(hist))
+    return float(hist[lo:hi].sum() / total)
