@@ -101,6 +101,37 @@ def render(
     typer.echo(str(out))
 
 
+@app.command("map")
+def map_cmd(
+    frames: Annotated[list[Path] | None, typer.Argument(help="Depth frames (.npy, 16-bit .png) with intrinsics "
+                                                             "sidecars; default: the frames the poses file lists.")]
+    = None,
+    poses: Annotated[Path | None, typer.Option(help="Poses JSON [{file, position_mm, rotation}] (camera-to-world, "
+                                                    "DESIGN.md §4.7); default: each frame's sidecar camera_pose.")]
+    = None,
+    out: Annotated[Path, typer.Option(help="Terrain map to write (MAP.npy, with MAP.npy.json and MAP.views.npy).")]
+    = Path("map.npy"),
+    cell_mm: Annotated[float, typer.Option(help="Cell size of the map, mm.")] = 1.0,
+) -> None:
+    """Fuse hand-eye depth frames and their camera poses into one world terrain map (relief, views per cell)."""
+    from suregrip.devices.terrain_files import load_views, save_map
+    from suregrip.errors import InputError
+    from suregrip.perception.terrain_map import fuse_views
+
+    if not (cell_mm > 0 and cell_mm <= 50):
+        raise InputError(f"--cell-mm {cell_mm}: give a cell size between 0 and 50 mm")
+    views = load_views(frames, poses)
+    tmap = fuse_views(views, cell_mm)
+    s = tmap.summary()
+    if len(views) > 1 and s["cells_multi_view"] == 0:
+        raise InputError(f"the {len(views)} frames do not overlap: no map cell is seen by two of them; check the "
+                         "poses (camera-to-world, mm) and the frames")
+    save_map(out, tmap)
+    typer.echo(f"{out}: {s['cols']}x{s['rows']} cells of {s['cell_mm']:g} mm from {len(views)} frames; "
+               f"{s['cells_seen']} cells seen ({s['cells_multi_view']} by 2+ views), views per seen cell mean "
+               f"{s['views_mean']:g} max {s['views_max']}; {s['cells_filled']} gap-filled, {s['cells_unseen']} unseen")
+
+
 @app.command("run")
 def run_cmd(
     protocol: Annotated[Path, typer.Argument(help="Protocol file (protocols/*.yaml).")],
@@ -339,7 +370,7 @@ def peer(
 
 
 COMMANDS = {"detect", "render", "run", "resume", "validate", "schema", "report", "derive", "rig", "record", "peer",
-            "import"}
+            "import", "map"}
 
 
 def main(argv: list[str] | None = None) -> int:

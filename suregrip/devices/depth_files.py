@@ -2,6 +2,8 @@
 
 Intrinsics come from the recording, from a sidecar `PATH.json`
 {"width", "height", "fx", "fy", "ppx", "ppy", "depth_units", "camera_pose"?}, or from flags; flags win.
+A terrain map (sidecar {"kind": "heightmap", ...}, DESIGN.md §4.7) loads as the depth frame of its
+virtual camera square to the wall (suregrip.devices.terrain_files).
 """
 
 from __future__ import annotations
@@ -104,6 +106,16 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
     if p.is_dir():
         raise InputError(f"{p}: is a folder; give a depth image (.npy, .png) or a recording (.bag, .db3)")
     side = _read_sidecar(p)
+    if side.get("kind") == "heightmap":
+        # a terrain map (DESIGN.md §4.7): seen by its virtual camera square to the wall
+        from suregrip.devices.terrain_files import map_as_depth_image
+
+        given = [name for name, value in (("--intrinsics", intrinsics), ("--depth-units", depth_units),
+                                          ("--frame", frame), ("--pose", pose_file)) if value is not None]
+        if given:
+            raise InputError(f"{p}: is a terrain map; {', '.join(given)} do not apply to it (its sidecar "
+                             "gives cell_mm and origin_mm)")
+        return map_as_depth_image(p, side)
     if p.suffix.lower() in RECORDING_SUFFIXES:
         from suregrip.devices.realsense_recording import read_recording
 

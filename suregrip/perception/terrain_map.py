@@ -1,0 +1,333 @@
+"""Hand-eye terrain map: many depth frames with their camera poses fused into one world relief grid.
+
+A single view cannot see the far flank of a steep hold; views from several poses can. Every valid
+pixel of every frame is deprojected, moved to the world frame (DESIGN.md §3: l = position + R h)
+and binned into square cells of the wall plane (DESIGN.md §4.7): row 0 is the top of the wall
+(largest y), column 0 the left (smallest x), `origin_mm` is the world (x, y) of the centre of cell
+[0, 0], relief is world z in mm (NaN where no view saw the cell).
+
+Per cell all samples are reduced with one sort of composite (cell, height) keys, no Python loop:
+
+- a heightfield cell of a steep flank holds samples spread over cell * tan(slope) of height
+  (3.7 mm per mm of cell on a 75° flank); they are all the same surface, so the cell keeps their
+  median, the height at about the cell centre;
+- when a column holds samples more than `band_mm` apart, the surface overhangs inside the cell
+  (or a grazing ray saw a flank below a rim): the gripper's tips approach from +z and meet the
+  top, so the cell keeps the median of the top cluster (samples within band_mm of the highest).
+
+`views` counts the frames that put a sample in a cell; `spread_mm` is max - min of its samples.
+Gaps of at most `fill_gap_cells` cells between seen cells of one row or column (the camera's
+pixel pitch is coarser than the cell) are interpolated linearly, but only where the two ends are
+no steeper apart than `max_fill_slope_deg` (a steeper jump is an occlusion edge: left unseen).
+Such cells keep views = 0 with a finite relief.
+
+`as_depth_frame` turns a map back into a depth frame of a virtual, almost orthographic camera
+square to the wall far away, so the unchanged handhold pipeline runs on it. Pure: arrays in,
+arrays out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from suregrip.errors import InputError
+from suregrip.geometry import CameraPose, Intrinsics
+
+#: distance of the virtual camera that views a map (mm); lateral error <= half-width * relief / D
+VIRTUAL_DISTANCE_MM = 1.0e5
+_Z_QUANTUM_MM = 1.0 / 64.0
+
+
+@dataclass(frozen=True)
+class DepthView:
+    """One frame to fuse: raw depth (z16 counts, or float depth units; 0 / NaN = no depth)."""
+
+    depth: np.ndarray
+    intr: Intrinsics
+    pose: CameraPose
+
+
+@dataclass(frozen=True)
+class TerrainMap:
+    """World relief grid (DESIGN.md §4.7)."""
+
+    relief_mm: np.ndarray          # (rows, cols) float32, NaN = unseen
+    views: np.ndarray              # (rows, cols) uint16, frames that saw the cell (0 = unseen or gap-filled)
+    spread_mm: np.ndarray          # (rows, cols) float32, max - min of the cell's samples (NaN = no sample)
+    origin_mm: tuple[float, float]  # world (x, y) of the centre of cell [0, 0] (top left)
+    cell_mm: float = 1.0
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.relief_mm.shape
+
+    @property
+    def x_mm(self) -> np.ndarray:
+        """World x of each column's centre."""
+        return self.origin_mm[0] + np.arange(self.shape[1]) * self.cell_mm
+
+    @property
+    def y_mm(self) -> np.ndarray:
+        """World y of each row's centre (decreasing: row 0 is the top)."""
+        return self.origin_mm[1] - np.arange(self.shape[0]) * self.cell_mm
+
+    def cell_of(self, x_mm, y_mm) -> tuple[np.ndarray, np.ndarray]:
+        """(row, col) of the cells holding world points (may lie outside the grid)."""
+        col = np.rint((np.asarray(x_mm, float) - self.origin_mm[0]) / self.cell_mm).astype(np.int64)
+        row = np.rint((self.origin_mm[1] - np.asarray(y_mm, float)) / self.cell_mm).astype(np.int64)
+        return row, col
+
+    @property
+    def seen(self) -> np.ndarray:
+        return np.isfinite(self.relief_mm)
+
+    def summary(self) -> dict:
+        seen = self.views > 0
+        v = self.views[seen]
+        return {
+            "rows": int(self.shape[0]), "cols": int(self.shape[1]), "cell_mm": self.cell_mm,
+            "origin_mm": [float(self.origin_mm[0]), float(self.origin_mm[1])],
+            "cells_seen": int(seen.sum()), "cells_filled": int((self.seen & ~seen).sum()),
+            "cells_unseen": int((~self.seen).sum()),
+            "views_max": int(v.max()) if v.size else 0,
+            "views_mean": round(float(v.mean()), 2) if v.size else 0.0,
+            "cells_multi_view": int((self.views > 1).sum()),
+        }
+
+    def as_depth_frame(self, distance_mm: float = VIRTUAL_DISTANCE_MM) -> tuple[np.ndarray, Intrinsics, CameraPose]:
+        """The map as a float32 depth frame (mm) of a near-orthographic camera square to the wall.
+
+        One pixel is one cell at the wall (fx = fy = D / cell_mm), pixel (u, v) looks at cell
+        [v, u], depth = D - relief, NaN where unseen (the pipeline counts those unobserved). The
+        pinhole puts a point of relief r at pixel offset d from the centre back at d * cell * (1 - r/D)
+        from the map centre: see `orthographic_error_mm`.
+        """
+        rows, cols = self.shape
+        if rows < 8 or cols < 8:
+            raise InputError(f"terrain map is {cols}x{rows} cells; at least 8x8 are needed to detect on it")
+        if not np.isfinite(self.relief_mm).any():
+            raise InputError("terrain map has no seen cell")
+        d = float(distance_mm)
+        ppx, ppy = (cols - 1) / 2.0, (rows - 1) / 2.0
+        intr = Intrinsics(cols, rows, d / self.cell_mm, d / self.cell_mm, ppx, ppy, 0.001)
+        x_c = self.origin_mm[0] + ppx * self.cell_mm
+        y_c = self.origin_mm[1] - ppy * self.cell_mm
+        pose = CameraPose.square_to_wall(x_c, y_c, d)
+        depth = (np.float32(d) - self.relief_mm.astype(np.float32)).astype(np.float32)
+        return depth, intr, pose
+
+    def orthographic_error_mm(self, distance_mm: float = VIRTUAL_DISTANCE_MM) -> float:
+        """Largest lateral misplacement the virtual pinhole causes: half-diagonal * max |relief| / D."""
+        r = np.nanmax(np.abs(self.relief_mm)) if self.seen.any() else 0.0
+        half = 0.5 * self.cell_mm * math.hypot(self.shape[0] - 1, self.shape[1] - 1)
+        return float(half * r / distance_mm)
+
+
+@lru_cache(maxsize=32)
+def _ray_parts(intr: Intrinsics, rot: tuple[float, ...]) -> tuple[np.ndarray, ...]:
+    """Per world axis i: (column part (H,), row part (W,)) with (R ray(u, v))_i = col[v] + row[u]."""
+    m = np.asarray(rot, float).reshape(3, 3)
+    ru = (np.arange(intr.width, dtype=np.float64) - intr.ppx) / intr.fx
+    rv = (np.arange(intr.height, dtype=np.float64) - intr.ppy) / intr.fy
+    out = []
+    for i in range(3):
+        out.append((m[i, 1] * rv).astype(np.float32))
+        out.append((m[i, 0] * ru + m[i, 2]).astype(np.float32))
+    return tuple(out)
+
+
+def _world_points(view: DepthView) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World x, y, z (float32) of every valid pixel: l = position + z * R ray(u, v), whole-frame arithmetic."""
+    depth = np.asarray(view.depth)
+    intr = view.intr
+    if depth.ndim != 2 or depth.shape != (intr.height, intr.width):
+        raise InputError(f"depth frame has shape {depth.shape} but its intrinsics say {intr.width}x{intr.height}")
+    if depth.dtype.kind not in "iuf":
+        raise InputError(f"depth frame has dtype {depth.dtype}; expected uint16 depth units")
+    z = depth.astype(np.float32)
+    valid = z > 0 if depth.dtype.kind in "iu" else np.isfinite(z) & (z > 0)
+    z = z[valid]
+    z *= np.float32(intr.depth_scale_mm)
+    parts = _ray_parts(intr, tuple(view.pose.rotation.ravel().tolist()))
+    p = view.pose.position_mm
+    xyz = []
+    for i in range(3):
+        col, row = parts[2 * i], parts[2 * i + 1]
+        ray = (col[:, None] + row[None, :])[valid]
+        ray *= z
+        ray += np.float32(p[i])
+        xyz.append(ray)
+    return xyz[0], xyz[1], xyz[2]
+
+
+def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
+               bounds_mm: tuple[float, float, float, float] | None = None, band_mm: float | None = None,
+               fill_gap_cells: int = 2, max_fill_slope_deg: float = 80.0,
+               max_cells: int = 40_000_000) -> TerrainMap:
+    """Fuse depth frames with camera-to-world poses into a TerrainMap.
+
+    views: DepthView or (depth, intrinsics, pose) tuples. bounds_mm = (x_min, x_max, y_min, y_max)
+    crops the map (default: everything seen). band_mm: how far apart a column's samples may be
+    and still be one surface (default cell * tan(80°) + 4 mm of sensor noise).
+    """
+    if not np.isfinite(cell_mm) or cell_mm <= 0:
+        raise InputError(f"terrain map: cell_mm = {cell_mm} must be a positive number")
+    items = [v if isinstance(v, DepthView) else DepthView(*v) for v in views]
+    if not items:
+        raise InputError("terrain map: no frames to fuse")
+    band = float(band_mm) if band_mm is not None else cell_mm * math.tan(math.radians(80.0)) + 4.0
+    xs, ys, zs, frame_n = [], [], [], []
+    for item in items:
+        x, y, z = _world_points(item)
+        xs.append(x)
+        ys.append(y)
+        zs.append(z)
+        frame_n.append(len(x))
+    if sum(frame_n) == 0:
+        raise InputError("terrain map: no frame has a valid depth pixel")
+    if bounds_mm is None:
+        x_lo = min(float(x.min()) for x in xs if x.size)
+        x_hi = max(float(x.max()) for x in xs if x.size)
+        y_lo = min(float(y.min()) for y in ys if y.size)
+        y_hi = max(float(y.max()) for y in ys if y.size)
+    else:
+        x_lo, x_hi, y_lo, y_hi = (float(b) for b in bounds_mm)
+        if not (x_lo < x_hi and y_lo < y_hi):
+            raise InputError(f"terrain map: bounds {bounds_mm} must be (x_min, x_max, y_min, y_max) with min < max")
+    ox = round(x_lo / cell_mm) * cell_mm
+    oy = round(y_hi / cell_mm) * cell_mm
+    cols = int(round((x_hi - ox) / cell_mm)) + 1
+    rows = int(round((oy - y_lo) / cell_mm)) + 1
+    if rows * cols > max_cells:
+        raise InputError(f"terrain map would be {cols}x{rows} cells of {cell_mm} mm; give bounds or a larger cell")
+    inv = np.float32(1.0 / cell_mm)
+    n_cells = rows * cols
+    z_lo = min(float(z.min()) for z in zs if z.size)
+    z_hi = max(float(z.max()) for z in zs if z.size)
+    z_bits = max(int(round((z_hi - z_lo) / _Z_QUANTUM_MM)).bit_length(), 1)
+    if z_bits + max(n_cells.bit_length(), 1) > 62:
+        raise InputError("terrain map: relief range too large for the cell count; give bounds")
+    # one int64 key per sample, (cell, quantised height): one sort groups cells and orders heights
+    views = np.zeros(n_cells, np.uint16)
+    keys = []
+    for fx, fy, fz in zip(xs, ys, zs, strict=True):
+        col = np.rint((fx - np.float32(ox)) * inv).astype(np.int32)
+        row = np.rint((np.float32(oy) - fy) * inv).astype(np.int32)
+        if bounds_mm is not None:
+            keep = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+            col, row, fz = col[keep], row[keep], fz[keep]
+        else:       # the grid spans every point; rounding may still step one cell out at the far edge
+            np.clip(col, 0, cols - 1, out=col)
+            np.clip(row, 0, rows - 1, out=row)
+        c = row.astype(np.int64)
+        c *= cols
+        c += col
+        views[c] += 1            # views: once per cell this frame hit (a repeated index adds once)
+        c <<= z_bits
+        c |= np.rint((fz - np.float32(z_lo)) * np.float32(1.0 / _Z_QUANTUM_MM)).astype(np.int64)
+        keys.append(c)
+    keys = np.concatenate(keys)
+
+    relief = np.full(n_cells, np.nan, np.float32)
+    spread = np.full(n_cells, np.nan, np.float32)
+    if keys.size:
+        keys.sort()
+        cell_s = keys >> z_bits
+        zq_s = keys & ((1 << z_bits) - 1)
+        new = np.empty(keys.size, bool)
+        new[0] = True
+        np.not_equal(cell_s[1:], cell_s[:-1], out=new[1:])
+        first = np.flatnonzero(new)
+        last = np.empty_like(first)
+        last[:-1] = first[1:] - 1
+        last[-1] = keys.size - 1
+        cells_u = cell_s[first]
+        z_min, z_max = zq_s[first], zq_s[last]
+        # top cluster: samples within band of the highest one; all of them unless the column is wide
+        band_q = int(round(band / _Z_QUANTUM_MM))
+        lo = first.copy()
+        wide = np.flatnonzero(z_max - z_min > band_q)
+        if wide.size:
+            lo[wide] = np.searchsorted(keys, (cells_u[wide] << z_bits) | (z_max[wide] - band_q))
+        n_top = last + 1 - lo
+        med = 0.5 * (zq_s[lo + (n_top - 1) // 2] + zq_s[lo + n_top // 2])
+        relief[cells_u] = (z_lo + med * _Z_QUANTUM_MM).astype(np.float32)
+        spread[cells_u] = ((z_max - z_min) * _Z_QUANTUM_MM).astype(np.float32)
+    relief = relief.reshape(rows, cols)
+    if fill_gap_cells > 0:
+        relief = _fill_gaps(relief, fill_gap_cells, cell_mm * math.tan(math.radians(max_fill_slope_deg)))
+    return TerrainMap(relief, views.reshape(rows, cols), spread.reshape(rows, cols), (float(ox), float(oy)),
+                      float(cell_mm))
+
+
+def _fill_gaps_axis(a: np.ndarray, seen: np.ndarray, axis: int, max_gap: int,
+                    max_step_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Linear interpolation across runs of <= max_gap unseen cells between two seen cells of a line.
+
+    The runs are found with shifted boolean slices over the grid (cheap byte arithmetic), values
+    computed at those cells only. Returns (flat indices, values) of the filled cells.
+    """
+    size = a.shape[axis]
+    cols = a.shape[1]
+    stride = cols if axis == 0 else 1
+    flat = a.reshape(-1)
+    idx, val = [], []
+
+    def part(arr: np.ndarray, start: int, stop: int) -> np.ndarray:
+        return arr[start:stop] if axis == 0 else arr[:, start:stop]
+
+    for n in range(1, max_gap + 1):          # a run of n unseen cells between lines i and i + n + 1
+        w = size - n - 1
+        if w <= 0:
+            break
+        run = part(seen, 0, w) & part(seen, n + 1, size)
+        for k in range(1, n + 1):
+            run &= ~part(seen, k, k + w)
+        i, j = np.nonzero(run)
+        if not i.size:
+            continue
+        start = i * cols + j                 # flat index of the seen cell before the run
+        zl, zr = flat[start], flat[start + (n + 1) * stride]
+        step = zr - zl
+        good = np.abs(step) <= np.float32(max_step_mm * (n + 1))    # steeper: an occlusion edge, left unseen
+        start, zl, step = start[good], zl[good], step[good]
+        for k in range(1, n + 1):
+            idx.append(start + k * stride)
+            val.append(zl + np.float32(k / (n + 1)) * step)
+    if not idx:
+        return np.zeros(0, np.int64), np.zeros(0, np.float32)
+    return np.concatenate(idx), np.concatenate(val)
+
+
+def _fill_gaps(relief: np.ndarray, max_gap: int, max_step_mm: float) -> np.ndarray:
+    """Small gaps between seen cells, interpolated along rows and columns (mean where both apply)."""
+    seen = np.isfinite(relief)
+    out = relief.copy()
+    flat = out.reshape(-1)
+    h_idx, h_val = _fill_gaps_axis(relief, seen, 1, max_gap, max_step_mm)
+    v_idx, v_val = _fill_gaps_axis(relief, seen, 0, max_gap, max_step_mm)
+    flat[h_idx] = h_val                       # a cell lies in at most one run per direction
+    cur = flat[v_idx]
+    flat[v_idx] = np.where(np.isnan(cur), v_val, np.float32(0.5) * (cur + v_val))
+    return out
+
+
+def look_at(eye_mm, target_mm, up=(0.0, 1.0, 0.0)) -> CameraPose:
+    """Camera-to-world pose of a camera at eye_mm looking at target_mm, image up along world `up`."""
+    eye = np.asarray(eye_mm, float)
+    fwd = np.asarray(target_mm, float) - eye
+    if np.linalg.norm(fwd) < 1e-9:
+        raise InputError("look_at: eye and target coincide")
+    fwd /= np.linalg.norm(fwd)
+    down = -np.asarray(up, float)
+    down = down - (down @ fwd) * fwd
+    if np.linalg.norm(down) < 1e-9:
+        raise InputError("look_at: up is parallel to the viewing direction")
+    down /= np.linalg.norm(down)
+    right = np.cross(down, fwd)
+    return CameraPose(np.stack([right, down, fwd], axis=1), eye)
