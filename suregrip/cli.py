@@ -47,7 +47,9 @@ def detect(
     frame: Annotated[int | None, typer.Option(help="Frame index in a recording or .npy stack.")] = None,
     pose: Annotated[Path | None, typer.Option(help="Camera pose JSON {position_mm, rotation} for world frame.")]
     = None,
-    wall: Annotated[str, typer.Option(help="Wall estimate: 'mode' (paper) or 'plane' (tilted camera).")] = "mode",
+    wall: Annotated[str, typer.Option(help="Wall estimate: 'auto' (mode on a flat board, else local), 'mode' "
+                                           "(paper), 'local' (natural terrain) or 'plane' (tilted camera).")]
+    = "auto",
     margin_mm: Annotated[float, typer.Option(help="Mask margin in front of the wall, mm (0 = paper eq. 5).")] = 4.0,
     theta_min_deg: Annotated[float, typer.Option(help="Minimum contact slope θ_s,min, degrees.")] = 60.0,
     gr_min: Annotated[float, typer.Option("--gr-min", help="Minimum grasp rating GR.")] = 0.4,
