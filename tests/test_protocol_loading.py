@@ -41,12 +41,12 @@ def test_every_protocol_loads_and_fits_the_sim_rig():
     rig = load_rig(SIM_RIG)
     files = sorted(PROTOCOLS.glob("*.yaml"))
     assert {f.stem for f in files} == {"pull_cone", "finger_combinations", "detect_localize", "slope_cone60",
-                                       "evaluate_samples", "grip_state"}
+                                       "evaluate_samples", "grip_state", "map_wall"}
     for f in files:
         p = load_protocol(f)
         assert p.model.name == f.stem
         assert p.model.title and p.model.instructions.setup and p.model.instructions.trial
-        assert p.model.citation == (PAPER_001 if f.stem == "grip_state" else PAPER_000)
+        assert p.model.citation == (PAPER_001 if f.stem in ("grip_state", "map_wall") else PAPER_000)
         assert len(p.sha256) == 64 and p.text == f.read_text()
         check_protocol_against_rig(p, rig)
 

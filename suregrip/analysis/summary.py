@@ -57,4 +57,7 @@ def run_summary(kind: str, df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
             table["decided_right"] = [int(right.get((c, g), 0)) for c, g in zip(table["case"], table["gripper"],
                                                                                   strict=True)]
         return "Grip-state W extremes per case", table
+    if kind == "map":
+        return "Handholds on the terrain map", by_group(
+            df, ["handhold"], ["x_mm", "y_mm", "z_mm", "GR", "f_u", "n_unobserved", "views_min"])
     return kind, df

@@ -40,6 +40,7 @@ ROLES_NEEDED: dict[str, tuple[str, ...]] = {
     "slope": ("camera",),
     "evaluate": ("camera", "gauge", "servo"),
     "grip_state": ("camera", "servo", "limb"),
+    "map": ("camera",),
 }
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"

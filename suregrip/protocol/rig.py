@@ -237,4 +237,5 @@ ROLES_USED: dict[str, tuple[str, ...]] = {
     "slope": ("camera",),
     "evaluate": ("camera", "gauge", "servo"),
     "grip_state": ("servo", "limb"),
+    "map": ("camera",),
 }

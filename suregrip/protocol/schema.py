@@ -7,6 +7,7 @@ misspelt key is caught before a run starts, not silently ignored.
 from __future__ import annotations
 
 import difflib
+import math
 import re
 import string
 from typing import Annotated, Any, Literal
@@ -200,8 +201,71 @@ class GripStateProcedure(Strict):
                                      "trials recorded elsewhere (labrun import).")
 
 
+#: built-in terrains a simulated rig can show in a map protocol (suregrip/sim/world.py::MAP_SCENES)
+MAP_SCENE_NAMES = ("cone75", "cone50", "cone60", "cone70", "fig7", "climblab-boulder", "climblab-testfield")
+#: a view must look at the wall within this angle of square to it (grazing views see nothing useful)
+MAX_VIEW_OBLIQUITY_DEG = 80.0
+
+
+class MapView(Strict):
+    """One pose of the hand-eye camera: where it is and which point it looks at, world mm (DESIGN.md §3).
+
+    World frame: x right along the wall, y up along it, z out of the wall towards the robot, so a camera
+    450 mm in front of the wall origin is eye_mm [0, 0, 450]. Image up is world +y (the camera is not rolled).
+    """
+
+    eye_mm: tuple[float, float, float] = Field(description="Camera centre, world mm; z > 0 is in front of the wall.")
+    target_mm: tuple[float, float, float] = Field(description="The point the optical axis goes through, world mm "
+                                                  "(usually on the wall, z = 0, or on the hold).")
+
+    @model_validator(mode="after")
+    def _looks_at_the_wall(self) -> MapView:
+        eye, target = self.eye_mm, self.target_mm
+        if not all(v == v and abs(v) < 1e7 for v in (*eye, *target)):
+            raise ValueError("eye_mm and target_mm must be finite numbers of mm")
+        if eye[2] <= 0:
+            raise FieldError(("eye_mm",), f"the camera at z = {eye[2]:g} mm is not in front of the wall "
+                             "(world z points out of the wall towards the robot: give z > 0)")
+        d = [t - e for t, e in zip(target, eye, strict=True)]
+        norm = sum(x * x for x in d) ** 0.5
+        if norm < 1e-6:
+            raise FieldError(("target_mm",), "target_mm is the camera position itself (give the point it looks at)")
+        obliquity = math.degrees(math.acos(max(-1.0, min(1.0, -d[2] / norm))))
+        if obliquity > MAX_VIEW_OBLIQUITY_DEG:
+            raise FieldError(("target_mm",), f"the camera looks {obliquity:.0f}° away from square to the wall "
+                             f"(at most {MAX_VIEW_OBLIQUITY_DEG:g}°): target_mm needs a smaller z than eye_mm, "
+                             "e.g. a point on the wall (z = 0)")
+        if math.hypot(d[0], d[2]) < 1e-6 * norm:
+            raise FieldError(("target_mm",), "the camera looks straight up or down the wall (image up is world +y)")
+        return self
+
+
+class MapProcedure(Strict):
+    """Move the hand-eye camera through views, fuse a terrain map (DESIGN.md §4.7), detect handholds on it."""
+
+    kind: Literal["map"]
+    views: list[MapView] = Field(min_length=1, max_length=100, description="Camera poses, one depth frame each. "
+                                 "A simulated camera is moved there; with a camera the rig cannot move, the operator "
+                                 "places it at each pose and confirms (the declared pose is taken as measured).")
+    cell_mm: float = Field(1.0, gt=0, le=50, description="Map cell size, mm.")
+    bounds_mm: tuple[float, float, float, float] | None = Field(
+        None, description="Map extent (x_min, x_max, y_min, y_max), world mm; default: everything the views saw.")
+    scene: Literal[MAP_SCENE_NAMES] = Field(  # type: ignore[valid-type]
+        "cone75", description="Simulated rig only: which built-in terrain the simulated wall shows (cone75: the "
+        "110 mm 75° cone of the terrain-map tests; cone50/60/70: the paper's 135 mm cones; fig7: the four holds of "
+        "Fig. 7; climblab-*: the ClimbLab heightfields). Ignored by real cameras.")
+
+    @field_validator("bounds_mm")
+    @classmethod
+    def _bounds(cls, v: tuple[float, float, float, float] | None) -> tuple[float, float, float, float] | None:
+        if v is not None and not (v[0] < v[1] and v[2] < v[3]):
+            raise ValueError(f"bounds_mm {list(v)} must be [x_min, x_max, y_min, y_max] with min < max")
+        return v
+
+
 Procedure = Annotated[
-    PullProcedure | DetectProcedure | SlopeProcedure | EvaluateProcedure | GripStateProcedure,
+    PullProcedure | DetectProcedure | SlopeProcedure | EvaluateProcedure | GripStateProcedure
+    | MapProcedure,
     Field(discriminator="kind"),
 ]
 
@@ -212,6 +276,7 @@ PROCEDURE_FACTORS = {
     "slope": set(),
     "evaluate": {"sample"},
     "grip_state": {"case"},
+    "map": set(),
 }
 GRIP_CASES = ("grasp_success", "grasp_fail", "release_success", "release_fail")
 #: placeholders the runner fills in trial and on_change text besides the trial's factor levels and fixed

@@ -6,13 +6,16 @@ streams into the run folder's samples/ before it returns.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
+from suregrip.devices.depth_files import save_depth
 from suregrip.devices.interfaces import DeviceError, LimbSample
+from suregrip.devices.terrain_files import save_map
 from suregrip.errors import InputError
 from suregrip.geometry import SQUARE_TO_WALL, CameraPose
 from suregrip.gripper.cone import cone_contacts
@@ -21,6 +24,7 @@ from suregrip.gripper.model import GripperModel
 from suregrip.gripstate.classify import DecisionStream, classify
 from suregrip.gripstate.evaluation import GripStateMonitor, evaluate_trial
 from suregrip.gripstate.odometry import RGBDOdometry
+from suregrip.perception.terrain_map import DepthView, TerrainMap, fuse_views, look_at
 from suregrip.protocol.fingers import format_fingers, parse_fingers
 from suregrip.sim.scene import TruncatedCone
 
@@ -252,5 +256,75 @@ def run_grip_state(ctx: Context) -> list[dict]:
              "margin": round(final.margin, 4)}]
 
 
+def _place_camera(ctx: Context, i: int, view) -> CameraPose:
+    """Put the camera at one view: the rig moves it (a simulated camera's move_to), else the operator does."""
+    p = ctx.procedure
+    cam = ctx.bench.camera
+    pose = look_at(view.eye_mm, view.target_mm)
+    if hasattr(cam, "move_to"):
+        cam.move_to(pose)
+        return pose
+    if ctx.bench.operator.assume_yes and len(p.views) > 1:
+        raise TrialFailed(f"the camera ({cam.identify()}) cannot be moved by the rig and --yes skips the operator "
+                          f"who would place it at each of the {len(p.views)} views: run without --yes")
+    eye = ", ".join(f"{v:g}" for v in view.eye_mm)
+    target = ", ".join(f"{v:g}" for v in view.target_mm)
+    if not ctx.bench.operator.confirm(f"view {i + 1}/{len(p.views)}: place the camera at [{eye}] mm looking at "
+                                      f"[{target}] mm (world frame), then press Enter"):
+        raise TrialFailed(f"view {i + 1} skipped by the operator")
+    return pose
+
+
+def _footprint_views(tmap: TerrainMap, contour_px: np.ndarray) -> tuple[int, int]:
+    """Fewest and most frames that saw a measured cell inside a handhold's contour (virtual-camera px = cells)."""
+    import cv2
+
+    mask = np.zeros(tmap.shape, np.uint8)
+    cv2.fillPoly(mask, [np.rint(np.asarray(contour_px)).astype(np.int32).reshape(-1, 1, 2)], 1)
+    v = tmap.views[(mask > 0) & (tmap.views > 0)]
+    return (int(v.min()), int(v.max())) if v.size else (0, 0)
+
+
+def run_map(ctx: Context) -> list[dict]:
+    p = ctx.procedure
+    cam = ctx.bench.camera
+    views, poses_file = [], []
+    for i, view in enumerate(p.views):
+        pose = _place_camera(ctx, i, view)
+        frame = cam.capture(1)[0]
+        path = save_depth(ctx.folder.sample_path(ctx.trial, f"view{i:02d}", ".npy"), frame.depth, cam.intrinsics,
+                          pose)
+        poses_file.append({"file": path.name, **pose.to_dict()})
+        views.append(DepthView(frame.depth, cam.intrinsics, pose))
+        ctx.live(f"view {i + 1}/{len(p.views)} captured")
+    ctx.folder.sample_path(ctx.trial, "poses", ".json").write_text(json.dumps(poses_file, indent=1))
+    try:
+        tmap = fuse_views(views, p.cell_mm, p.bounds_mm)
+    except InputError as exc:
+        raise TrialFailed(f"no map: {exc}") from None
+    save_map(ctx.folder.sample_path(ctx.trial, "map", ".npy"), tmap,
+             {"poses": ctx.folder.sample_path(ctx.trial, "poses", ".json").name})
+    try:
+        depth, intr, vpose = tmap.as_depth_frame()
+    except InputError as exc:
+        raise TrialFailed(f"{exc} (do the views look at the wall, and do bounds_mm cover what they see?)") from None
+    det = detect(depth, intr, ctx.gripper, pose=vpose)
+    if not det.handholds:
+        s = tmap.summary()
+        raise TrialFailed(f"no handhold found on the map ({s['cells_seen']} cells seen, {s['cells_unseen']} unseen)")
+    rows = []
+    for h in det.handholds:
+        c = h.centroid_world_mm
+        lo, hi = _footprint_views(tmap, h.contour_px)
+        rows.append({"handhold": h.id, "x_mm": round(float(c[0]), 2), "y_mm": round(float(c[1]), 2),
+                     "z_mm": round(float(c[2]), 2), "GR": round(float(h.metrics.GR), 3), "f_u": int(h.metrics.f_u),
+                     "suitable": bool(h.metrics.suitable),
+                     "n_unobserved": int((h.fit.contact & ~h.fit.observed).sum()),
+                     "views_min": lo, "views_max": hi})
+    n_ok = sum(r["n_unobserved"] == 0 for r in rows)
+    ctx.live(f"{len(rows)} handhold(s), {n_ok} with every contact observed")
+    return rows
+
+
 PROCEDURES = {"pull": run_pull, "detect": run_detect, "slope": run_slope, "evaluate": run_evaluate,
-              "grip_state": run_grip_state}
+              "grip_state": run_grip_state, "map": run_map}

@@ -27,6 +27,10 @@ class SimCamera:
     def identify(self) -> str:
         return "simulated D435i (640x480 z16, 1 mm units)"
 
+    def move_to(self, pose: CameraPose) -> None:
+        """Put the camera at a camera-to-world pose (a map trial's view): later frames show the scene from there."""
+        self.world.render_at(pose)
+
     def capture(self, n: int) -> list[DepthFrame]:
         frames = []
         for _ in range(n):

@@ -27,6 +27,30 @@ SAMPLE_SCENES: dict[str, Hold] = {
 FIG7_KINDS = ("cone60", "cap", "rock", "cone70")
 
 
+def _climblab(which: str) -> Scene:
+    from suregrip.sim.climblab import BOULDER_1M, TEST_FIELD, load_heightfield
+
+    return Scene(base=load_heightfield(BOULDER_1M if which == "boulder" else TEST_FIELD), name=f"climblab-{which}")
+
+
+def _fig7() -> Scene:
+    from suregrip.sim.scenes import fig7_holds
+
+    return Scene(fig7_holds(), name="fig7")
+
+
+#: the terrains a map protocol's `scene:` names (suregrip/protocol/schema.py::MAP_SCENE_NAMES), world frame
+MAP_SCENES = {
+    "cone75": lambda: Scene((TruncatedCone(0.0, 0.0, 110.0, 50.0, 75.0),), name="cone75"),
+    "cone50": lambda: Scene((TruncatedCone(0.0, 0.0, 135.0, 61.0, 50.0),), name="cone50"),
+    "cone60": lambda: Scene((TruncatedCone(0.0, 0.0, 135.0, 61.0, 60.0),), name="cone60"),
+    "cone70": lambda: Scene((TruncatedCone(0.0, 0.0, 135.0, 61.0, 70.0),), name="cone70"),
+    "fig7": _fig7,
+    "climblab-boulder": lambda: _climblab("boulder"),
+    "climblab-testfield": lambda: _climblab("testfield"),
+}
+
+
 @dataclass
 class ForceCurve:
     """Tension over time while pulled: rises, peaks, drops as the spines let go."""
@@ -59,6 +83,7 @@ class SimWorld:
     gripper_closed: bool = False
     limb_offset_mm: np.ndarray = field(default_factory=lambda: np.zeros(3))   # where SimLimb really is
     _cache: dict = field(default_factory=dict)
+    map_scene: str | None = None                  # a map trial's terrain (MAP_SCENES), rendered from move_to poses
 
     def stage(self, trial: int, condition: dict, procedure) -> None:
         """Set the bench up for one trial; the trial's randomness depends only on (seed, trial)."""
@@ -76,6 +101,20 @@ class SimWorld:
             name = condition["sample"]
             hold = SAMPLE_SCENES.get(name, SAMPLE_SCENES["pu_hold"])
             self.scene = self._render(("sample", name), lambda: Scene((hold,), name=name))
+        elif kind == "map":
+            self.map_scene, self.scene = procedure.scene, None
+
+    def render_at(self, pose: CameraPose) -> RenderedScene:
+        """A map trial's scene seen from a camera-to-world pose; cached per (scene, pose), a render takes ~1 s."""
+        name = self.map_scene or "cone75"
+        key = ("map", name, tuple(np.round(pose.rotation, 9).ravel()), tuple(np.round(pose.position_mm, 6)))
+        if key not in self._cache:
+            scenes = self._cache.setdefault(("map-scene",), {})
+            if name not in scenes:
+                scenes[name] = MAP_SCENES[name]()
+            self._cache[key] = render_scene(scenes[name], pose, self.intr)
+        self.scene = self._cache[key]
+        return self.scene
 
     def _render(self, key, build) -> RenderedScene:
         if key not in self._cache:

@@ -9,5 +9,9 @@ COLUMNS: dict[str, list[str]] = {
     "slope": ["plane", "side", "u_mm", "v_mm", "slope_deg", "cad_u_mm", "cad_v_mm", "true_slope_deg"],
     "evaluate": ["sample", "GR", "f_u", "suitable", "peak_force_N"],
     "grip_state": ["case", "gripper", "W_min", "W_max"],
+    # map: one row per handhold found on the trial's fused terrain map; x/y/z_mm its world centroid (top),
+    # n_unobserved its fingers with a contact the map did not measure, views_min / views_max the fewest /
+    # most frames that saw a measured cell of its footprint
+    "map": ["handhold", "x_mm", "y_mm", "z_mm", "GR", "f_u", "suitable", "n_unobserved", "views_min", "views_max"],
 }
 BASE_COLUMNS = ["trial", "rep", "status", "error"]
