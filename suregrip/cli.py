@@ -114,6 +114,8 @@ def map_cmd(
     out: Annotated[Path, typer.Option(help="Terrain map to write (MAP.npy, with MAP.npy.json and MAP.views.npy).")]
     = Path("map.npy"),
     cell_mm: Annotated[float, typer.Option(help="Cell size of the map, mm.")] = 1.0,
+    bounds: Annotated[str | None, typer.Option(help="x_min,x_max,y_min,y_max of the map in world mm "
+                                                    "(default: all the views see).")] = None,
 ) -> None:
     """Fuse hand-eye depth frames and their camera poses into one world terrain map (relief, views per cell)."""
     from suregrip.devices.terrain_files import load_views, save_map
@@ -122,8 +124,16 @@ def map_cmd(
 
     if not (cell_mm > 0 and cell_mm <= 50):
         raise InputError(f"--cell-mm {cell_mm}: give a cell size between 0 and 50 mm")
+    bounds_mm = None
+    if bounds is not None:
+        try:
+            bounds_mm = tuple(float(v) for v in bounds.split(","))
+        except ValueError:
+            bounds_mm = ()
+        if len(bounds_mm) != 4 or not (bounds_mm[0] < bounds_mm[1] and bounds_mm[2] < bounds_mm[3]):
+            raise InputError(f"--bounds {bounds!r}: give x_min,x_max,y_min,y_max in mm with min < max")
     views = load_views(frames, poses)
-    tmap = fuse_views(views, cell_mm)
+    tmap = fuse_views(views, cell_mm, bounds_mm)
     s = tmap.summary()
     if len(views) > 1 and s["cells_multi_view"] == 0:
         raise InputError(f"the {len(views)} frames do not overlap: no map cell is seen by two of them; check the "

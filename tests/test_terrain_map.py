@@ -261,3 +261,15 @@ def test_labrun_map_bad_input(frames_dir, tmp_path, capsys):
     capsys.readouterr()
     assert main(["detect", str(tmp_path / "one.npy"), "--intrinsics", "1,1,1,1"]) == 2
     assert "is a terrain map" in _one_error(capsys)
+
+
+def test_labrun_map_bounds_crop_the_map(frames_dir, tmp_path):
+    out = tmp_path / "cropped.npy"
+    res = labrun("map", "--poses", str(frames_dir / "poses.json"), "--out", str(out), "--bounds", "-80,80,-60,60")
+    assert res.returncode == 0, res.stderr
+    tmap = load_map(out)
+    xs, ys = tmap.x_mm, tmap.y_mm
+    assert xs.min() >= -80.5 and xs.max() <= 80.5 and ys.min() >= -60.5 and ys.max() <= 60.5
+    for bad in ("1,2,3", "5,1,0,4", "a,b,c,d"):
+        res = labrun("map", "--poses", str(frames_dir / "poses.json"), "--out", str(out), "--bounds", bad)
+        assert res.returncode == 2 and "--bounds" in res.stderr and res.stderr.count("\n") == 1
