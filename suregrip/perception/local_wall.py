@@ -44,16 +44,20 @@ def coarse_mean(values: np.ndarray, valid: np.ndarray, cell_px: int) -> tuple[np
     """Block means of the valid pixels over cells of cell_px (ceil-sized grid), and which cells saw any."""
     height, width = values.shape
     size = (-(-width // cell_px), -(-height // cell_px))
-    w = valid.astype(np.float32)
-    v = np.where(valid, values, 0).astype(np.float32)
     if cell_px == 1:
-        return np.where(valid, v, np.nan).astype(np.float32), valid.copy()
+        return np.where(valid, values, np.nan).astype(np.float32), valid.copy()
+    valid_u8 = (valid if valid.dtype == np.bool_ else valid.astype(bool)).view(np.uint8)
+    v = values if values.dtype == np.float32 else values.astype(np.float32)
+    # the valid pixels' values, 0 elsewhere (a masked copy into a zeroed frame, one pass)
+    v = cv2.bitwise_and(v, v, mask=valid_u8)
+    w = valid.astype(np.float32)
     s = cv2.resize(v, size, interpolation=cv2.INTER_AREA)
     n = cv2.resize(w, size, interpolation=cv2.INTER_AREA)
     seen = n > 0.05
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.where(seen, s / np.maximum(n, 1e-6), np.nan).astype(np.float32)
-    return mean, seen
+        np.divide(s, np.maximum(n, np.float32(1e-6), out=n), out=s)
+    s[~seen] = np.nan
+    return s, seen
 
 
 def opening_wall(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int,
@@ -65,24 +69,29 @@ def opening_wall(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int,
     A square flat element reproduces any plane exactly (its minimum and maximum sit in opposite
     corners), so a tilted wall has no relief of its own.
     """
+    wall = _opening(relief_coarse, seen, window_cells)
+    wall[wall <= -_FAR / 2] = fallback_mm
+    return wall
+
+
+def _opening(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int) -> np.ndarray:
+    """opening_wall before the fallback: cells with no data in their window hold -_FAR (a fresh array)."""
     k = max(int(window_cells) | 1, 3)
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     # past the image edge the wall is continued by point reflection (2 f(edge) - f(mirror)), which
     # continues a tilt; a flat element clipped by the edge would cut a tilted wall short there
     r = k // 2
-    f = np.where(seen, relief_coarse, np.nan).astype(np.float32)
-    edge = cv2.copyMakeBorder(f, r, r, r, r, cv2.BORDER_REPLICATE)
-    mirror = cv2.copyMakeBorder(f, r, r, r, r, cv2.BORDER_REFLECT_101)
-    f = 2 * edge - mirror
-    f[r:-r, r:-r] = np.where(seen, relief_coarse, np.nan)
+    f0 = np.where(seen, relief_coarse, np.nan).astype(np.float32, copy=False)
+    f = cv2.copyMakeBorder(f0, r, r, r, r, cv2.BORDER_REPLICATE)
+    mirror = cv2.copyMakeBorder(f0, r, r, r, r, cv2.BORDER_REFLECT_101)
+    f *= np.float32(2)
+    f -= mirror
+    f[r:-r, r:-r] = f0
     f[~np.isfinite(f)] = _FAR
     low = cv2.erode(f, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(_FAR))
-    unknown = low >= _FAR / 2
-    low[unknown] = -_FAR
+    low[low >= _FAR / 2] = -_FAR
     wall = cv2.dilate(low, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(-_FAR))[r:-r, r:-r]
-    wall = np.ascontiguousarray(wall)
-    wall[wall <= -_FAR / 2] = fallback_mm
-    return wall
+    return np.ascontiguousarray(wall)
 
 
 def _smooth_seen(values: np.ndarray, seen: np.ndarray, k: int) -> np.ndarray:
@@ -107,11 +116,13 @@ def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, 
     """
     coarse, seen = coarse_mean(relief_mm, valid, cell_px)
     window_cells = int(round(window_mm / max(cell_wall_mm, 1e-6)))
-    fallback = float(np.nanmedian(coarse)) if seen.any() else 0.0
     # the erosion takes a minimum over thousands of cells, so noise biases it low by a few sigma:
     # open a smoothed copy, then lift the result by the mean residual of the wall cells near it
     base = _smooth_seen(coarse, seen, smooth_cells)
-    wall_c = opening_wall(base, seen, window_cells, fallback)
+    wall_c = _opening(base, seen, window_cells)
+    unknown = wall_c <= -_FAR / 2
+    if unknown.any():      # a window with no data at all: the median of the frame (rare, so only then)
+        wall_c[unknown] = float(np.nanmedian(coarse)) if seen.any() else 0.0
     resid = np.where(seen, coarse - wall_c, 0).astype(np.float32)
     on_wall = (seen & (resid < np.float32(wall_band_mm))).astype(np.float32)
     k = (max(window_cells // 2, 3) | 1,) * 2

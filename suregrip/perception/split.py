@@ -29,11 +29,14 @@ def reconstruct_by_dilation(marker: np.ndarray, mask: np.ndarray, max_iter: int 
     in cells (tens on the coarse grid).
     """
     rec = np.minimum(marker, mask).astype(np.float32)
-    mask = mask.astype(np.float32)
+    mask = mask.astype(np.float32, copy=False)
+    prev = np.empty_like(rec)
+    grown = np.empty_like(rec)
     for _ in range(0, max_iter, 4):
-        prev = rec
-        for _ in range(4):
-            rec = cv2.min(cv2.dilate(rec, _K3), mask)
+        np.copyto(prev, rec)
+        for _ in range(4):       # into two buffers: no frame-sized allocation per step
+            cv2.dilate(rec, _K3, dst=grown)
+            cv2.min(grown, mask, dst=rec)
         if cv2.norm(rec, prev, cv2.NORM_INF) == 0:
             break
     return rec
@@ -82,31 +85,35 @@ def watershed_labels(relief_mm: np.ndarray, inside: np.ndarray, markers: np.ndar
     gaps = inside & (lab == 0)
     if gaps.any():
         # nearest basin for watershed lines: distance to the labelled cells, with their labels
-        src = np.where(lab > 0, 0, 255).astype(np.uint8)
+        labelled = lab > 0
+        if not labelled.any():
+            return lab
+        src = cv2.compare(lab, 0, cv2.CMP_LE)
         _, nearest = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
-        ys, xs = np.nonzero(lab > 0)
-        table = np.zeros(nearest.max() + 1, np.int32)
         # DIST_LABEL_PIXEL numbers the zero pixels in row-major scan order, from 1
-        table[1 : len(ys) + 1] = lab[ys, xs]
+        table = np.concatenate(([0], lab[labelled])).astype(np.int32, copy=False)
         lab[gaps] = table[nearest[gaps]]
     return lab
 
 
 def _label_boxes(labels: np.ndarray, n: int) -> np.ndarray:
     """(n + 1, 4) cell bounding boxes x0, y0, x1, y1 (exclusive) of labels 1..n; empty: x0 >= x1."""
-    ys, xs = np.nonzero(labels > 0)
     boxes = np.zeros((n + 1, 4), np.int64)
-    if ys.size == 0:
+    lab = labels.astype(np.intp, copy=False)
+    m = n + 1
+    # which labels occur in each row and in each column (two bincounts instead of a sort of the cells)
+    rows = np.bincount((np.arange(lab.shape[0], dtype=np.intp)[:, None] * m + lab).ravel(),
+                       minlength=lab.shape[0] * m).reshape(lab.shape[0], m) > 0
+    cols = np.bincount((lab + np.arange(lab.shape[1], dtype=np.intp)[None, :] * m).ravel(),
+                       minlength=lab.shape[1] * m).reshape(lab.shape[1], m) > 0
+    ids = np.flatnonzero(rows[:, 1:].any(axis=0)) + 1
+    if ids.size == 0:
         return boxes
-    lab = labels[ys, xs]
-    order = np.argsort(lab, kind="stable")
-    lab, ys, xs = lab[order], ys[order], xs[order]
-    starts = np.flatnonzero(np.r_[True, lab[1:] != lab[:-1]])
-    ids = lab[starts]
-    boxes[ids, 0] = np.minimum.reduceat(xs, starts)
-    boxes[ids, 1] = np.minimum.reduceat(ys, starts)
-    boxes[ids, 2] = np.maximum.reduceat(xs, starts) + 1
-    boxes[ids, 3] = np.maximum.reduceat(ys, starts) + 1
+    r, c = rows[:, ids], cols[:, ids]
+    boxes[ids, 0] = c.argmax(axis=0)
+    boxes[ids, 1] = r.argmax(axis=0)
+    boxes[ids, 2] = lab.shape[1] - c[::-1].argmax(axis=0)
+    boxes[ids, 3] = lab.shape[0] - r[::-1].argmax(axis=0)
     return boxes
 
 
@@ -122,10 +129,19 @@ def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int,
     """
     height, width = mask_u8.shape
     hc, wc = labels_coarse.shape
-    boxes = _label_boxes(labels_coarse, n)
-    full = cv2.resize(labels_coarse, (width, height), interpolation=cv2.INTER_NEAREST)
+    boxes = _label_boxes(labels_coarse, n).tolist()
+    # labels of the mask's pixels (0 off the mask), 8-bit when they fit: one frame-sized pass, then
+    # each basin's part is a single compare in its box
+    small = labels_coarse.astype(np.uint8) if n <= 255 else labels_coarse.astype(np.int32, copy=False)
+    full = cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST)
+    if small.dtype == np.uint8:
+        on = cv2.bitwise_and(full, full, mask=mask_u8)
+    else:
+        on = full
+        on[mask_u8 == 0] = 0
     sx, sy = width / wc, height / hc
     out: list[Region] = []
+    external, simple, filled = cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, cv2.FILLED
     for k in range(1, n + 1):
         cx0, cy0, cx1, cy1 = boxes[k]
         if cx0 >= cx1:
@@ -133,19 +149,19 @@ def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int,
         # the cells' pixels, one pixel of slack for cv2's rounding
         x0, x1 = max(int(cx0 * sx) - 1, 0), min(int(np.ceil(cx1 * sx)) + 1, width)
         y0, y1 = max(int(cy0 * sy) - 1, 0), min(int(np.ceil(cy1 * sy)) + 1, height)
-        part = cv2.bitwise_and(mask_u8[y0:y1, x0:x1], cv2.compare(full[y0:y1, x0:x1], k, cv2.CMP_EQ))
-        contours, _ = cv2.findContours(part, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        part = cv2.compare(on[y0:y1, x0:x1], k, cv2.CMP_EQ)
+        contours, _ = cv2.findContours(part, external, simple, offset=(x0, y0))
         if not contours:
             continue
-        c = max(contours, key=cv2.contourArea)
+        c = contours[0] if len(contours) == 1 else max(contours, key=cv2.contourArea)
         bx, by, bw, bh = cv2.boundingRect(c)
         if bw * bh < min_area_px:
             continue
         local = np.zeros((bh, bw), np.uint8)
-        cv2.drawContours(local, [c], -1, 1, thickness=cv2.FILLED, offset=(-bx, -by))
+        cv2.drawContours(local, [c], -1, 1, thickness=filled, offset=(-bx, -by))
         area = cv2.countNonZero(local)
         if area < min_area_px:
             continue
-        out.append(Region(c + np.array([x0, y0], np.int32), (x0 + bx, y0 + by, bw, bh), local.view(bool), area))
+        out.append(Region(c, (bx, by, bw, bh), local.view(bool), area))
     out.sort(key=lambda r: -r.area_px)
     return out
