@@ -18,7 +18,6 @@ Streams run on an absolute schedule and go out in batches from on_idle, so the a
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
 
 from suregrip.devices.units import newtons_per
@@ -82,20 +81,6 @@ class ImadaPeer(LinePeer):
 
     # --- PtyPeer ---------------------------------------------------------------------------------------
 
-    def on_bytes(self, data: bytes) -> None:
-        if self.mute:
-            self._cmd.clear()
-            return
-        for byte in data:
-            if byte == 0x0A:
-                continue
-            if byte == 0x0D:
-                cmd = self._cmd.decode("latin-1")
-                self._cmd.clear()
-                if cmd:
-                    self._command(cmd, time.monotonic())
-            else:
-                self._cmd.append(byte)
 
     def on_idle(self, now_s: float) -> None:
         if self.link.master != self._master:      # replugged: the gauge re-enumerates, as after power-up

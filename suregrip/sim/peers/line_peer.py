@@ -23,9 +23,27 @@ class LinePeer(PtyPeer):
     split_replies = False        # each write in two parts, split_gap_s apart (partial lines)
     split_gap_s = 0.02
 
-    def _reset_stream(self) -> None:
-        self._t0: float | None = None
-        self._k = 0
+    mute = False                 # answers nothing, streams nothing
+    _cmd: bytearray
+
+    def on_bytes(self, data: bytes) -> None:
+        """Commands end in CR (a LF is ignored); each whole one goes to `_command(text, now)`."""
+        if self.mute:
+            self._cmd.clear()
+            return
+        for byte in data:
+            if byte == 0x0A:
+                continue
+            if byte == 0x0D:
+                cmd = self._cmd.decode("latin-1")
+                self._cmd.clear()
+                if cmd:
+                    self._command(cmd, time.monotonic())
+            else:
+                self._cmd.append(byte)
+
+    def _command(self, cmd: str, now: float) -> None:  # pragma: no cover - every peer overrides it
+        raise NotImplementedError
 
     def _stream_due(self, now: float, lines_hz: float, line_at: Callable[[float], bytes]) -> None:
         """Write every line the schedule says is due by `now`; line_at(t) makes the line sampled at t."""

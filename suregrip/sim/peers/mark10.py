@@ -17,7 +17,6 @@ since zero) instead of subtracting a tare.
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
 
 from suregrip.devices.units import newtons_per
@@ -80,20 +79,6 @@ class Mark10Peer(LinePeer):
 
     # --- PtyPeer ---------------------------------------------------------------------------------------
 
-    def on_bytes(self, data: bytes) -> None:
-        if self.mute:
-            self._cmd.clear()
-            return
-        for byte in data:
-            if byte == 0x0A:            # LF is ignored
-                continue
-            if byte == 0x0D:
-                cmd = self._cmd.decode("latin-1")
-                self._cmd.clear()
-                if cmd:
-                    self._command(cmd, time.monotonic())
-            else:
-                self._cmd.append(byte)
 
     def on_idle(self, now_s: float) -> None:
         if self.link.master != self._master:          # replugged: a half-received command is gone
