@@ -8,6 +8,8 @@ work on .npy / .png) on a machine without it. Every failure is an InputError nam
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import closing
 from pathlib import Path
 from types import ModuleType
 
@@ -172,36 +174,49 @@ def _f32(value: float) -> float:
     return float(np.format_float_positional(np.float32(value), unique=True, trim="0"))
 
 
-def _play(rs: ModuleType, path: Path, pipe, profile, playback, frame_index: int | None):
-    """Play the depth frames in order; return (frames seen, image, intrinsics) of frame_index.
+def framesets(rs: ModuleType, path: Path, pipe, playback) -> Iterator:
+    """Each frameset of a playback until it stops; InputError when it stalls.
 
-    Frame objects are dropped as soon as they are read, so none outlives the pipeline and device.
+    The generator drops its own reference as soon as the consumer resumes it; a consumer that stops
+    early must close() it before stopping the pipeline, so no frame outlives the device.
     """
-    count = 0
     last_progress = time.monotonic()
     while True:
         ok, frameset = pipe.try_wait_for_frames(_POLL_MS)
         if not ok:
             del frameset
             if playback.current_status() == rs.playback_status.stopped:
-                return count, None, None
+                return
             if time.monotonic() - last_progress > _STALL_S:
                 raise InputError(
                     f"{path}: playback stalled (no frame for {_STALL_S:.0f} s); the file may be damaged"
                 )
             continue
         last_progress = time.monotonic()
-        depth = frameset.get_depth_frame()
+        yield frameset
         del frameset
-        if not depth:
-            continue
-        if count == frame_index:
-            image = np.array(np.asanyarray(depth.get_data()), dtype=np.uint16, copy=True)
-            intr = _intrinsics(rs, profile, depth)
+
+
+def _play(rs: ModuleType, path: Path, pipe, profile, playback, frame_index: int | None):
+    """Play the depth frames in order; return (frames seen, image, intrinsics) of frame_index.
+
+    Frame objects are dropped as soon as they are read, so none outlives the pipeline and device.
+    """
+    count = 0
+    with closing(framesets(rs, path, pipe, playback)) as stream:
+        for frameset in stream:
+            depth = frameset.get_depth_frame()
+            del frameset
+            if not depth:
+                continue
+            if count == frame_index:
+                image = np.array(np.asanyarray(depth.get_data()), dtype=np.uint16, copy=True)
+                intr = _intrinsics(rs, profile, depth)
+                del depth
+                return count, image, intr
             del depth
-            return count, image, intr
-        del depth
-        count += 1
+            count += 1
+    return count, None, None
 
 
 def read_recording(path: str | Path, frame_index: int = 0) -> tuple[np.ndarray, Intrinsics]:

@@ -8,21 +8,20 @@ orderly stop before the device is freed) for librealsense 2.59.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from suregrip.devices.realsense_recording import (
-    _POLL_MS,
-    _STALL_S,
     _check_file,
     _intrinsics,
     _start_playback,
     _stop,
     _unreadable,
+    framesets,
     import_pyrealsense2,
 )
 from suregrip.errors import InputError
@@ -67,37 +66,27 @@ def iter_rgbd_frames(path: str | Path, align: bool = True) -> Iterator[RGBDFrame
                              f"{', '.join(sorted(kinds)) or 'nothing'}")
         aligner = rs.align(rs.stream.depth) if align else None
         count, t0, intr = 0, None, None
-        last_progress = time.monotonic()
-        while True:
-            ok, frameset = pipe.try_wait_for_frames(_POLL_MS)
-            if not ok:
-                del frameset
-                if playback.current_status() == rs.playback_status.stopped:
-                    break
-                if time.monotonic() - last_progress > _STALL_S:
-                    raise InputError(f"{path}: playback stalled (no frame for {_STALL_S:.0f} s); "
-                                     "the file may be damaged")
-                continue
-            last_progress = time.monotonic()
-            if not (frameset.get_depth_frame() and frameset.get_color_frame()):
-                del frameset
-                continue
-            aligned = aligner.process(frameset) if aligner is not None else frameset
-            depth, color = aligned.get_depth_frame(), aligned.get_color_frame()
-            d = np.array(np.asanyarray(depth.get_data()), dtype=np.uint16, copy=True)
-            rgb = np.asanyarray(color.get_data())
-            bgr = np.ascontiguousarray(rgb[..., ::-1]) if rgb.ndim == 3 else rgb.copy()
-            if bgr.shape[:2] != d.shape:
-                raise InputError(f"{path}: colour {bgr.shape[:2]} is not on the depth grid {d.shape}; "
-                                 "read with align=True")
-            if intr is None:
-                intr = _intrinsics(rs, profile, depth)
-            stamp_s = depth.get_timestamp() / 1000.0
-            number = int(depth.get_frame_number())
-            t0 = stamp_s if t0 is None else t0
-            del depth, color, aligned, frameset
-            yield RGBDFrame(count, number, stamp_s - t0, bgr, d, intr)
-            count += 1
+        with closing(framesets(rs, path, pipe, playback)) as stream:
+            for frameset in stream:
+                if not (frameset.get_depth_frame() and frameset.get_color_frame()):
+                    del frameset
+                    continue
+                aligned = aligner.process(frameset) if aligner is not None else frameset
+                depth, color = aligned.get_depth_frame(), aligned.get_color_frame()
+                d = np.array(np.asanyarray(depth.get_data()), dtype=np.uint16, copy=True)
+                rgb = np.asanyarray(color.get_data())
+                bgr = np.ascontiguousarray(rgb[..., ::-1]) if rgb.ndim == 3 else rgb.copy()
+                if bgr.shape[:2] != d.shape:
+                    raise InputError(f"{path}: colour {bgr.shape[:2]} is not on the depth grid {d.shape}; "
+                                     "read with align=True")
+                if intr is None:
+                    intr = _intrinsics(rs, profile, depth)
+                stamp_s = depth.get_timestamp() / 1000.0
+                number = int(depth.get_frame_number())
+                t0 = stamp_s if t0 is None else t0
+                del depth, color, aligned, frameset
+                yield RGBDFrame(count, number, stamp_s - t0, bgr, d, intr)
+                count += 1
         if count == 0:
             raise InputError(f"{path}: the recording has depth and color streams but no frame pairs; record again")
     except RuntimeError as exc:
