@@ -257,11 +257,14 @@ def fit_fingers_arrays(profiles: SectionProfiles, n_holds: int, gripper: Gripper
     # A kink (the top edge of a hold, or where its flank meets the wall) inside the window bends a
     # straight fit; then the half of the window on the far side of the kink, which still holds the
     # contact, fits better and is used instead.
-    slope, rms = _wls(weights, s_band, v_pts)
     lead = s_band <= s_c[:, None] + KINK_OVERLAP_MM
     trail = s_band >= s_c[:, None] - KINK_OVERLAP_MM
-    slope_in, rms_in = _wls(weights * lead, s_band, v_pts)
-    slope_out, rms_out = _wls(weights * trail, s_band, v_pts)
+    # the whole window, its leading and its trailing half: three row-wise fits in one
+    n_rows = len(s_c)
+    fits = _wls(np.concatenate([weights, weights * lead, weights * trail]), np.tile(s_band, (3, 1)),
+                np.tile(v_pts, (3, 1)))
+    slope, slope_in, slope_out = fits[0].reshape(3, n_rows)
+    rms, rms_in, rms_out = fits[1].reshape(3, n_rows)
     best_half = np.where(np.nan_to_num(rms_in, nan=np.inf) <= np.nan_to_num(rms_out, nan=np.inf), slope_in, slope_out)
     best_rms = np.fmin(rms_in, rms_out)
     bent = np.isfinite(best_rms) & (np.nan_to_num(rms, nan=np.inf) > KINK_RMS_RATIO * best_rms + KINK_RMS_FLOOR_MM)

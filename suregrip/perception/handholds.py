@@ -3,15 +3,16 @@
 The frame is converted and hole-filled once (not per window). Every wall coordinate is linear in
 the camera point, and the camera point is depth times a per-pixel ray, so coordinate_i =
 z * T_i(u, v) - k_i with T_i the sum of a column table and a row table, cached per camera and pose
-(`WallRays`). Each stage evaluates only the coordinates it needs: a window's two in-wall ones for
-the centroid and the band test, the relief only at the few points that fall into a section band.
+(`WallRays`). Each stage evaluates only the coordinates it needs: the two in-wall ones once over
+the box around all windows (shared by the centroids and the band tests of overlapping holds), the
+relief only at the few points that fall into a section band.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Literal
 
 import cv2
@@ -21,7 +22,7 @@ from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
 from suregrip.perception.fill import hole_fill_values
 from suregrip.perception.local_wall import LocalWall, cell_px_for, estimate_local_wall, flat_share
-from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab
+from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab, pixel_areas, weighted_centroid_ab
 from suregrip.perception.mask import Region, clean_binary_mask, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
@@ -134,40 +135,48 @@ class WallRays:
     # wall='local': (H, W) float32 height of the local wall in the frame's relief; relief is then
     # measured above it (sample_flat, crop), so the fit and min_height_mm see the wall behind each hold
     wall_h_mm: np.ndarray | None = field(default=None, repr=False)
+    matrix: np.ndarray | None = field(default=None, repr=False)     # wall axes (rows e_x, e_y, e_z)
+    intr: Intrinsics | None = field(default=None, repr=False)
+    # x0, y0, x1, y1: the box around every window; z_mm is filled and a_mm, b_mm defined inside it
+    span: tuple[int, int, int, int] | None = None
 
     @classmethod
     def build(cls, raw: np.ndarray, intr: Intrinsics, frame: WallFrame, wall_depth_mm: float,
               windows: list[tuple[int, int, int, int]] | None = None,
               wall_h_mm: np.ndarray | None = None) -> WallRays:
-        """Depth in mm, hole-filled, over the windows (x0, y0, x1, y1) or the whole frame if None.
+        """Depth in mm over the whole frame, hole-filled inside the windows (x0, y0, x1, y1), or
+        everywhere if None.
 
-        Outside the windows z_mm is undefined. The fill is the whole frame's either way (see
+        Outside the windows a hole may stay 0. The fill is the whole frame's either way (see
         fill.py), so which windows were asked for never changes a value. Where there is nothing
         to fill from, a hole takes the wall: wall_depth_mm, or the local wall when wall_h_mm is
         given (only with a frame square to the camera, whose relief is wall_depth_mm - z).
         """
-        height, width = raw.shape
         scale = np.float32(intr.depth_scale_mm)
-        area = 0 if windows is None else sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in windows)
-        complete = windows is None or area >= raw.size // 2    # many windows: the whole frame is cheaper
-        if not complete:
-            z = np.empty(raw.shape, np.float32)
-            holes = []
-            for x0, y0, x1, y1 in windows:
-                part = raw[y0:y1, x0:x1]
-                z[y0:y1, x0:x1] = part
-                r, c = np.divmod(np.flatnonzero(_missing(part)), x1 - x0)
-                holes.append((r + y0) * width + (c + x0))
-            holes = np.concatenate(holes)
-            if len(windows) > 1 and _overlap(windows):
-                holes = np.unique(holes)
-            elif len(windows) > 1:
-                holes.sort()
-        else:
-            z = raw.astype(np.float32)
-            holes = np.flatnonzero(_missing(raw))
+        height, width = raw.shape
+        z = raw.astype(np.float32)
         if scale != 1:
             z *= scale
+        missing = _missing(raw)
+        complete = windows is None
+        span = (0, 0, width, height)
+        if not complete:
+            inside = np.zeros(raw.shape, bool)
+            for x0, y0, x1, y1 in windows:
+                inside[y0:y1, x0:x1] = True
+            w = np.asarray(windows).reshape(-1, 4)
+            span = (int(w[:, 0].min()), int(w[:, 1].min()), int(w[:, 2].max()), int(w[:, 3].max()))
+            wanted = missing & inside
+            # the windows' holes alone, unless they are most of the frame's (then all is cheaper)
+            complete = 2 * np.count_nonzero(wanted) >= np.count_nonzero(missing)
+            if not complete:
+                missing = wanted
+        if complete or span == (0, 0, width, height):
+            holes = np.flatnonzero(missing)
+        else:     # the windows' holes: only their bounding box can hold any
+            sx0, sy0, sx1, sy1 = span
+            r, c = np.divmod(np.flatnonzero(missing[sy0:sy1, sx0:sx1]), sx1 - sx0)
+            holes = (r + sy0) * width + (c + sx0)
         if holes.size:
             z_flat = z.reshape(-1)
             values = hole_fill_values(raw.reshape(-1), holes, raw.shape, float(scale), complete=complete)
@@ -181,7 +190,65 @@ class WallRays:
         tables = _ray_tables(intr, tuple(m.ravel().tolist()))
         col, row = tables[2]
         const = row[0] if col is None and row.min() == row.max() else None    # row is kept when col is None
-        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm)
+        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm, m, intr, span)
+
+    @property
+    def _span(self) -> tuple[int, int, int, int]:
+        return self.span or (0, 0, self.z_mm.shape[1], self.z_mm.shape[0])
+
+    def _over_span(self, axis: int) -> np.ndarray:
+        """(H, W) wall coordinate `axis`, computed over the span only (undefined outside it)."""
+        x0, y0, x1, y1 = self._span
+        if (x0, y0, x1, y1) == (0, 0, self.z_mm.shape[1], self.z_mm.shape[0]):
+            return self.coordinate(axis, 0, y1, 0, x1)
+        out = np.empty(self.z_mm.shape, np.float32)
+        self.coordinate(axis, y0, y1, x0, x1, out=out[y0:y1, x0:x1])
+        return out
+
+    @cached_property
+    def a_mm(self) -> np.ndarray:
+        """(H, W) float32 wall coordinate a (right) over the span: one pass, shared by all holds."""
+        return self._over_span(0)
+
+    @cached_property
+    def b_mm(self) -> np.ndarray:
+        """(H, W) float32 wall coordinate b (up) over the span."""
+        return self._over_span(1)
+
+    @cached_property
+    def footprint_area(self) -> np.ndarray:
+        """(H, W) float32 wall area of each pixel's surface patch over the span (np.gradient's
+        differences of a, b; one-sided on the span's edges, which lie 2 px or more off any region
+        unless they are the image's)."""
+        x0, y0, x1, y1 = self._span
+        out = np.empty(self.z_mm.shape, np.float32)
+        out[y0:y1, x0:x1] = pixel_areas(self.a_mm[y0:y1, x0:x1], self.b_mm[y0:y1, x0:x1])
+        return out
+
+    def pixel_boxes(self, corners_ab_mm: np.ndarray, z_lo_mm: np.ndarray, z_hi_mm: np.ndarray) -> np.ndarray | None:
+        """(n, m, 4) int pixel bounds x0, y0, x1, y1 (exclusive, unclipped) of the pixels whose point
+        lies in the convex hull of the wall positions corners_ab_mm (n, m, K, 2) at a depth within
+        [z_lo[i], z_hi[i]] of item i.
+
+        Only for a wall square to the camera (None otherwise): there a pixel's (a, b) is z times a
+        rotation of its normalised ray, so a hull's image scales with 1/z and its extremes lie at
+        the ends of the depth range.
+        """
+        m = self.matrix
+        z_lo = np.asarray(z_lo_mm, dtype=np.float64)
+        if m is None or self.intr is None or m[0, 2] != 0 or m[1, 2] != 0 or not (z_lo > 0).all():
+            return None
+        ray = (np.asarray(corners_ab_mm, dtype=np.float64) + self.offsets_mm[:2]) @ m[:2, :2]   # R2^T (w + k)
+        inv = np.stack([1.0 / z_lo, 1.0 / np.asarray(z_hi_mm, dtype=np.float64)], axis=-1)     # (n, 2)
+        ends = ray[:, :, None, :, :] * inv[:, None, :, None, None]                            # (n, m, 2, K, 2)
+        i = self.intr
+        u = ends[..., 0] * i.fx + i.ppx
+        v = ends[..., 1] * i.fy + i.ppy
+        lo_u, hi_u = u.min(axis=(2, 3)), u.max(axis=(2, 3))
+        lo_v, hi_v = v.min(axis=(2, 3)), v.max(axis=(2, 3))
+        # one pixel of slack against rounding; exclusive upper bounds
+        return np.stack([np.floor(lo_u) - 1, np.floor(lo_v) - 1, np.ceil(hi_u) + 2, np.ceil(hi_v) + 2],
+                        axis=-1).astype(np.int64)
 
     @property
     def observed(self) -> np.ndarray:
@@ -228,6 +295,10 @@ class WallRays:
         return Crop(x0, y0, pts, _measured(self.raw[y0:y1, x0:x1]))
 
 
+# what a hold's own gradient box costs beyond its pixels, in frame pixels of WallRays.footprint_area
+_PER_BOX_PX = 4000
+
+
 def _measured(raw: np.ndarray) -> np.ndarray:
     """Pixels with a depth: > 0 counts, or finite and > 0 for float frames."""
     if raw.dtype.kind in "iu":
@@ -242,15 +313,6 @@ def _missing(raw: np.ndarray) -> np.ndarray:
     return ~(np.isfinite(raw) & (raw > 0))
 
 
-def _overlap(windows: list[tuple[int, int, int, int]]) -> bool:
-    """Whether any two windows share a pixel."""
-    for i, (ax0, ay0, ax1, ay1) in enumerate(windows):
-        for bx0, by0, bx1, by1 in windows[i + 1 :]:
-            if ax0 < bx1 and bx0 < ax1 and ay0 < by1 and by0 < ay1:
-                return True
-    return False
-
-
 @dataclass
 class Candidate:
     """A region with its wall-frame centroid and the image window the gripper fit looks at."""
@@ -259,7 +321,6 @@ class Candidate:
     centroid_ab_mm: np.ndarray
     window: tuple[int, int, int, int]    # x0, y0, x1, y1 (exclusive)
     rays: WallRays = field(repr=False)
-    wall_ab_mm: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)  # a, b over the window
     wall_h_mm: float = 0.0     # height of the (local) wall at the centroid in the frame's relief; 0 for 'mode'
 
     @property
@@ -401,7 +462,7 @@ def _local_regions(mask: np.ndarray, lw: LocalWall, params: DetectParams) -> lis
                               params.min_height_mm)
     if n == 0:
         return []
-    inside = lw.seen_coarse & (np.nan_to_num(rel, nan=0.0) > params.margin_mm)
+    inside = lw.seen_coarse & (rel > params.margin_mm)     # NaN compares False; margin_mm >= 0
     labels = watershed_labels(rel, inside | (markers > 0), markers, n, scale_mm=0.25)
     return regions_from_labels(mask, labels, n, params.min_area_px)
 
@@ -489,22 +550,26 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         return g
     wall_h = None if lw is None else lw.wall_mm
     rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept], wall_h)
-    for region, (x0, y0, x1, y1) in kept:
+    a_all, b_all = rays.a_mm, rays.b_mm
+    # many holds: the pixel areas once over the frame beat a box of gradients per hold
+    boxes_px = sum((r.box[2] + 4) * (r.box[3] + 4) for r, _ in kept)
+    area_all = rays.footprint_area if footprint and boxes_px + _PER_BOX_PX * len(kept) >= raw.size else None
+    for region, window in kept:
         x, y, w, h = region.box
         # the region plus two pixels of wall, so a shadowed flank's jump in area counts half
         px0, py0, px1, py1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, width), min(y + h + 2, height)
         inside = np.zeros((py1 - py0, px1 - px0), bool)
         inside[y - py0 : y - py0 + h, x - px0 : x - px0 + w] = region.mask
-        a = rays.coordinate(0, y0, y1, x0, x1)
-        b = rays.coordinate(1, y0, y1, x0, x1)
-        box = (slice(py0 - y0, py1 - y0), slice(px0 - x0, px1 - x0))
-        if footprint:
+        a, b = a_all[py0:py1, px0:px1], b_all[py0:py1, px0:px1]
+        if area_all is not None:
+            ab = weighted_centroid_ab(area_all[py0:py1, px0:px1], a, b, inside)
+        elif footprint:
             # the region reaches the box edge only where the image border clipped the margin
             clipped = x < 2 or y < 2 or x + w + 2 > width or y + h + 2 > height
-            ab = footprint_centroid_ab(a[box], b[box], inside, exact_edges=clipped)
+            ab = footprint_centroid_ab(a, b, inside, exact_edges=clipped)
         else:
-            ab = mean_centroid_ab(a[box], b[box], inside)
-        g.candidates.append(Candidate(region, ab, (x0, y0, x1, y1), rays, (a, b)))
+            ab = mean_centroid_ab(a, b, inside)
+        g.candidates.append(Candidate(region, ab, window, rays))
     if lw is not None:
         # the local wall under each centroid: where the centroid's foot on the reference plane is seen
         ab = np.array([c.centroid_ab_mm for c in g.candidates])

@@ -76,12 +76,16 @@ def opening_wall(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int,
 
 def _opening(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int) -> np.ndarray:
     """opening_wall before the fallback: cells with no data in their window hold -_FAR (a fresh array)."""
+    return _opening_nan(np.where(seen, relief_coarse, np.nan).astype(np.float32, copy=False), window_cells)
+
+
+def _opening_nan(f0: np.ndarray, window_cells: int) -> np.ndarray:
+    """_opening of a float32 relief that is already NaN where unseen (f0 is not modified)."""
     k = max(int(window_cells) | 1, 3)
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     # past the image edge the wall is continued by point reflection (2 f(edge) - f(mirror)), which
     # continues a tilt; a flat element clipped by the edge would cut a tilted wall short there
     r = k // 2
-    f0 = np.where(seen, relief_coarse, np.nan).astype(np.float32, copy=False)
     f = cv2.copyMakeBorder(f0, r, r, r, r, cv2.BORDER_REPLICATE)
     mirror = cv2.copyMakeBorder(f0, r, r, r, r, cv2.BORDER_REFLECT_101)
     f *= np.float32(2)
@@ -98,10 +102,29 @@ def _smooth_seen(values: np.ndarray, seen: np.ndarray, k: int) -> np.ndarray:
     """Box mean over k x k cells of the seen cells only (NaN stays where nothing is seen)."""
     if k <= 1:
         return values
-    w = seen.astype(np.float32)
-    num = cv2.blur(np.where(seen, values, 0).astype(np.float32), (k, k), borderType=cv2.BORDER_REFLECT)
-    den = cv2.blur(w, (k, k), borderType=cv2.BORDER_REFLECT)
-    return np.where(seen, num / np.maximum(den, 1e-6), np.nan).astype(np.float32)
+    # the seen values over zeros by a masked copy, and the division in place: fewer passes than where()
+    seen_u8 = seen.astype(bool, copy=False).view(np.uint8)
+    v = values if values.dtype == np.float32 else values.astype(np.float32)
+    num = cv2.blur(cv2.bitwise_and(v, v, mask=seen_u8), (k, k), borderType=cv2.BORDER_REFLECT)
+    den = cv2.blur(seen_u8.astype(np.float32), (k, k), borderType=cv2.BORDER_REFLECT)
+    np.divide(num, np.maximum(den, np.float32(1e-6), out=den), out=num)
+    num[seen_u8 == 0] = np.nan
+    return num
+
+
+def _nanmedian(values: np.ndarray) -> float:
+    """float(np.nanmedian(values)), by one partition at the middle of the non-NaN values.
+
+    np.nanmedian moves the NaNs out and np.median then partitions at the end as well, to look for
+    any left: several times the work for the same middle values and the same mean of them.
+    """
+    v = values[~np.isnan(values)]
+    if v.size == 0:
+        return float(np.nanmedian(values))
+    k = v.size // 2
+    if v.size % 2:           # np.median's arithmetic: the mean of the middle one or two
+        return float(np.mean(np.partition(v, k)[k : k + 1]))
+    return float(np.mean(np.partition(v, (k - 1, k))[k - 1 : k + 1]))
 
 
 def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, window_mm: float,
@@ -119,21 +142,30 @@ def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, 
     # the erosion takes a minimum over thousands of cells, so noise biases it low by a few sigma:
     # open a smoothed copy, then lift the result by the mean residual of the wall cells near it
     base = _smooth_seen(coarse, seen, smooth_cells)
-    wall_c = _opening(base, seen, window_cells)
+    # coarse, and so base, are NaN wherever unseen: the opening needs no masking of its own
+    wall_c = _opening_nan(base, window_cells)
     unknown = wall_c <= -_FAR / 2
     if unknown.any():      # a window with no data at all: the median of the frame (rare, so only then)
-        wall_c[unknown] = float(np.nanmedian(coarse)) if seen.any() else 0.0
-    resid = np.where(seen, coarse - wall_c, 0).astype(np.float32)
-    on_wall = (seen & (resid < np.float32(wall_band_mm))).astype(np.float32)
+        wall_c[unknown] = _nanmedian(coarse) if seen.any() else 0.0
+    # residuals of the seen cells (a masked copy puts the zeros), weighted in place
+    seen_b = seen.astype(bool, copy=False)
+    resid = cv2.subtract(coarse, wall_c)
+    resid = cv2.bitwise_and(resid, resid, mask=seen_b.view(np.uint8))     # 0 where unseen
+    on = np.less(resid, np.float32(wall_band_mm))
+    on &= seen_b
+    on_wall = on.astype(np.float32)
+    resid *= on_wall
     k = (max(window_cells // 2, 3) | 1,) * 2
-    num = cv2.boxFilter(resid * on_wall, -1, k, borderType=cv2.BORDER_REFLECT)
+    num = cv2.boxFilter(resid, -1, k, borderType=cv2.BORDER_REFLECT)
     den = cv2.boxFilter(on_wall, -1, k, borderType=cv2.BORDER_REFLECT)
-    wall_c += np.where(den > 1e-3, num / np.maximum(den, 1e-3), 0).astype(np.float32)
+    lift = np.divide(num, np.maximum(den, np.float32(1e-3)))
+    lift[den <= np.float32(1e-3)] = 0
+    wall_c += lift
     if smooth_cells > 1:
         wall_c = cv2.blur(wall_c, (smooth_cells, smooth_cells), borderType=cv2.BORDER_REPLICATE)
     height, width = relief_mm.shape
     wall = wall_c if cell_px == 1 else cv2.resize(wall_c, (width, height), interpolation=cv2.INTER_LINEAR)
-    rel_c = (coarse - wall_c).astype(np.float32)
+    rel_c = np.subtract(coarse, wall_c, dtype=np.float32)
     return LocalWall(cell_px, np.ascontiguousarray(wall, dtype=np.float32), rel_c, seen)
 
 

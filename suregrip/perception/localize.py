@@ -62,6 +62,28 @@ def footprint_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray
     return np.array([np.vdot(area, a_in) / total, np.vdot(area, b_in) / total])
 
 
+def pixel_areas(a_mm: np.ndarray, b_mm: np.ndarray) -> np.ndarray:
+    """Wall area of every pixel's surface patch over a whole image (np.gradient's differences).
+
+    For many holds at once: one pass per derivative over the frame instead of one per hold. Only
+    the image's own edges are one-sided, so a region whose box stops short of them gets the same
+    areas as footprint_centroid_ab computes in its box.
+    """
+    a, b = np.ascontiguousarray(a_mm), np.ascontiguousarray(b_mm)
+    a_u, a_v = _gradients(a, True)
+    b_u, b_v = _gradients(b, True)
+    return cv2.absdiff(cv2.multiply(a_u, b_v), cv2.multiply(a_v, b_u))
+
+
+def weighted_centroid_ab(area: np.ndarray, a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """footprint_centroid_ab from precomputed pixel areas (pixel_areas) over the same box."""
+    w = np.multiply(area, inside)
+    total = w.sum()
+    if total <= 0:
+        return mean_centroid_ab(a_mm, b_mm, inside)
+    return np.array([np.vdot(w, a_mm) / total, np.vdot(w, b_mm) / total])
+
+
 def mean_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:
     """The paper's centroid: the plain mean of the region's points (wall coordinates as (h, w) arrays)."""
     return np.array([a_mm[inside].mean(), b_mm[inside].mean()])

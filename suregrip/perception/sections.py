@@ -60,60 +60,93 @@ def _unit_cached(plane_angles: tuple[float, ...]) -> tuple[np.ndarray, np.ndarra
     return cos, sin
 
 
-def _unit(plane_angles_deg: np.ndarray, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
-    """Direction (cos, sin) of each section line in the wall plane."""
-    lam = np.deg2rad(np.asarray(plane_angles_deg, dtype=np.float64))
-    return np.cos(lam).astype(dtype), np.sin(lam).astype(dtype)
+def _band_rects(rays: WallRays, windows: np.ndarray, centres: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                half_band_mm: float, reach_mm: float) -> np.ndarray:
+    """(n, P, 4) pixel rectangles x0, y0, x1, y1 (exclusive, inside each window) that hold every
+    pixel of the window within half a band of section line p and within reach of the centre.
 
-
-def _band_hits(a: np.ndarray, b: np.ndarray, cos: np.ndarray, sin: np.ndarray, half_band_mm: float,
-               centre: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
-    """(plane, flat point index) of every point within half a band of a section line through centre.
-
-    a, b: C-contiguous wall coordinates, any shape (flattened). One fused multiply-add per plane
-    over all points (cv2.addWeighted, the centre folded into its offset); plane-major order, as
-    np.nonzero of (P, N).
+    Such a point lies in the rectangle |along| <= reach, |across| <= half band about the line;
+    rays.pixel_boxes bounds its image over the depths of the window. Off a square wall: the windows.
     """
-    n = a.size
-    if n == 0:
-        empty = np.zeros(0, np.int64)
-        return empty, empty
-    a2 = a.reshape(-1, a.shape[-1]) if a.ndim > 1 else a.reshape(1, -1)
-    b2 = b.reshape(a2.shape)
-    within = np.empty((len(cos), n), bool)
-    for p in range(len(cos)):
-        c, s = float(cos[p]), float(sin[p])
-        across = cv2.addWeighted(b2, c, a2, -s, -(c * centre[1] - s * centre[0]))
+    n_planes = len(cos)
+    rects = np.repeat(windows[:, None, :], n_planes, axis=1)
+    z_range = np.array([cv2.minMaxLoc(rays.z_mm[y0:y1, x0:x1])[:2] for x0, y0, x1, y1 in windows.tolist()])
+    d = np.stack([cos, sin], axis=-1).astype(np.float64)               # along each line (P, 2)
+    e = np.stack([-sin, cos], axis=-1).astype(np.float64)              # across it
+    signs = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], np.float64)
+    offsets = (signs[:, :1, None] * reach_mm * d[None] + signs[:, 1:, None] * half_band_mm * e[None])   # (4, P, 2)
+    corners = centres.astype(np.float64)[:, None, None, :] + offsets.transpose(1, 0, 2)[None]          # (n, P, 4, 2)
+    boxes = rays.pixel_boxes(corners, z_range[:, 0], z_range[:, 1])
+    if boxes is None:
+        return rects
+    rects[..., :2] = np.maximum(rects[..., :2], boxes[..., :2])
+    rects[..., 2:] = np.minimum(rects[..., 2:], boxes[..., 2:])
+    return rects
+
+
+def _band_hits(a: np.ndarray, b: np.ndarray, rects: np.ndarray, centres: np.ndarray, cos: np.ndarray,
+               sin: np.ndarray, half_band_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """The frame-flat pixel index of every pixel of rectangle (i, p) within half a band of section
+    line p through centre i, rectangle after rectangle (row i * P + p), row-major within each; and
+    how many each rectangle holds.
+
+    a, b: (H, W) wall coordinates of the frame. One fused multiply-add per rectangle
+    (cv2.addWeighted, the centre folded into its offset); the flags of all rectangles go into one
+    buffer so a single flatnonzero lists them.
+    """
+    width = a.shape[1]
+    n_planes = rects.shape[1]
+    flat_rects = rects.reshape(-1, 4)
+    w = np.maximum(flat_rects[:, 2] - flat_rects[:, 0], 0)
+    h = np.maximum(flat_rects[:, 3] - flat_rects[:, 1], 0)
+    sizes = w * h
+    starts = np.zeros(len(sizes) + 1, np.int64)
+    np.cumsum(sizes, out=starts[1:])
+    within = np.empty(int(starts[-1]), bool)
+    cos_l, sin_l = cos.tolist(), sin.tolist()
+    for row, (x0, y0, x1, y1), size, start, cw in zip(range(len(sizes)), flat_rects.tolist(), sizes.tolist(),
+                                                       starts[:-1].tolist(), w.tolist(), strict=True):
+        if size == 0:
+            continue
+        i, p = divmod(row, n_planes)
+        c, s = cos_l[p], sin_l[p]
+        ca, cb = float(centres[i, 0]), float(centres[i, 1])
+        across = cv2.addWeighted(b[y0:y1, x0:x1], c, a[y0:y1, x0:x1], -s, -(c * cb - s * ca))
         np.abs(across, out=across)
-        np.less_equal(across.reshape(-1), half_band_mm, out=within[p])
-    return np.divmod(np.flatnonzero(within), n)
-
-
-def _band_points(da: np.ndarray, db: np.ndarray, cos: np.ndarray, sin: np.ndarray, half_band_mm: float,
-                 reach_mm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(plane, point index, position along the line) of the points in a band and within reach."""
-    plane, k = _band_hits(da, db, cos, sin, half_band_mm)
-    x, y = da.reshape(-1).take(k), db.reshape(-1).take(k)
-    near = np.flatnonzero(x * x + y * y <= reach_mm * reach_mm)
-    plane, x, y = plane.take(near), x.take(near), y.take(near)
-    along = cos[plane] * x + sin[plane] * y
-    return plane, k.take(near), along
+        np.less_equal(across, half_band_mm, out=within[start : start + size].reshape(-1, cw))
+    hits = np.flatnonzero(within)
+    counts = np.diff(np.searchsorted(hits, starts))
+    # per hit, its rectangle's numbers: runs of equal values, so np.repeat rather than a gather
+    local = hits - np.repeat(starts[:-1], counts)
+    # row within the rectangle: a float64 product by 1 / w floors exactly here (local < 2^31, w <= 2^16)
+    r = ((local + 0.5) * np.repeat(1.0 / np.maximum(w, 1), counts)).astype(np.int64)
+    # frame index = local + r * (width - w) + the rectangle's first pixel
+    flat = local
+    flat += r * np.repeat(width - w, counts)
+    flat += np.repeat(flat_rects[:, 1] * width + flat_rects[:, 0], counts)
+    return flat, counts
 
 
 def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.ndarray, n_planes: int,
-              n_half: int, bin_mm: float, smooth_mm: float, cover_mm: float) -> SectionProfiles:
+              n_half: int, bin_mm: float, smooth_mm: float, cover_mm: float,
+              drop: np.ndarray | None = None) -> SectionProfiles:
     """Bin the section points and derive the smoothed, gap-filled profiles (any number of planes).
 
     The planes are processed end to end, each followed by one spare bin that is always an empty
     knot (NaN): a single np.interp then bridges the gaps of every plane without ever bridging one
     plane into the next, with np.interp's arithmetic, as the per-plane calls it replaces.
+    drop: points to leave out; they go to one more row after the planes, which is thrown away
+    (cheaper than a compaction of every array).
     """
     n_bins = 2 * n_half + 1
     stride = n_bins + 1
     u_grid = _u_grid(n_half, bin_mm)
-    size = n_planes * stride
     flat = np.rint(along / bin_mm).astype(np.int64)
     flat += plane * stride + n_half
+    if drop is not None:
+        flat[drop] = n_planes * stride
+        n_planes += 1
+    size = n_planes * stride
     count = np.bincount(flat, minlength=size).reshape(n_planes, stride)
     count_obs = np.bincount(flat, weights=observed, minlength=size).reshape(n_planes, stride)
     sums = np.bincount(flat, weights=h, minlength=size).reshape(n_planes, stride)
@@ -132,7 +165,7 @@ def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.
         filled[lonely] = np.nan
     smooth = _nan_box_mean(filled, int(round(smooth_mm / 2 / bin_mm)))
     covered = _dilate(count_obs > 0, int(np.ceil(cover_mm / bin_mm)))
-    keep = (slice(None), slice(0, n_bins))
+    keep = (slice(0, n_planes - (drop is not None)), slice(0, n_bins))
     return SectionProfiles(u_grid, bin_mm, mean[keep].copy(), count[keep].copy(), count_obs[keep].copy(),
                            smooth[keep].copy(), covered[keep].copy())
 
@@ -155,40 +188,35 @@ def _nan_box_mean(values: np.ndarray, half_width: int) -> np.ndarray:
 def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, int]],
                             centres_ab_mm: list[np.ndarray], plane_angles_deg: np.ndarray,
                             half_length_mm: float, band_mm: float, bin_mm: float = 0.5,
-                            smooth_mm: float = 3.0, cover_mm: float = 2.0,
-                            wall_ab_mm: list | None = None) -> SectionProfiles:
+                            smooth_mm: float = 3.0, cover_mm: float = 2.0) -> SectionProfiles:
     """Section profiles of several holds at once, straight from the hole-filled depth of the frame.
 
     Hold i owns rows i*P .. i*P + P - 1 (split_profiles cuts them apart). Per window only the band
-    test touches every pixel (wall_ab_mm: the windows' wall coordinates a, b if already computed);
-    everything after it (reach, relief, observed flag, binning) runs once for the few selected
-    points of all holds together.
+    test touches every pixel (on the frame's wall coordinates rays.a_mm, rays.b_mm); everything
+    after it (reach, relief, observed flag, binning) runs once for the few selected points of all
+    holds together.
     """
     n_half = int(np.ceil(half_length_mm / bin_mm))
     reach = n_half * bin_mm + bin_mm / 2
     cos, sin = _unit_cached(tuple(np.asarray(plane_angles_deg, dtype=np.float64).tolist()))
     n_planes = len(cos)
-    width = rays.z_mm.shape[1]
-    parts = []
-    for i, ((x0, y0, x1, y1), centre) in enumerate(zip(windows, centres_ab_mm, strict=True)):
-        if wall_ab_mm is None:
-            a, b = rays.coordinate(0, y0, y1, x0, x1), rays.coordinate(1, y0, y1, x0, x1)
-        else:
-            a, b = wall_ab_mm[i]
-        ca, cb = np.float32(centre[0]), np.float32(centre[1])
-        plane, k = _band_hits(a, b, cos, sin, band_mm / 2, (float(ca), float(cb)))
-        r, c = np.divmod(k, x1 - x0)
-        # frame-flat pixel index: rows offset by y0, columns by x0
-        flat = r * width
-        flat += c + (y0 * width + x0)
-        parts.append((a.reshape(-1).take(k) - ca, b.reshape(-1).take(k) - cb, plane + i * n_planes, flat))
-    x, y, plane, flat = parts[0] if len(parts) == 1 else (np.concatenate(c) for c in zip(*parts, strict=True))
-    near = np.flatnonzero(x * x + y * y <= reach * reach)
-    plane, flat = plane.take(near), flat.take(near)
-    cos_rows, sin_rows = np.tile(cos, len(parts)), np.tile(sin, len(parts))      # per (hold, plane) row
-    along = cos_rows.take(plane) * x.take(near) + sin_rows.take(plane) * y.take(near)
+    a_all, b_all = rays.a_mm, rays.b_mm
+    centres = np.asarray(centres_ab_mm, dtype=np.float32).reshape(-1, 2)
+    rects = _band_rects(rays, np.asarray(windows, dtype=np.int64).reshape(-1, 4), centres, cos, sin,
+                        band_mm / 2, reach)
+    flat, counts = _band_hits(a_all, b_all, rects, centres, cos, sin, band_mm / 2)
+    n_rows = n_planes * len(windows)
+    plane = np.repeat(np.arange(n_rows), counts)
+
+    def per_point(per_row: np.ndarray) -> np.ndarray:
+        return np.repeat(per_row, counts)
+
+    x = a_all.reshape(-1).take(flat) - per_point(np.repeat(centres[:, 0], n_planes))
+    y = b_all.reshape(-1).take(flat) - per_point(np.repeat(centres[:, 1], n_planes))
+    along = per_point(np.tile(cos, len(windows))) * x + per_point(np.tile(sin, len(windows))) * y
+    far = x * x + y * y > reach * reach
     h, observed = rays.sample_flat(flat)
-    return _profiles(plane, along, h, observed, n_planes * len(parts), n_half, bin_mm, smooth_mm, cover_mm)
+    return _profiles(plane, along, h, observed, n_rows, n_half, bin_mm, smooth_mm, cover_mm, far)
 
 
 def split_profiles(stacked: SectionProfiles, n_planes: int) -> list[SectionProfiles]:

@@ -14,27 +14,57 @@ mask is cut by them. Pure: arrays in, regions out.
 
 from __future__ import annotations
 
+import math
+from functools import lru_cache
+
 import cv2
 import numpy as np
 
 from suregrip.perception.mask import Region
 
 _K3 = np.ones((3, 3), np.uint8)
+_STEPS = 4          # reconstruction: dilations between two stability checks
 
 
 def reconstruct_by_dilation(marker: np.ndarray, mask: np.ndarray, max_iter: int = 500) -> np.ndarray:
     """Geodesic reconstruction of marker under mask (marker <= mask), by repeated 3x3 dilation.
 
     Checks for stability every few steps; the number of steps is the geodesic size of the domes
-    in cells (tens on the coarse grid).
+    in cells (tens on the coarse grid). A cell can only change in a step if a neighbour changed in
+    the one before, and a neighbour that did not change has nothing new to give it, so each round
+    of steps runs only on the box of the last step's changes grown by the round's steps: the same
+    iterates as on the whole image (within a few rounds only the flanks of the largest domes move).
     """
     rec = np.minimum(marker, mask).astype(np.float32)
     mask = mask.astype(np.float32, copy=False)
-    prev = np.empty_like(rec)
     grown = np.empty_like(rec)
-    for _ in range(0, max_iter, 4):
+    before = np.empty_like(rec)
+    if math.isnan(cv2.sumElems(rec)[0]):     # NaN (np.minimum passes on either's): unordered, no boxes
+        return _reconstruct_whole(rec, mask, grown, before, max_iter)
+    height, width = rec.shape
+    x0, y0, x1, y1 = 0, 0, width, height
+    for _ in range(0, max_iter, _STEPS):
+        r, g, m, b = rec[y0:y1, x0:x1], grown[y0:y1, x0:x1], mask[y0:y1, x0:x1], before[y0:y1, x0:x1]
+        for _ in range(_STEPS - 1):      # into two buffers: no frame-sized allocation per step
+            cv2.dilate(r, _K3, dst=g)
+            cv2.min(g, m, dst=r)
+        np.copyto(b, r)
+        cv2.dilate(r, _K3, dst=g)
+        cv2.min(g, m, dst=r)
+        bx, by, bw, bh = cv2.boundingRect(cv2.compare(r, b, cv2.CMP_NE))
+        if bw == 0:                      # the last step changed nothing: stable
+            break
+        x0, x1 = max(x0 + bx - _STEPS, 0), min(x0 + bx + bw + _STEPS, width)
+        y0, y1 = max(y0 + by - _STEPS, 0), min(y0 + by + bh + _STEPS, height)
+    return rec
+
+
+def _reconstruct_whole(rec: np.ndarray, mask: np.ndarray, grown: np.ndarray, prev: np.ndarray,
+                       max_iter: int) -> np.ndarray:
+    """reconstruct_by_dilation's rounds on the whole image (rec is updated in place)."""
+    for _ in range(0, max_iter, _STEPS):
         np.copyto(prev, rec)
-        for _ in range(4):       # into two buffers: no frame-sized allocation per step
+        for _ in range(_STEPS):
             cv2.dilate(rec, _K3, dst=grown)
             cv2.min(grown, mask, dst=rec)
         if cv2.norm(rec, prev, cv2.NORM_INF) == 0:
@@ -49,18 +79,31 @@ def hold_markers(relief_mm: np.ndarray, seen: np.ndarray, dynamic_mm: float, cap
     The relief is box-smoothed over smooth_cells first (noise makes false maxima); unseen cells
     are treated as wall (0).
     """
-    f = np.where(seen, np.nan_to_num(relief_mm, nan=0.0), 0).astype(np.float32)
-    f = np.maximum(f, 0)
+    # max(nan_to_num(relief), 0) where seen, else 0: fmax drops NaN (and -inf) for 0, fmin caps +inf
+    # at the input type's largest float as nan_to_num does (a double's largest is inf in float32)
+    f = np.fmax(relief_mm, 0, dtype=np.float32)
+    largest = np.finfo(relief_mm.dtype).max if relief_mm.dtype.kind == "f" else 0.0
+    finite = largest <= np.finfo(np.float32).max
+    if largest and finite:
+        np.fmin(f, np.float32(largest), out=f)
+    f = cv2.bitwise_and(f, f, mask=seen.astype(bool, copy=False).view(np.uint8))
     if smooth_cells > 1:
         f = cv2.blur(f, (smooth_cells, smooth_cells), borderType=cv2.BORDER_REPLICATE)
     # below min_height_mm - dynamic_mm nothing can become a marker: flatten it to 0, so the
     # reconstruction only has to flood the domes, not creep over the whole wall
-    low = np.float32(max(min_height_mm - dynamic_mm, 0.0))
-    f[f <= low] = 0
-    rec = reconstruct_by_dilation(np.maximum(f - np.float32(dynamic_mm), 0), f)
+    low, dynamic = np.float32(max(min_height_mm - dynamic_mm, 0.0)), np.float32(dynamic_mm)
+    if finite:                           # f is finite (inf was capped): cv2's thresholds need no NaN care
+        cv2.threshold(f, float(low), 0, cv2.THRESH_TOZERO, dst=f)
+        marker = cv2.subtract(f, float(dynamic))
+        cv2.threshold(marker, 0, 0, cv2.THRESH_TOZERO, dst=marker)
+    else:                                # an inf of wider input can blur into NaN, which stays
+        f[f <= low] = 0
+        marker = np.maximum(f - dynamic, 0)
+    rec = reconstruct_by_dilation(marker, f)
     cap = min(cap_mm, dynamic_mm)
-    top = ((f - rec) >= np.float32(dynamic_mm - cap)) & (f >= np.float32(min_height_mm))
-    n, labels = cv2.connectedComponents(top.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    top = cv2.compare(cv2.subtract(f, rec, dst=rec), float(np.float32(dynamic_mm - cap)), cv2.CMP_GE)
+    top &= cv2.compare(f, float(np.float32(min_height_mm)), cv2.CMP_GE)
+    n, labels = cv2.connectedComponents(top, connectivity=8, ltype=cv2.CV_32S)
     return n - 1, labels
 
 
@@ -72,48 +115,83 @@ def watershed_labels(relief_mm: np.ndarray, inside: np.ndarray, markers: np.ndar
     markers; outside `inside` is one more marker so no basin leaks into the wall. Cells on the
     watershed lines (and any of `inside` no basin reached) take their nearest basin's label.
     """
-    rel = np.nan_to_num(relief_mm, nan=0.0)
-    grey = np.clip(255.0 - rel / scale_mm, 0, 255).astype(np.uint8)
+    # 255 - clip(relief / scale_mm, 0, 255): fmax/fmin send NaN to 0 relief (white), as nan_to_num did
+    h = np.divide(relief_mm, scale_mm)
+    np.fmax(h, 0, out=h)
+    np.fmin(h, 255, out=h)
+    grey = np.subtract(255, h, out=h).astype(np.uint8)
     img = cv2.merge([grey, grey, grey])
+    inside = inside.astype(bool, copy=False)
     seeds = markers.astype(np.int32) + 1          # holds 2..n+1
-    seeds[markers == 0] = 0
-    seeds[~inside & (markers == 0)] = 1           # the wall
+    seeds -= inside & (markers == 0)              # unmarked: 0 inside (to flood), 1 outside (the wall)
     cv2.watershed(img, seeds)
-    lab = seeds - 1                               # holds 1..n, wall 0, lines -2
-    lab[lab < 0] = 0
-    lab[~inside] = 0
-    gaps = inside & (lab == 0)
-    if gaps.any():
-        # nearest basin for watershed lines: distance to the labelled cells, with their labels
-        labelled = lab > 0
-        if not labelled.any():
-            return lab
-        src = cv2.compare(lab, 0, cv2.CMP_LE)
-        _, nearest = cv2.distanceTransformWithLabels(src, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
-        # DIST_LABEL_PIXEL numbers the zero pixels in row-major scan order, from 1
-        table = np.concatenate(([0], lab[labelled])).astype(np.int32, copy=False)
-        lab[gaps] = table[nearest[gaps]]
+    seeds -= 1                                    # holds 1..n, wall 0, lines -2
+    basin = seeds > 0
+    basin &= inside
+    n_basin = np.count_nonzero(basin)
+    if n_basin == 0 or n_basin == np.count_nonzero(inside):   # nothing labelled, or no gaps
+        seeds *= basin
+        return seeds
+    # nearest basin for watershed lines: distance to the labelled cells, with their labels
+    _, nearest = cv2.distanceTransformWithLabels(np.logical_not(basin).view(np.uint8), cv2.DIST_L2, 3,
+                                                 labelType=cv2.DIST_LABEL_PIXEL)
+    # DIST_LABEL_PIXEL numbers the zero pixels in row-major scan order, from 1, and a labelled
+    # cell is its own nearest: one lookup labels the basins and fills the gaps
+    table = np.concatenate(([0], seeds[basin])).astype(np.int32, copy=False)
+    lab = table.take(nearest)
+    lab *= inside
     return lab
+
+
+@lru_cache(maxsize=8)
+def _index_images(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """uint8 images of each cell's row and column (mod 256: read in bands of 256), cached per grid."""
+    rows = np.ascontiguousarray(np.broadcast_to((np.arange(height) % 256).astype(np.uint8)[:, None], (height, width)))
+    cols = np.ascontiguousarray(np.broadcast_to((np.arange(width) % 256).astype(np.uint8)[None, :], (height, width)))
+    rows.flags.writeable = cols.flags.writeable = False
+    return rows, cols
+
+
+def _presence(lab_u8: np.ndarray, index: np.ndarray, axis: int, m: int) -> np.ndarray:
+    """(len along axis, m) bool: which labels occur in each row (axis 0) or column (axis 1).
+
+    A 2-D histogram of (row or column index, label): one pass of cv2.calcHist per band of 256.
+    """
+    size = lab_u8.shape[axis]
+    out = np.empty((size, m), bool)
+    for a in range(0, size, 256):
+        b = min(a + 256, size)
+        band = (slice(a, b), slice(None)) if axis == 0 else (slice(None), slice(a, b))
+        hist = cv2.calcHist([index[band], lab_u8[band]], [0, 1], None, [b - a, m], [0, b - a, 0, m])
+        np.greater(hist, 0, out=out[a:b])
+    return out
 
 
 def _label_boxes(labels: np.ndarray, n: int) -> np.ndarray:
     """(n + 1, 4) cell bounding boxes x0, y0, x1, y1 (exclusive) of labels 1..n; empty: x0 >= x1."""
     boxes = np.zeros((n + 1, 4), np.int64)
-    lab = labels.astype(np.intp, copy=False)
     m = n + 1
-    # which labels occur in each row and in each column (two bincounts instead of a sort of the cells)
-    rows = np.bincount((np.arange(lab.shape[0], dtype=np.intp)[:, None] * m + lab).ravel(),
-                       minlength=lab.shape[0] * m).reshape(lab.shape[0], m) > 0
-    cols = np.bincount((lab + np.arange(lab.shape[1], dtype=np.intp)[None, :] * m).ravel(),
-                       minlength=lab.shape[1] * m).reshape(lab.shape[1], m) > 0
+    height, width = labels.shape
+    if n <= 255:
+        # which labels occur in each row and in each column: two 2-D histograms of 8-bit images
+        lab = labels.astype(np.uint8, copy=False)
+        row_index, col_index = _index_images(height, width)
+        rows = _presence(lab, row_index, 0, m)
+        cols = _presence(lab, col_index, 1, m)
+    else:
+        lab = labels.astype(np.intp, copy=False)
+        rows = np.bincount((np.arange(height, dtype=np.intp)[:, None] * m + lab).ravel(),
+                           minlength=height * m).reshape(height, m) > 0
+        cols = np.bincount((lab + np.arange(width, dtype=np.intp)[None, :] * m).ravel(),
+                           minlength=width * m).reshape(width, m) > 0
     ids = np.flatnonzero(rows[:, 1:].any(axis=0)) + 1
     if ids.size == 0:
         return boxes
     r, c = rows[:, ids], cols[:, ids]
     boxes[ids, 0] = c.argmax(axis=0)
     boxes[ids, 1] = r.argmax(axis=0)
-    boxes[ids, 2] = lab.shape[1] - c[::-1].argmax(axis=0)
-    boxes[ids, 3] = lab.shape[0] - r[::-1].argmax(axis=0)
+    boxes[ids, 2] = width - c[::-1].argmax(axis=0)
+    boxes[ids, 3] = height - r[::-1].argmax(axis=0)
     return boxes
 
 
@@ -129,28 +207,32 @@ def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int,
     """
     height, width = mask_u8.shape
     hc, wc = labels_coarse.shape
-    boxes = _label_boxes(labels_coarse, n).tolist()
     # labels of the mask's pixels (0 off the mask), 8-bit when they fit: one frame-sized pass, then
     # each basin's part is a single compare in its box
     small = labels_coarse.astype(np.uint8) if n <= 255 else labels_coarse.astype(np.int32, copy=False)
+    boxes = _label_boxes(small, n)
     full = cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST)
     if small.dtype == np.uint8:
         on = cv2.bitwise_and(full, full, mask=mask_u8)
     else:
         on = full
         on[mask_u8 == 0] = 0
+    # each basin's cells in pixels, one pixel of slack for cv2's rounding (all boxes at once); a
+    # box smaller than min_area_px cannot hold a region's bounding rectangle of that size
+    ids = np.arange(1, n + 1)
     sx, sy = width / wc, height / hc
+    b = boxes[1:]
+    x0 = np.maximum(np.floor(b[:, 0] * sx).astype(np.int64) - 1, 0)
+    x1 = np.minimum(np.ceil(b[:, 2] * sx).astype(np.int64) + 1, width)
+    y0 = np.maximum(np.floor(b[:, 1] * sy).astype(np.int64) - 1, 0)
+    y1 = np.minimum(np.ceil(b[:, 3] * sy).astype(np.int64) + 1, height)
+    keep = (b[:, 0] < b[:, 2]) & ((x1 - x0) * (y1 - y0) >= min_area_px)
+    ids, x0, y0, x1, y1 = ids[keep], x0[keep], y0[keep], x1[keep], y1[keep]
     out: list[Region] = []
     external, simple, filled = cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, cv2.FILLED
-    for k in range(1, n + 1):
-        cx0, cy0, cx1, cy1 = boxes[k]
-        if cx0 >= cx1:
-            continue
-        # the cells' pixels, one pixel of slack for cv2's rounding
-        x0, x1 = max(int(cx0 * sx) - 1, 0), min(int(np.ceil(cx1 * sx)) + 1, width)
-        y0, y1 = max(int(cy0 * sy) - 1, 0), min(int(np.ceil(cy1 * sy)) + 1, height)
-        part = cv2.compare(on[y0:y1, x0:x1], k, cv2.CMP_EQ)
-        contours, _ = cv2.findContours(part, external, simple, offset=(x0, y0))
+    for k, xa, ya, xb, yb in zip(ids.tolist(), x0.tolist(), y0.tolist(), x1.tolist(), y1.tolist(), strict=True):
+        part = cv2.compare(on[ya:yb, xa:xb], k, cv2.CMP_EQ)
+        contours, _ = cv2.findContours(part, external, simple, offset=(xa, ya))
         if not contours:
             continue
         c = contours[0] if len(contours) == 1 else max(contours, key=cv2.contourArea)
