@@ -443,13 +443,13 @@ def _is_flat(hist: np.ndarray, mode_bin: int, bin_mm: float, params: DetectParam
 
 def _local_mask(relief: np.ndarray, valid: np.ndarray, d_w: float, intr: Intrinsics,
                 params: DetectParams) -> tuple[LocalWall, np.ndarray, np.ndarray]:
-    """wall='local': the local wall, the relief above it (float32, (H, W)) and the 0/255 mask of
-    measured pixels more than margin_mm above it."""
+    """wall='local': the local wall, the relief above it (float32, (H, W), -inf where unmeasured)
+    and the 0/255 mask of measured pixels more than margin_mm above it."""
     cell = cell_px_for(d_w, intr.fx, params.local_cell_mm)
     lw = estimate_local_wall(relief, valid, cell, params.local_window_mm, cell * d_w / intr.fx)
     above = cv2.subtract(relief, lw.wall_mm)
+    np.copyto(above, -np.inf, where=~valid)       # unmeasured: below everything, so never in the mask
     mask = cv2.compare(above, float(params.margin_mm), cv2.CMP_GT)
-    mask &= valid.view(np.uint8) * np.uint8(255)
     return lw, above, mask
 
 
@@ -536,10 +536,9 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         z_near = d_w if near is None else near
         if wall == "mode" and d_w - z_near < params.min_height_mm:
             continue
-        if above is not None:
-            seen = region.mask & valid[y : y + h, x : x + w]
-            top = cv2.minMaxLoc(above[y : y + h, x : x + w], seen.view(np.uint8))[1] if seen.any() else 0.0
-            if top < params.min_height_mm:
+        if above is not None:     # -inf where unmeasured: a region the camera never saw is dropped
+            top = cv2.minMaxLoc(above[y : y + h, x : x + w], region.mask.view(np.uint8))[1]
+            if not top >= params.min_height_mm:
                 continue
         # one window per hold: the region and the gripper's reach around it
         rx = max(math.ceil(reach * intr.fx / max(z_near, 1.0) - w / 2) + 2, 2)
