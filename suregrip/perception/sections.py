@@ -103,15 +103,19 @@ def _band_hits(a: np.ndarray, b: np.ndarray, rects: np.ndarray, centres: np.ndar
     starts = np.zeros(len(sizes) + 1, np.int64)
     np.cumsum(sizes, out=starts[1:])
     within = np.empty(int(starts[-1]), bool)
-    cos_l, sin_l = cos.tolist(), sin.tolist()
-    for row, (x0, y0, x1, y1), size, start, cw in zip(range(len(sizes)), flat_rects.tolist(), sizes.tolist(),
-                                                       starts[:-1].tolist(), w.tolist(), strict=True):
+    # per rectangle: the line's direction and the centre folded into addWeighted's offset
+    n_holds = len(centres)
+    c_row = np.tile(cos.astype(np.float64), n_holds)
+    s_row = np.tile(sin.astype(np.float64), n_holds)
+    ca = np.repeat(centres[:, 0].astype(np.float64), n_planes)
+    cb = np.repeat(centres[:, 1].astype(np.float64), n_planes)
+    offset = -(c_row * cb - s_row * ca)
+    for (x0, y0, x1, y1), size, start, cw, c, ms, off in zip(
+            flat_rects.tolist(), sizes.tolist(), starts[:-1].tolist(), w.tolist(), c_row.tolist(),
+            (-s_row).tolist(), offset.tolist(), strict=True):
         if size == 0:
             continue
-        i, p = divmod(row, n_planes)
-        c, s = cos_l[p], sin_l[p]
-        ca, cb = float(centres[i, 0]), float(centres[i, 1])
-        across = cv2.addWeighted(b[y0:y1, x0:x1], c, a[y0:y1, x0:x1], -s, -(c * cb - s * ca))
+        across = cv2.addWeighted(b[y0:y1, x0:x1], c, a[y0:y1, x0:x1], ms, off)
         np.abs(across, out=across)
         np.less_equal(across, half_band_mm, out=within[start : start + size].reshape(-1, cw))
     hits = np.flatnonzero(within)
@@ -133,41 +137,67 @@ def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.
     """Bin the section points and derive the smoothed, gap-filled profiles (any number of planes).
 
     The planes are processed end to end, each followed by one spare bin that is always an empty
-    knot (NaN): a single np.interp then bridges the gaps of every plane without ever bridging one
-    plane into the next, with np.interp's arithmetic, as the per-plane calls it replaces.
+    knot (NaN): one linear interpolation then bridges the gaps of every plane without ever bridging
+    one plane into the next, with np.interp's arithmetic, as the per-plane calls it replaces.
     drop: points to leave out; they go to one more row after the planes, which is thrown away
     (cheaper than a compaction of every array).
     """
     n_bins = 2 * n_half + 1
     stride = n_bins + 1
     u_grid = _u_grid(n_half, bin_mm)
-    flat = np.rint(along / bin_mm).astype(np.int64)
+    q = np.divide(along, bin_mm)
+    flat = np.rint(q, out=q).astype(np.int64)
     flat += plane * stride + n_half
     if drop is not None:
-        flat[drop] = n_planes * stride
+        np.copyto(flat, n_planes * stride, where=drop)
         n_planes += 1
     size = n_planes * stride
     count = np.bincount(flat, minlength=size).reshape(n_planes, stride)
-    count_obs = np.bincount(flat, weights=observed, minlength=size).reshape(n_planes, stride)
-    sums = np.bincount(flat, weights=h, minlength=size).reshape(n_planes, stride)
+    # weights as float64 up front: bincount's own conversion (of bool, float32) is the slower one
+    count_obs = np.bincount(flat, weights=observed.astype(np.float64), minlength=size).reshape(n_planes, stride)
+    sums = np.bincount(flat, weights=h.astype(np.float64), minlength=size).reshape(n_planes, stride)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = sums / count                                   # NaN where empty (0 / 0), so in the spare bins
+    keep = (slice(0, n_planes - (drop is not None)), slice(0, n_bins))
+    mean_kept = mean[keep].copy()                             # the raw means; mean is gap-filled in place
+    filled = mean
     have = count > 0
     have[:, n_bins] = True
-    knots = np.flatnonzero(have)
     gaps = np.flatnonzero(~have)
-    filled = mean.copy()
     if gaps.size:
-        mean_flat = mean.reshape(-1)
-        filled.reshape(-1)[gaps] = np.interp(gaps, knots, mean_flat.take(knots), left=np.nan, right=np.nan)
+        filled.reshape(-1)[gaps] = _bridge(gaps, np.flatnonzero(have), filled.reshape(-1))
     lonely = np.count_nonzero(have, axis=1) < 3               # the spare bin and one more: no profile
     if lonely.any():
         filled[lonely] = np.nan
     smooth = _nan_box_mean(filled, int(round(smooth_mm / 2 / bin_mm)))
     covered = _dilate(count_obs > 0, int(np.ceil(cover_mm / bin_mm)))
-    keep = (slice(0, n_planes - (drop is not None)), slice(0, n_bins))
-    return SectionProfiles(u_grid, bin_mm, mean[keep].copy(), count[keep].copy(), count_obs[keep].copy(),
+    return SectionProfiles(u_grid, bin_mm, mean_kept, count[keep].copy(), count_obs[keep].copy(),
                            smooth[keep].copy(), covered[keep].copy())
+
+
+def _bridge(gaps: np.ndarray, knots: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """np.interp(gaps, knots, values[knots], left=nan) for complementary sorted gaps and knots that
+    end on a knot, with np.interp's arithmetic; no search: gap i has gaps[i] - i knots before it."""
+    right = gaps - np.arange(gaps.size)                     # index in knots of the knot right of each gap
+    x1 = knots.take(right)
+    right -= 1
+    x0 = knots.take(right)                                  # wraps at -1 before the first knot: set below
+    y0, y1 = values.take(x0), values.take(x1)
+    with np.errstate(invalid="ignore", over="ignore"):     # np.interp is silent about infinities too
+        out = y1 - y0
+        out /= x1 - x0
+        slope = out.copy() if np.isinf(values).any() else None
+        out *= gaps - x0
+        out += y0
+    if slope is not None:
+        # as np.interp, where that is NaN try from the right knot, then flat: that can only give a
+        # number next to an infinite knot
+        bad = np.flatnonzero(np.isnan(out))
+        with np.errstate(invalid="ignore", over="ignore"):
+            alt = slope[bad] * (gaps[bad] - x1[bad]) + y1[bad]
+        out[bad] = np.where(np.isnan(alt) & (y0[bad] == y1[bad]), y0[bad], alt)
+    out[: int(np.searchsorted(right, 0))] = np.nan         # no knot to the left
+    return out
 
 
 def _nan_box_mean(values: np.ndarray, half_width: int) -> np.ndarray:
@@ -177,11 +207,12 @@ def _nan_box_mean(values: np.ndarray, half_width: int) -> np.ndarray:
         return values
     ok = np.isfinite(values)
     k = (2 * half_width + 1, 1)
-    total = cv2.boxFilter(np.where(ok, values, 0.0), -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    zeroed = np.where(ok, values, 0.0)
+    total = cv2.boxFilter(zeroed, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
     count = cv2.boxFilter(ok.view(np.uint8), cv2.CV_64F, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
     with np.errstate(invalid="ignore", divide="ignore"):
         out = total / count
-    out += values * 0.0                                       # NaN where the input is NaN, else + 0
+    out += np.multiply(values, 0.0, out=zeroed)               # NaN where the input is NaN, else + 0
     return out
 
 
