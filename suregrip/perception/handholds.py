@@ -380,11 +380,6 @@ def check_depth_frame(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
     return d
 
 
-def _window(g: FrameGeometry, x0: int, y0: int, x1: int, y1: int) -> Crop:
-    """Hole-filled, deprojected wall-frame points of one image window."""
-    return WallRays.build(g.raw, g.intr, g.frame, g.wall_depth_mm, [(x0, y0, x1, y1)]).crop(x0, y0, x1, y1)
-
-
 @lru_cache(maxsize=16)
 def _square_axes(up_camera: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wall axes of a camera square to the wall (they depend on the pose only, not the wall depth)."""
@@ -427,12 +422,6 @@ def _below_mask(raw: np.ndarray, d_w: float, scale: float, margin_mm: float) -> 
     if upper < 1:
         return np.zeros(raw.shape, np.uint8)
     return cv2.inRange(raw, 1, min(upper, 65535))
-
-
-def _mode_mask(raw: np.ndarray, scale: float, margin_mm: float) -> tuple[float, np.ndarray]:
-    """Wall depth as the mode of raw counts (1 mm bins), and the 0/255 mask of pixels margin_mm in front."""
-    d_w = _mode_hist(raw, scale)[0]
-    return d_w, _below_mask(raw, d_w, scale, margin_mm)
 
 
 def _is_flat(hist: np.ndarray, mode_bin: int, bin_mm: float, params: DetectParams) -> bool:
