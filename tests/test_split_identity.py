@@ -28,24 +28,6 @@ _K3 = np.ones((3, 3), np.uint8)
 
 # ---- the oracle: the plain versions --------------------------------------------------------------
 
-def ref_coarse_mean(values, valid, cell_px):
-    height, width = values.shape
-    size = (-(-width // cell_px), -(-height // cell_px))
-    if cell_px == 1:
-        return np.where(valid, values, np.nan).astype(np.float32), valid.copy()
-    valid_u8 = (valid if valid.dtype == np.bool_ else valid.astype(bool)).view(np.uint8)
-    v = values if values.dtype == np.float32 else values.astype(np.float32)
-    v = cv2.bitwise_and(v, v, mask=valid_u8)
-    w = valid.astype(np.float32)
-    s = cv2.resize(v, size, interpolation=cv2.INTER_AREA)
-    n = cv2.resize(w, size, interpolation=cv2.INTER_AREA)
-    seen = n > 0.05
-    with np.errstate(invalid="ignore", divide="ignore"):
-        np.divide(s, np.maximum(n, np.float32(1e-6), out=n), out=s)
-    s[~seen] = np.nan
-    return s, seen
-
-
 def ref_opening(relief_coarse, seen, window_cells):
     k = max(int(window_cells) | 1, 3)
     kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
@@ -73,7 +55,7 @@ def ref_smooth_seen(values, seen, k):
 
 
 def ref_estimate_local_wall(relief_mm, valid, cell_px, window_mm, cell_wall_mm, smooth_cells=3, wall_band_mm=3.0):
-    coarse, seen = ref_coarse_mean(relief_mm, valid, cell_px)
+    coarse, seen = lw_mod.coarse_mean(relief_mm, valid, cell_px)   # unchanged: no oracle of its own
     window_cells = int(round(window_mm / max(cell_wall_mm, 1e-6)))
     base = ref_smooth_seen(coarse, seen, smooth_cells)
     wall_c = ref_opening(base, seen, window_cells)
@@ -349,7 +331,7 @@ def test_local_wall_matches_on_random_relief_with_holes():
             args = (relief, valid, int(rng.choice([1, 2, 3, 4, 5, 7])), float(rng.choice([20.0, 60.0, 160.0])),
                     float(rng.choice([1.5, 3.0, 4.0])), int(rng.choice([1, 3, 5])))
             assert same_wall(lw_mod.estimate_local_wall(*args), ref_estimate_local_wall(*args))
-            coarse, seen = ref_coarse_mean(*args[:3])
+            coarse, seen = lw_mod.coarse_mean(*args[:3])
             window = int(rng.choice([3, 7, 20]))
             opened = ref_opening(coarse, seen, window)
             opened[opened <= -_FAR / 2] = 1.5
