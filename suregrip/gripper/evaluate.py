@@ -83,18 +83,6 @@ def _section_args(geom: FrameGeometry, gripper: GripperModel, params: DetectPara
     }
 
 
-def _fit_holds(geom: FrameGeometry, cands: list, gripper: GripperModel, params: DetectParams,
-               thresholds: Thresholds) -> tuple[list[FingerFit], list[SectionProfiles], list[GraspMetrics], np.ndarray]:
-    """Sections, fit and metrics of a frame's holds, stacked, then cut per hold."""
-    stacked = stacked_window_profiles(geom.rays, [c.window for c in cands], [c.centroid_ab_mm for c in cands],
-                                      **_section_args(geom, gripper, params))
-    n = len(cands)
-    fit_all, top = fit_fingers_arrays(stacked, n, gripper, params.slope_window_mm, params.min_observed_share)
-    metrics = grasp_metrics_stacked(fit_all.contact, fit_all.slope_deg, fit_all.observed, n, gripper,
-                                    thresholds)
-    return split_fits(fit_all, top, gripper.finger_count), split_profiles(stacked, gripper.n_planes), metrics, top
-
-
 def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None = None,
            params: DetectParams | None = None, thresholds: Thresholds | None = None,
            pose: CameraPose | None = None) -> Detection:
@@ -111,11 +99,17 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
     cands = geom.candidates
     if not cands:
         return out
+    stacked = stacked_window_profiles(geom.rays, [c.window for c in cands], [c.centroid_ab_mm for c in cands],
+                                      **_section_args(geom, gripper, params))
     n = len(cands)
-    fits, profiles, metrics, top = _fit_holds(geom, cands, gripper, params, thresholds)
+    fit_all, top = fit_fingers_arrays(stacked, n, gripper, params.slope_window_mm, params.min_observed_share)
+    metrics = grasp_metrics_stacked(fit_all.contact, fit_all.slope_deg, fit_all.observed, n, gripper,
+                                    thresholds)
     keep = [i for i in range(n) if top[i] >= params.min_height_mm]     # NaN (nothing seen) is dropped too
     if not keep:
         return out
+    fits = split_fits(fit_all, top, gripper.finger_count)
+    profiles = split_profiles(stacked, gripper.n_planes)
     # the top's relief is above the wall behind the hold; its point in the frame's axes adds that wall
     wall_pts = np.array([[cands[i].centroid_ab_mm[0], cands[i].centroid_ab_mm[1], top[i] + cands[i].wall_h_mm]
                          for i in keep])
