@@ -55,11 +55,7 @@ def footprint_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray
         b_u, b_v = b[1:-1, 2:] - b[1:-1, :-2], b[2:, 1:-1] - b[:-2, 1:-1]
         a_in, b_in, weight = a[1:-1, 1:-1], b[1:-1, 1:-1], inside[1:-1, 1:-1]
     area = cv2.absdiff(cv2.multiply(a_u, b_v), cv2.multiply(a_v, b_u))
-    area *= weight
-    total = area.sum()
-    if total <= 0:
-        return mean_centroid_ab(a, b, inside)
-    return np.array([np.vdot(area, a_in) / total, np.vdot(area, b_in) / total])
+    return weighted_centroid_ab(area, a_in, b_in, weight)
 
 
 def pixel_areas(a_mm: np.ndarray, b_mm: np.ndarray) -> np.ndarray:
