@@ -1,9 +1,11 @@
 """The fast local wall and split give exactly the outputs of their plain versions.
 
 local_wall.py and split.py were sped up (boxed reconstruction rounds, one-lookup watershed gaps,
-histogram label boxes, fewer passes); the plain versions they replaced are kept here as the
-oracle. Every array is compared bit for bit (floats as their bit patterns), every region by
-contour, box, mask and area, on ClimbLab frames and on random inputs with holes, NaN and inf.
+histogram label boxes, fewer passes, the opening's square as sliding windows by doubling, the
+nearest-cell upsampling of the labels as a column resize and repeated rows); the plain versions
+they replaced are kept here as the oracle. Every array is compared bit for bit (floats as their
+bit patterns), every region by contour, box, mask and area, on ClimbLab frames and on random
+inputs with holes, NaN and inf.
 """
 
 from __future__ import annotations
@@ -341,3 +343,35 @@ def test_local_wall_matches_on_random_relief_with_holes():
             sample = coarse.ravel()[: int(rng.integers(1, coarse.size + 1))]
             if np.isfinite(sample).any():
                 assert lw_mod._nanmedian(sample) == float(np.nanmedian(sample))
+
+
+def test_opening_matches_with_exact_zeros_and_negative_zeros():
+    """Sliding windows pick the same values as cv2's square; zeros (-0.0 takes cv2's own order)."""
+    rng = np.random.default_rng(5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for i in range(400):
+            shape = (int(rng.integers(1, 70)), int(rng.integers(1, 90)))
+            f0 = (rng.standard_normal(shape) * rng.choice([0.5, 10])).astype(np.float32)
+            if i % 2:
+                f0 = np.round(f0).astype(np.float32)              # many exact zeros: flat walls
+            if rng.random() < 0.25:
+                f0[rng.random(shape) < 0.3] = -0.0
+            if rng.random() < 0.5:
+                f0[rng.random(shape) < rng.random()] = np.nan
+            if rng.random() < 0.1:
+                f0[rng.random(shape) < 0.05] = rng.choice([np.inf, -np.inf])
+            window = int(rng.integers(0, 100))
+            seen = np.ones(shape, bool)
+            assert same(lw_mod._opening_nan(f0, window), ref_opening(f0, seen, window))
+
+
+def test_nearest_upsampling_matches_cv2_resize():
+    """Column resize + repeated rows == cv2.resize(INTER_NEAREST), grids past 256 cells included."""
+    rng = np.random.default_rng(6)
+    for _ in range(200):
+        hc, wc = int(rng.integers(1, 320)), int(rng.integers(1, 340))
+        height, width = int(rng.integers(max(hc // 2, 1), 3 * hc + 2)), int(rng.integers(max(wc // 2, 1), 3 * wc + 2))
+        small = rng.integers(0, 256, (hc, wc)).astype(np.uint8)
+        assert same(split_mod._upsample_nearest(small, width, height),
+                    cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST))

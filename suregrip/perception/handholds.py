@@ -23,7 +23,7 @@ from suregrip.geometry import CameraPose, Intrinsics, deproject
 from suregrip.perception.fill import hole_fill_values
 from suregrip.perception.local_wall import LocalWall, cell_px_for, estimate_local_wall, flat_share
 from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab, pixel_areas, weighted_centroid_ab
-from suregrip.perception.mask import Region, clean_binary_mask, find_regions
+from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
 
@@ -123,6 +123,25 @@ def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.n
     return tuple(out)
 
 
+@lru_cache(maxsize=8)
+def _full_table(intr: Intrinsics, matrix: tuple[float, ...], axis: int) -> np.ndarray:
+    """T_axis as a whole (H, W) float32 image (read-only), the sum _ray_tables' parts stand for.
+
+    cv2.multiply by a full table runs several times faster than numpy's broadcast of a row or
+    column over a window; same products.
+    """
+    col, row = _ray_tables(intr, matrix)[axis]
+    shape = (intr.height, intr.width)
+    if col is None:
+        out = np.ascontiguousarray(np.broadcast_to(row[None, :], shape))
+    elif row is None:
+        out = np.ascontiguousarray(np.broadcast_to(col[:, None], shape))
+    else:
+        out = col[:, None] + row[None, :]
+    out.flags.writeable = False
+    return out
+
+
 @dataclass(frozen=True)
 class WallRays:
     """Hole-filled depth of a frame and the tables that turn it into wall-frame coordinates."""
@@ -139,11 +158,15 @@ class WallRays:
     intr: Intrinsics | None = field(default=None, repr=False)
     # x0, y0, x1, y1: the box around every window; z_mm is filled and a_mm, b_mm defined inside it
     span: tuple[int, int, int, int] | None = None
+    # (H, W) float32: what sample_flat gives at the measured pixels (anything elsewhere), when the
+    # caller already has it (the local wall's relief above the wall): one gather instead of four
+    measured_relief_mm: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, raw: np.ndarray, intr: Intrinsics, frame: WallFrame, wall_depth_mm: float,
               windows: list[tuple[int, int, int, int]] | None = None,
-              wall_h_mm: np.ndarray | None = None) -> WallRays:
+              wall_h_mm: np.ndarray | None = None, z_mm: np.ndarray | None = None,
+              measured_relief_mm: np.ndarray | None = None) -> WallRays:
         """Depth in mm over the whole frame, hole-filled inside the windows (x0, y0, x1, y1), or
         everywhere if None.
 
@@ -151,32 +174,41 @@ class WallRays:
         fill.py), so which windows were asked for never changes a value. Where there is nothing
         to fill from, a hole takes the wall: wall_depth_mm, or the local wall when wall_h_mm is
         given (only with a frame square to the camera, whose relief is wall_depth_mm - z).
+        z_mm: the frame already in float32 mm (raw * depth scale), if the caller has it; it is
+        hole-filled in place. measured_relief_mm: see the field.
         """
         scale = np.float32(intr.depth_scale_mm)
         height, width = raw.shape
-        z = raw.astype(np.float32)
-        if scale != 1:
-            z *= scale
+        z = z_mm
+        if z is None:
+            z = raw.astype(np.float32)
+            if scale != 1:
+                z *= scale
         missing = _missing(raw)
         complete = windows is None
         span = (0, 0, width, height)
         if not complete:
+            span = (min(w[0] for w in windows), min(w[1] for w in windows),
+                    max(w[2] for w in windows), max(w[3] for w in windows))
+        sx0, sy0, sx1, sy1 = span
+        if complete or 2 * (sx1 - sx0) * (sy1 - sy0) >= raw.size:
+            holes = np.flatnonzero(missing)      # the inside test below picks the windows' holes
+            n_missing = holes.size
+        else:     # the windows' holes: only their bounding box can hold any
+            r, c = np.divmod(np.flatnonzero(missing[sy0:sy1, sx0:sx1]), sx1 - sx0)
+            holes = (r + sy0) * width + (c + sx0)
+            n_missing = np.count_nonzero(missing)
+        if not complete:
             inside = np.zeros(raw.shape, bool)
             for x0, y0, x1, y1 in windows:
                 inside[y0:y1, x0:x1] = True
-            w = np.asarray(windows).reshape(-1, 4)
-            span = (int(w[:, 0].min()), int(w[:, 1].min()), int(w[:, 2].max()), int(w[:, 3].max()))
-            wanted = missing & inside
+            wanted = inside.reshape(-1).take(holes)
             # the windows' holes alone, unless they are most of the frame's (then all is cheaper)
-            complete = 2 * np.count_nonzero(wanted) >= np.count_nonzero(missing)
+            complete = 2 * np.count_nonzero(wanted) >= n_missing
             if not complete:
-                missing = wanted
-        if complete or span == (0, 0, width, height):
-            holes = np.flatnonzero(missing)
-        else:     # the windows' holes: only their bounding box can hold any
-            sx0, sy0, sx1, sy1 = span
-            r, c = np.divmod(np.flatnonzero(missing[sy0:sy1, sx0:sx1]), sx1 - sx0)
-            holes = (r + sy0) * width + (c + sx0)
+                holes = holes[wanted]
+            elif holes.size < n_missing:
+                holes = np.flatnonzero(missing)
         if holes.size:
             z_flat = z.reshape(-1)
             values = hole_fill_values(raw.reshape(-1), holes, raw.shape, float(scale), complete=complete)
@@ -190,7 +222,7 @@ class WallRays:
         tables = _ray_tables(intr, tuple(m.ravel().tolist()))
         col, row = tables[2]
         const = row[0] if col is None and row.min() == row.max() else None    # row is kept when col is None
-        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm, m, intr, span)
+        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm, m, intr, span, measured_relief_mm)
 
     @property
     def _span(self) -> tuple[int, int, int, int]:
@@ -221,8 +253,11 @@ class WallRays:
         differences of a, b; one-sided on the span's edges, which lie 2 px or more off any region
         unless they are the image's)."""
         x0, y0, x1, y1 = self._span
+        area = pixel_areas(self.a_mm[y0:y1, x0:x1], self.b_mm[y0:y1, x0:x1])
+        if area.shape == self.z_mm.shape:
+            return area
         out = np.empty(self.z_mm.shape, np.float32)
-        out[y0:y1, x0:x1] = pixel_areas(self.a_mm[y0:y1, x0:x1], self.b_mm[y0:y1, x0:x1])
+        out[y0:y1, x0:x1] = area
         return out
 
     def pixel_boxes(self, corners_ab_mm: np.ndarray, z_lo_mm: np.ndarray, z_hi_mm: np.ndarray) -> np.ndarray | None:
@@ -239,16 +274,21 @@ class WallRays:
         if m is None or self.intr is None or m[0, 2] != 0 or m[1, 2] != 0 or not (z_lo > 0).all():
             return None
         ray = (np.asarray(corners_ab_mm, dtype=np.float64) + self.offsets_mm[:2]) @ m[:2, :2]   # R2^T (w + k)
-        inv = np.stack([1.0 / z_lo, 1.0 / np.asarray(z_hi_mm, dtype=np.float64)], axis=-1)     # (n, 2)
-        ends = ray[:, :, None, :, :] * inv[:, None, :, None, None]                            # (n, m, 2, K, 2)
+        # scaling by 1/z > 0 keeps the order (and so does rounding): each bound is the extreme corner
+        # at one end of the depth range
+        r_lo, r_hi = ray.min(axis=-2), ray.max(axis=-2)                                      # (n, m, 2)
+        inv_near = (1.0 / z_lo)[:, None, None]
+        inv_far = (1.0 / np.asarray(z_hi_mm, dtype=np.float64))[:, None, None]
+        lo = np.minimum(r_lo * inv_near, r_lo * inv_far)
+        hi = np.maximum(r_hi * inv_near, r_hi * inv_far)
         i = self.intr
-        u = ends[..., 0] * i.fx + i.ppx
-        v = ends[..., 1] * i.fy + i.ppy
-        lo_u, hi_u = u.min(axis=(2, 3)), u.max(axis=(2, 3))
-        lo_v, hi_v = v.min(axis=(2, 3)), v.max(axis=(2, 3))
+        f, pp = np.array([i.fx, i.fy]), np.array([i.ppx, i.ppy])
+        lo *= f
+        lo += pp
+        hi *= f
+        hi += pp
         # one pixel of slack against rounding; exclusive upper bounds
-        return np.stack([np.floor(lo_u) - 1, np.floor(lo_v) - 1, np.ceil(hi_u) + 2, np.ceil(hi_v) + 2],
-                        axis=-1).astype(np.int64)
+        return np.concatenate([np.floor(lo) - 1, np.ceil(hi) + 2], axis=-1).astype(np.int64)
 
     @property
     def observed(self) -> np.ndarray:
@@ -267,14 +307,29 @@ class WallRays:
     def coordinate(self, axis: int, y0: int, y1: int, x0: int, x1: int, shift_mm: float = 0.0,
                    out: np.ndarray | None = None) -> np.ndarray:
         """Wall coordinate `axis` minus shift_mm over a window, float32 (h, w) (into out if given)."""
-        out = np.multiply(self.z_mm[y0:y1, x0:x1], self.table(axis, y0, y1, x0, x1), out=out)
+        if self.intr is None or self.matrix is None:
+            out = np.multiply(self.z_mm[y0:y1, x0:x1], self.table(axis, y0, y1, x0, x1), out=out)
+        else:
+            table = _full_table(self.intr, tuple(self.matrix.ravel().tolist()), axis)
+            out = cv2.multiply(self.z_mm[y0:y1, x0:x1], table[y0:y1, x0:x1], dst=out)
         k = self.offsets_mm[axis] + shift_mm
         if k != 0:
-            out -= np.float32(k)
+            cv2.subtract(out, float(np.float32(k)), dst=out)
         return out
 
     def sample_flat(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Relief (float32) and measured flag of the pixels with frame-flat indices `flat`."""
+        observed = _measured(self.raw.reshape(-1).take(flat))
+        if self.measured_relief_mm is None:
+            return self._relief_at(flat), observed
+        h = self.measured_relief_mm.reshape(-1).take(flat)
+        filled = np.flatnonzero(~observed)
+        if filled.size:
+            h[filled] = self._relief_at(flat.take(filled))
+        return h, observed
+
+    def _relief_at(self, flat: np.ndarray) -> np.ndarray:
+        """Relief (float32) of the hole-filled depth at frame-flat indices."""
         z = self.z_mm.reshape(-1).take(flat)
         if self.relief_table is not None:     # camera square to the wall plane: T_h is one number
             h = z * self.relief_table
@@ -285,7 +340,7 @@ class WallRays:
         h -= np.float32(self.offsets_mm[2])
         if self.wall_h_mm is not None:
             h -= self.wall_h_mm.reshape(-1).take(flat)
-        return h, _measured(self.raw.reshape(-1).take(flat))
+        return h
 
     def crop(self, x0: int, y0: int, x1: int, y1: int) -> Crop:
         """Wall-frame points of a window; the relief is above the local wall when there is one."""
@@ -399,9 +454,20 @@ def _near_depth_mm(box: np.ndarray, mask: np.ndarray, scale: float) -> float | N
     return float(box[seen].min()) * scale if seen.any() else None
 
 
+def _half_grid_hist(raw: np.ndarray) -> np.ndarray:
+    """np.bincount(raw[::2, ::2].ravel(), minlength=2) (int64), for uint16 frames of even size by
+    a nearest resize (which samples exactly that grid) and cv2.calcHist: no intp copy of the sample."""
+    height, width = raw.shape
+    if raw.dtype != np.uint16 or height % 2 or width % 2:
+        return np.bincount(raw[::2, ::2].ravel(), minlength=2)
+    sample = cv2.resize(raw, (width // 2, height // 2), interpolation=cv2.INTER_NEAREST)
+    n = max(int(cv2.minMaxLoc(sample)[1]) + 1, 2)
+    return cv2.calcHist([sample], [0], None, [n], [0, n]).reshape(-1).astype(np.int64)
+
+
 def _mode_hist(raw: np.ndarray, scale: float) -> tuple[float, np.ndarray, int, float]:
     """Wall depth as the mode of raw counts in 1 mm bins: (depth mm, histogram, mode bin, bin width mm)."""
-    hist = np.bincount(raw[::2, ::2].ravel(), minlength=2)
+    hist = _half_grid_hist(raw)
     hist[0] = 0
     if not hist.any() and cv2.countNonZero(raw) == 0:   # the sample saw no depth; did the frame?
         raise InputError(_NO_DEPTH)
@@ -467,6 +533,8 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     lw: LocalWall | None = None
     above: np.ndarray | None = None
     valid: np.ndarray | None = None
+    z_mm: np.ndarray | None = None      # the frame in float32 mm, when a path made it from raw
+    measured_relief: np.ndarray | None = None
     if wall != "plane" and raw.dtype == np.uint16:
         # fast path on raw counts: mode, then one threshold for the mask (or the local wall)
         d_w, hist, mode_bin, bin_mm = _mode_hist(raw, scale)
@@ -485,6 +553,8 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
             valid = raw > 0
             relief = np.subtract(np.float32(d_w), z)             # square to the camera: relief = d_w - z
             lw, above, raw_mask = _local_mask(relief, valid, d_w, intr, params)
+            z_mm = z
+            measured_relief = above      # = d_w - z - wall where measured, as WallRays.sample_flat computes it
     else:
         z, valid = depth_to_mm(raw, intr)
         if wall != "plane":
@@ -511,8 +581,10 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     if frame is None:
         frame = WallFrame.from_plane(plane, up_camera)
     g = FrameGeometry(raw, intr, plane, frame, float(d_w), wall=wall, local_wall=lw)
-    mask = clean_binary_mask(raw_mask, params.median_ksize, params.close_ksize)
-    regions = find_regions(mask, params.min_area_px) if lw is None else _local_regions(mask, lw, params)
+    if lw is None:
+        regions = clean_regions(raw_mask, params.median_ksize, params.close_ksize, params.min_area_px)
+    else:
+        regions = _local_regions(clean_binary_mask(raw_mask, params.median_ksize, params.close_ksize), lw, params)
     if not regions:
         return g
     reach = reach_mm + params.reach_margin_mm
@@ -537,7 +609,8 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     if not kept:
         return g
     wall_h = None if lw is None else lw.wall_mm
-    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept], wall_h)
+    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept], wall_h, z_mm,
+                                   measured_relief)
     a_all, b_all = rays.a_mm, rays.b_mm
     # many holds: the pixel areas once over the frame beat a box of gradients per hold
     boxes_px = sum((r.box[2] + 4) * (r.box[3] + 4) for r, _ in kept)

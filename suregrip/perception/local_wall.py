@@ -13,6 +13,7 @@ full resolution. Pure: arrays in, arrays out.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -82,7 +83,6 @@ def _opening(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int) -> 
 def _opening_nan(f0: np.ndarray, window_cells: int) -> np.ndarray:
     """_opening of a float32 relief that is already NaN where unseen (f0 is not modified)."""
     k = max(int(window_cells) | 1, 3)
-    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     # past the image edge the wall is continued by point reflection (2 f(edge) - f(mirror)), which
     # continues a tilt; a flat element clipped by the edge would cut a tilted wall short there
     r = k // 2
@@ -92,10 +92,42 @@ def _opening_nan(f0: np.ndarray, window_cells: int) -> np.ndarray:
     f -= mirror
     f[r:-r, r:-r] = f0
     f[~np.isfinite(f)] = _FAR
-    low = cv2.erode(f, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(_FAR))
+    if np.any(f.view(np.int32) == np.int32(-(2**31))):
+        # a -0.0: the sign of a zero wall could then depend on the order the zeros are met in;
+        # keep cv2's order (erode and dilate with the square)
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+        low = cv2.erode(f, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(_FAR))
+        low[low >= _FAR / 2] = -_FAR
+        wall = cv2.dilate(low, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(-_FAR))[r:-r, r:-r]
+        return np.ascontiguousarray(wall)
+    # the same erosion (_FAR beyond the border) and the part of the dilation that is kept (it never
+    # reaches past the eroded image) as sliding windows, the erosion's over a further r of _FAR
+    low = cv2.copyMakeBorder(f, r, r, r, r, cv2.BORDER_CONSTANT, value=float(_FAR))
+    low = _sliding(_sliding(low, k, 1, cv2.min), k, 0, cv2.min)
     low[low >= _FAR / 2] = -_FAR
-    wall = cv2.dilate(low, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(-_FAR))[r:-r, r:-r]
-    return np.ascontiguousarray(wall)
+    return _sliding(_sliding(low, k, 1, cv2.max), k, 0, cv2.max)
+
+
+def _sliding(a: np.ndarray, k: int, axis: int, op: Callable[..., np.ndarray]) -> np.ndarray:
+    """op (cv2.min or cv2.max) over each run of k along axis, the runs that fit (a fresh array).
+
+    By doubling: runs of 2, 4, ... p <= k from two shifted runs of half the length, then k from
+    two overlapping runs of p. A minimum or maximum picks one of the values, whatever the
+    grouping, so this is the erosion / dilation by a flat segment of k in log2(k) cv2 calls rather
+    than cv2's k comparisons a pixel (only the sign of a zero can depend on the order).
+    """
+    def part(x: np.ndarray, start: int, length: int) -> np.ndarray:
+        return x[start : start + length] if axis == 0 else x[:, start : start + length]
+
+    p = 1
+    while 2 * p <= k:
+        n = a.shape[axis] - p
+        a = op(part(a, 0, n), part(a, p, n))
+        p *= 2
+    if p < k:
+        n = a.shape[axis] - (k - p)
+        a = op(part(a, 0, n), part(a, k - p, n))
+    return a
 
 
 def _smooth_seen(values: np.ndarray, seen: np.ndarray, k: int) -> np.ndarray:
@@ -156,10 +188,11 @@ def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, 
     on_wall = on.astype(np.float32)
     resid *= on_wall
     k = (max(window_cells // 2, 3) | 1,) * 2
-    num = cv2.boxFilter(resid, -1, k, borderType=cv2.BORDER_REFLECT)
+    lift = cv2.boxFilter(resid, -1, k, borderType=cv2.BORDER_REFLECT)
     den = cv2.boxFilter(on_wall, -1, k, borderType=cv2.BORDER_REFLECT)
-    lift = np.divide(num, np.maximum(den, np.float32(1e-3)))
-    lift[den <= np.float32(1e-3)] = 0
+    none = den <= np.float32(1e-3)
+    np.divide(lift, np.maximum(den, np.float32(1e-3), out=den), out=lift)
+    lift[none] = 0
     wall_c += lift
     if smooth_cells > 1:
         wall_c = cv2.blur(wall_c, (smooth_cells, smooth_cells), borderType=cv2.BORDER_REPLICATE)

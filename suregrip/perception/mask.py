@@ -47,9 +47,12 @@ def clean_binary_mask(mask_u8: np.ndarray, median_ksize: int = 5, close_ksize: i
     return mask_u8
 
 
-def find_regions(mask_u8: np.ndarray, min_area_px: int) -> list[Region]:
-    """Outer contours of the mask with at least min_area_px pixels inside, largest first."""
-    contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+def find_regions(mask_u8: np.ndarray, min_area_px: int, offset: tuple[int, int] = (0, 0)) -> list[Region]:
+    """Outer contours of the mask with at least min_area_px pixels inside, largest first.
+
+    offset: where the mask's first pixel lies in the image the regions are to describe.
+    """
+    contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, offset=offset)
     regions = []
     for c in contours:
         x, y, w, h = cv2.boundingRect(c)
@@ -62,3 +65,25 @@ def find_regions(mask_u8: np.ndarray, min_area_px: int) -> list[Region]:
             regions.append(Region(c, (x, y, w, h), local.view(bool), area))
     regions.sort(key=lambda r: -r.area_px)
     return regions
+
+
+def clean_regions(mask_u8: np.ndarray, median_ksize: int, close_ksize: int, min_area_px: int) -> list[Region]:
+    """find_regions(clean_binary_mask(mask_u8, ...)), on the part of the frame the mask's pixels can reach.
+
+    A few holds on a board set a fifth of the frame; off the box around them the clean-up has only
+    zeros to work on. The box is grown so that neither filter can tell it from the frame: the
+    median's replicated border then repeats zeros, the closing's dilation cannot reach the box's
+    edge, and where its erosion would read past the edge the dilation left zeros to read inside.
+    Same regions as on the whole frame.
+    """
+    x, y, w, h = cv2.boundingRect(mask_u8)
+    if w == 0:
+        return []
+    height, width = mask_u8.shape
+    pad = max(median_ksize, 1) // 2 + 2 * (max(close_ksize, 1) // 2) + 2
+    x0, y0 = max(x - pad, 0), max(y - pad, 0)
+    x1, y1 = min(x + w + pad, width), min(y + h + pad, height)
+    if (x0, y0, x1, y1) != (0, 0, width, height):
+        # a copy, so no filter can look past the box into the frame around it
+        mask_u8 = mask_u8[y0:y1, x0:x1].copy()
+    return find_regions(clean_binary_mask(mask_u8, median_ksize, close_ksize), min_area_px, offset=(x0, y0))

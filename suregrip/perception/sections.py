@@ -60,6 +60,19 @@ def _unit_cached(plane_angles: tuple[float, ...]) -> tuple[np.ndarray, np.ndarra
     return cos, sin
 
 
+@lru_cache(maxsize=16)
+def _corner_offsets(cos: tuple[float, ...], sin: tuple[float, ...], half_band_mm: float,
+                    reach_mm: float) -> np.ndarray:
+    """(P, 4, 2) float64 corners of each plane's band rectangle about its centre (fixed per gripper)."""
+    c, s = np.asarray(cos, np.float64), np.asarray(sin, np.float64)
+    d = np.stack([c, s], axis=-1)                 # along each line (P, 2)
+    e = np.stack([-s, c], axis=-1)                # across it
+    signs = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], np.float64)
+    out = (signs[:, :1, None] * reach_mm * d[None] + signs[:, 1:, None] * half_band_mm * e[None]).transpose(1, 0, 2)
+    out.flags.writeable = False
+    return np.ascontiguousarray(out)
+
+
 def _band_rects(rays: WallRays, windows: np.ndarray, centres: np.ndarray, cos: np.ndarray, sin: np.ndarray,
                 half_band_mm: float, reach_mm: float) -> np.ndarray:
     """(n, P, 4) pixel rectangles x0, y0, x1, y1 (exclusive, inside each window) that hold every
@@ -68,20 +81,15 @@ def _band_rects(rays: WallRays, windows: np.ndarray, centres: np.ndarray, cos: n
     Such a point lies in the rectangle |along| <= reach, |across| <= half band about the line;
     rays.pixel_boxes bounds its image over the depths of the window. Off a square wall: the windows.
     """
-    n_planes = len(cos)
-    rects = np.repeat(windows[:, None, :], n_planes, axis=1)
     z_range = np.array([cv2.minMaxLoc(rays.z_mm[y0:y1, x0:x1])[:2] for x0, y0, x1, y1 in windows.tolist()])
-    d = np.stack([cos, sin], axis=-1).astype(np.float64)               # along each line (P, 2)
-    e = np.stack([-sin, cos], axis=-1).astype(np.float64)              # across it
-    signs = np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]], np.float64)
-    offsets = (signs[:, :1, None] * reach_mm * d[None] + signs[:, 1:, None] * half_band_mm * e[None])   # (4, P, 2)
-    corners = centres.astype(np.float64)[:, None, None, :] + offsets.transpose(1, 0, 2)[None]          # (n, P, 4, 2)
+    offsets = _corner_offsets(tuple(cos.tolist()), tuple(sin.tolist()), float(half_band_mm), float(reach_mm))
+    corners = centres.astype(np.float64)[:, None, None, :] + offsets                   # (n, P, 4, 2)
     boxes = rays.pixel_boxes(corners, z_range[:, 0], z_range[:, 1])
     if boxes is None:
-        return rects
-    rects[..., :2] = np.maximum(rects[..., :2], boxes[..., :2])
-    rects[..., 2:] = np.minimum(rects[..., 2:], boxes[..., 2:])
-    return rects
+        return np.repeat(windows[:, None, :], len(cos), axis=1)
+    win = windows[:, None, :]
+    return np.concatenate([np.maximum(win[..., :2], boxes[..., :2]), np.minimum(win[..., 2:], boxes[..., 2:])],
+                          axis=-1)
 
 
 def _band_hits(a: np.ndarray, b: np.ndarray, rects: np.ndarray, centres: np.ndarray, cos: np.ndarray,
@@ -157,7 +165,7 @@ def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.
     count_obs = np.bincount(flat, weights=observed.astype(np.float64), minlength=size).reshape(n_planes, stride)
     sums = np.bincount(flat, weights=h.astype(np.float64), minlength=size).reshape(n_planes, stride)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean = sums / count                                   # NaN where empty (0 / 0), so in the spare bins
+        mean = np.divide(sums, count, out=sums)               # NaN where empty (0 / 0), so in the spare bins
     keep = (slice(0, n_planes - (drop is not None)), slice(0, n_bins))
     mean_kept = mean[keep].copy()                             # the raw means; mean is gap-filled in place
     filled = mean
@@ -209,9 +217,10 @@ def _nan_box_mean(values: np.ndarray, half_width: int) -> np.ndarray:
     k = (2 * half_width + 1, 1)
     zeroed = np.where(ok, values, 0.0)
     total = cv2.boxFilter(zeroed, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    count = cv2.boxFilter(ok.view(np.uint8), cv2.CV_64F, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    # the counts are small integers: 16 bits hold them, and the division converts them exactly
+    count = cv2.boxFilter(ok.view(np.uint8), cv2.CV_16U, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = total / count
+        out = np.divide(total, count, out=total)
     out += np.multiply(values, 0.0, out=zeroed)               # NaN where the input is NaN, else + 0
     return out
 

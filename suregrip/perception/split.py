@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from operator import attrgetter
 
 import cv2
 import numpy as np
@@ -35,7 +36,7 @@ def reconstruct_by_dilation(marker: np.ndarray, mask: np.ndarray, max_iter: int 
     of steps runs only on the box of the last step's changes grown by the round's steps: the same
     iterates as on the whole image (within a few rounds only the flanks of the largest domes move).
     """
-    rec = np.minimum(marker, mask).astype(np.float32)
+    rec = np.minimum(marker, mask).astype(np.float32, copy=False)   # a fresh array either way
     mask = mask.astype(np.float32, copy=False)
     grown = np.empty_like(rec)
     before = np.empty_like(rec)
@@ -120,10 +121,13 @@ def watershed_labels(relief_mm: np.ndarray, inside: np.ndarray, markers: np.ndar
     np.fmax(h, 0, out=h)
     np.fmin(h, 255, out=h)
     grey = np.subtract(255, h, out=h).astype(np.uint8)
-    img = cv2.merge([grey, grey, grey])
+    img = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)  # the grey in all three channels, as cv2.merge would
     inside = inside.astype(bool, copy=False)
-    seeds = markers.astype(np.int32) + 1          # holds 2..n+1
-    seeds -= inside & (markers == 0)              # unmarked: 0 inside (to flood), 1 outside (the wall)
+    # holds 2..n+1; unmarked: 0 inside (to flood), 1 outside (the wall): markers + 1 - unmarked inside
+    keep = markers == 0
+    keep &= inside
+    np.logical_not(keep, out=keep)
+    seeds = np.add(markers, keep, dtype=np.int32)
     cv2.watershed(img, seeds)
     seeds -= 1                                    # holds 1..n, wall 0, lines -2
     basin = seeds > 0
@@ -137,7 +141,9 @@ def watershed_labels(relief_mm: np.ndarray, inside: np.ndarray, markers: np.ndar
                                                  labelType=cv2.DIST_LABEL_PIXEL)
     # DIST_LABEL_PIXEL numbers the zero pixels in row-major scan order, from 1, and a labelled
     # cell is its own nearest: one lookup labels the basins and fills the gaps
-    table = np.concatenate(([0], seeds[basin])).astype(np.int32, copy=False)
+    table = np.empty(n_basin + 1, np.int32)
+    table[0] = 0
+    np.compress(basin.ravel(), seeds.ravel(), out=table[1:])
     lab = table.take(nearest)
     lab *= inside
     return lab
@@ -152,18 +158,21 @@ def _index_images(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
-def _presence(lab_u8: np.ndarray, index: np.ndarray, axis: int, m: int) -> np.ndarray:
-    """(len along axis, m) bool: which labels occur in each row (axis 0) or column (axis 1).
+def _presence(lab_u8: np.ndarray, m: int) -> np.ndarray:
+    """(m, width) bool: in which columns each label occurs.
 
-    A 2-D histogram of (row or column index, label): one pass of cv2.calcHist per band of 256.
+    A 2-D histogram of (label, column index): one pass of cv2.calcHist per band of 256 columns,
+    label-major so each label's columns are one contiguous row for the argmax. Along a row the
+    column bins change from pixel to pixel; counting rows this way (of the transposed image) avoids
+    adding to one bin many times in a row, which is twice as slow.
     """
-    size = lab_u8.shape[axis]
-    out = np.empty((size, m), bool)
-    for a in range(0, size, 256):
-        b = min(a + 256, size)
-        band = (slice(a, b), slice(None)) if axis == 0 else (slice(None), slice(a, b))
-        hist = cv2.calcHist([index[band], lab_u8[band]], [0, 1], None, [b - a, m], [0, b - a, 0, m])
-        np.greater(hist, 0, out=out[a:b])
+    width = lab_u8.shape[1]
+    cols = _index_images(*lab_u8.shape)[1]
+    out = np.empty((m, width), bool)
+    for a in range(0, width, 256):
+        b = min(a + 256, width)
+        hist = cv2.calcHist([lab_u8[:, a:b], cols[:, a:b]], [0, 1], None, [m, b - a], [0, m, 0, b - a])
+        np.greater(hist, 0, out=out[:, a:b])
     return out
 
 
@@ -175,24 +184,66 @@ def _label_boxes(labels: np.ndarray, n: int) -> np.ndarray:
     if n <= 255:
         # which labels occur in each row and in each column: two 2-D histograms of 8-bit images
         lab = labels.astype(np.uint8, copy=False)
-        row_index, col_index = _index_images(height, width)
-        rows = _presence(lab, row_index, 0, m)
-        cols = _presence(lab, col_index, 1, m)
+        rows = _presence(cv2.transpose(lab), m)
+        cols = _presence(lab, m)
     else:
         lab = labels.astype(np.intp, copy=False)
-        rows = np.bincount((np.arange(height, dtype=np.intp)[:, None] * m + lab).ravel(),
-                           minlength=height * m).reshape(height, m) > 0
-        cols = np.bincount((lab + np.arange(width, dtype=np.intp)[None, :] * m).ravel(),
-                           minlength=width * m).reshape(width, m) > 0
-    ids = np.flatnonzero(rows[:, 1:].any(axis=0)) + 1
+        rows = np.bincount((lab * height + np.arange(height, dtype=np.intp)[:, None]).ravel(),
+                           minlength=m * height).reshape(m, height) > 0
+        cols = np.bincount((lab * width + np.arange(width, dtype=np.intp)[None, :]).ravel(),
+                           minlength=m * width).reshape(m, width) > 0
+    ids = np.flatnonzero(rows[1:].any(axis=1)) + 1
     if ids.size == 0:
         return boxes
-    r, c = rows[:, ids], cols[:, ids]
-    boxes[ids, 0] = c.argmax(axis=0)
-    boxes[ids, 1] = r.argmax(axis=0)
-    boxes[ids, 2] = width - c[::-1].argmax(axis=0)
-    boxes[ids, 3] = height - r[::-1].argmax(axis=0)
+    r, c = rows[ids], cols[ids]
+    boxes[ids, 0] = c.argmax(axis=1)
+    boxes[ids, 1] = r.argmax(axis=1)
+    boxes[ids, 2] = width - c[:, ::-1].argmax(axis=1)
+    boxes[ids, 3] = height - r[:, ::-1].argmax(axis=1)
     return boxes
+
+
+def _nearest_source(index: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Which cell each pixel of cv2.resize(uint8, size, INTER_NEAREST) copies, for a grid of cell indices.
+
+    The index goes through the resize as two uint8 images (low and high byte), so it takes the
+    same path as the labels do.
+    """
+    lo = cv2.resize((index & 255).astype(np.uint8), size, interpolation=cv2.INTER_NEAREST)
+    hi = cv2.resize((index >> 8).astype(np.uint8), size, interpolation=cv2.INTER_NEAREST)
+    return (hi.astype(np.intp) << 8) | lo
+
+
+@lru_cache(maxsize=8)
+def _nearest_rows(coarse: tuple[int, int], full: tuple[int, int]) -> np.ndarray | None:
+    """Per coarse row, how many image rows cv2.resize (nearest, uint8) gives it; None if not separable.
+
+    Read off cv2 itself, once per grid (the mapping does not depend on the values). When every
+    pixel copies (row of its y, column of its x), rows in order, and a resize of the columns alone
+    keeps the coarse rows and picks the same columns, that resize followed by np.repeat of its
+    rows gives the same image for a third of the pixel work.
+    """
+    (hc, wc), (height, width) = coarse, full
+    rows = np.broadcast_to(np.arange(hc)[:, None], coarse)
+    cols = np.broadcast_to(np.arange(wc)[None, :], coarse)
+    src_y, src_x = _nearest_source(rows, (width, height)), _nearest_source(cols, (width, height))
+    kept_y, kept_x = _nearest_source(rows, (width, hc)), _nearest_source(cols, (width, hc))
+    y = src_y[:, 0]
+    if (np.any(src_y != y[:, None]) or np.any(np.diff(y) < 0) or np.any(kept_y != rows[:, :1])
+            or np.any(src_x != kept_x[0]) or np.any(kept_x != kept_x[0])):
+        return None
+    out = np.bincount(y, minlength=hc)
+    out.flags.writeable = False
+    return out
+
+
+def _upsample_nearest(small: np.ndarray, width: int, height: int) -> np.ndarray:
+    """cv2.resize(small, (width, height), INTER_NEAREST) of a uint8 grid, the same pixels."""
+    repeats = _nearest_rows(small.shape, (height, width))
+    if repeats is None:
+        return cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST)
+    cols = cv2.resize(small, (width, small.shape[0]), interpolation=cv2.INTER_NEAREST)
+    return np.repeat(cols, repeats, axis=0)
 
 
 def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int,
@@ -211,11 +262,11 @@ def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int,
     # each basin's part is a single compare in its box
     small = labels_coarse.astype(np.uint8) if n <= 255 else labels_coarse.astype(np.int32, copy=False)
     boxes = _label_boxes(small, n)
-    full = cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST)
     if small.dtype == np.uint8:
+        full = _upsample_nearest(small, width, height)
         on = cv2.bitwise_and(full, full, mask=mask_u8)
     else:
-        on = full
+        on = cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST)
         on[mask_u8 == 0] = 0
     # each basin's cells in pixels, one pixel of slack for cv2's rounding (all boxes at once); a
     # box smaller than min_area_px cannot hold a region's bounding rectangle of that size
@@ -245,5 +296,5 @@ def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int,
         if area < min_area_px:
             continue
         out.append(Region(c, (bx, by, bw, bh), local.view(bool), area))
-    out.sort(key=lambda r: -r.area_px)
+    out.sort(key=attrgetter("area_px"), reverse=True)    # stable, as sorting by -area
     return out

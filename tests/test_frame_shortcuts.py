@@ -1,0 +1,144 @@
+"""The frame-level shortcuts of the perception pipeline give exactly what the plain computations give.
+
+Each shortcut was taken for speed (handholds.py, localize.py, mask.py): the mode histogram by a
+nearest resize and cv2.calcHist, gradients by shifted views instead of cv2.Sobel, the mask's
+clean-up on the box its pixels can reach, wall coordinates by cv2.multiply with a whole-frame
+table, the local wall's relief reused for the sections. The plain versions are written out here
+and compared bit for bit, on random inputs and on rendered frames.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from suregrip.perception import handholds as hh
+from suregrip.perception.localize import _doubled_gradients, footprint_centroid_ab, pixel_areas
+from suregrip.perception.mask import clean_binary_mask, clean_regions, find_regions
+from suregrip.sim.noise import D435iNoise
+from tests.conftest import climblab, fig7
+
+
+def _same_regions(got, want) -> None:
+    assert len(got) == len(want)
+    for g, w in zip(got, want, strict=True):
+        assert g.box == w.box and g.area_px == w.area_px
+        assert np.array_equal(g.contour, w.contour)
+        assert np.array_equal(g.mask, w.mask)
+
+
+@settings(max_examples=60, deadline=None)
+@given(h=st.integers(1, 40), w=st.integers(1, 40), top=st.sampled_from([1, 300, 4000, 65535]),
+       seed=st.integers(0, 2**31 - 1))
+def test_half_grid_hist_is_the_strided_bincount(h: int, w: int, top: int, seed: int) -> None:
+    raw = np.random.default_rng(seed).integers(0, top + 1, (h, w)).astype(np.uint16)
+    got = hh._half_grid_hist(raw)
+    assert got.dtype == np.int64
+    assert np.array_equal(got, np.bincount(raw[::2, ::2].ravel(), minlength=2))
+
+
+@settings(max_examples=60, deadline=None)
+@given(h=st.integers(2, 30), w=st.integers(2, 30), dtype=st.sampled_from([np.float32, np.float64]),
+       seed=st.integers(0, 2**31 - 1))
+def test_doubled_gradients_are_twice_numpys(h: int, w: int, dtype, seed: int) -> None:
+    f = (np.random.default_rng(seed).random((h, w)) * 1000 - 500).astype(dtype)
+    d_u, d_v = _doubled_gradients(f)
+    g_v, g_u = np.gradient(f)
+    assert np.array_equal(d_u, 2 * g_u) and np.array_equal(d_v, 2 * g_v)
+    # a view into a larger image, as the pipeline passes its span
+    big = np.zeros((h + 4, w + 6), dtype)
+    big[2:-2, 3:-3] = f
+    v_u, v_v = _doubled_gradients(big[2:-2, 3:-3])
+    assert np.array_equal(v_u, d_u) and np.array_equal(v_v, d_v)
+
+
+@pytest.mark.parametrize("scene", ["fig7", "testfield"])
+def test_pixel_areas_and_box_centroids_match_np_gradient(scene: str) -> None:
+    rs = fig7() if scene == "fig7" else climblab("testfield")
+    geom = hh.analyse_frame(rs.frame(D435iNoise(), 3), rs.intr, hh.DetectParams(), 77.0, rs.pose)
+    a, b = geom.rays.a_mm, geom.rays.b_mm
+    x0, y0, x1, y1 = geom.rays.span
+    a, b = a[y0:y1, x0:x1], b[y0:y1, x0:x1]
+    a_v, a_u = np.gradient(a)
+    b_v, b_u = np.gradient(b)
+    assert np.array_equal(pixel_areas(a, b), np.abs(a_u * b_v - a_v * b_u))
+    # a region touching its window's edge (one-sided differences) and one inside it agree with the
+    # plain weighted mean of np.gradient's areas
+    for r0, c0 in ((0, 0), (5, 7)):
+        inside = np.zeros((40, 50), bool)
+        inside[r0:r0 + 20, c0:c0 + 25] = True
+        box_a, box_b = a[:40, :50], b[:40, :50]
+        sv, su = np.gradient(box_a)
+        tv, tu = np.gradient(box_b)
+        w = np.abs(su * tv - sv * tu).astype(np.float64) * inside
+        want = np.array([(w * box_a).sum() / w.sum(), (w * box_b).sum() / w.sum()])
+        assert np.allclose(footprint_centroid_ab(box_a, box_b, inside), want, rtol=0, atol=1e-4)
+
+
+def _blobs(seed: int, h: int, w: int) -> np.ndarray:
+    """A 0/255 mask with a few rectangles and speckle, anywhere (borders included)."""
+    rng = np.random.default_rng(seed)
+    m = np.zeros((h, w), np.uint8)
+    for _ in range(int(rng.integers(0, 5))):
+        y, x = rng.integers(0, h, 2), rng.integers(0, w, 2)
+        m[y.min():y.max() + 1, x.min():x.max() + 1] = 255
+    m[rng.random((h, w)) < rng.choice([0.0, 0.002, 0.05])] = 255
+    return m
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), h=st.integers(8, 120), w=st.integers(8, 120),
+       median=st.sampled_from([1, 3, 5, 7]), close=st.sampled_from([1, 3, 9, 11]),
+       min_area=st.sampled_from([1, 20, 200]))
+def test_clean_regions_on_the_box_is_the_whole_frame(seed, h, w, median, close, min_area) -> None:
+    m = _blobs(seed, h, w)
+    want = find_regions(clean_binary_mask(m.copy(), median, close), min_area)
+    _same_regions(clean_regions(m, median, close, min_area), want)
+
+
+def test_clean_regions_on_fig7_frames() -> None:
+    rs = fig7()
+    p = hh.DetectParams()
+    for seed in range(3):
+        raw = rs.frame(D435iNoise(), seed)
+        d_w = hh._mode_hist(raw, rs.intr.depth_scale_mm)[0]
+        m = hh._below_mask(raw, d_w, rs.intr.depth_scale_mm, p.margin_mm)
+        assert cv2.boundingRect(m)[2] < raw.shape[1] // 2      # the box is a real saving here
+        want = find_regions(clean_binary_mask(m.copy(), p.median_ksize, p.close_ksize), p.min_area_px)
+        _same_regions(clean_regions(m, p.median_ksize, p.close_ksize, p.min_area_px), want)
+
+
+def _plain_coordinate(rays: hh.WallRays, axis: int) -> np.ndarray:
+    """z * (column table + row table) - k over the whole frame, in numpy float32."""
+    col, row = rays.tables[axis]
+    table = (0 if col is None else col[:, None]) + (0 if row is None else row[None, :])
+    out = rays.z_mm * np.asarray(table, np.float32)
+    k = rays.offsets_mm[axis]
+    if k != 0:
+        out -= np.float32(k)
+    return out
+
+
+@pytest.mark.parametrize("wall", ["mode", "plane", "local"])
+def test_wall_coordinates_and_sampled_relief_are_the_plain_formula(wall: str) -> None:
+    rs = climblab("testfield")
+    raw = rs.frame(D435iNoise(), 1)
+    geom = hh.analyse_frame(raw, rs.intr, hh.DetectParams(wall=wall), 77.0, rs.pose)
+    rays = geom.rays
+    height, width = raw.shape
+    for axis in range(3):
+        got = rays.coordinate(axis, 0, height, 0, width)
+        assert np.array_equal(got, _plain_coordinate(rays, axis))
+        assert np.array_equal(rays.coordinate(axis, 10, 50, 20, 90), got[10:50, 20:90])
+    flat = np.arange(0, raw.size, 7)
+    h, observed = rays.sample_flat(flat)
+    want = _plain_coordinate(rays, 2).reshape(-1)[flat]
+    if rays.wall_h_mm is not None:
+        want = want - rays.wall_h_mm.reshape(-1)[flat]
+    assert np.array_equal(h, want)
+    assert np.array_equal(observed, raw.reshape(-1)[flat] > 0)
+    if wall == "local":
+        assert rays.measured_relief_mm is not None and not observed.all()   # both branches ran
