@@ -103,7 +103,6 @@ def _band_hits(a: np.ndarray, b: np.ndarray, rects: np.ndarray, centres: np.ndar
     buffer so a single flatnonzero lists them.
     """
     width = a.shape[1]
-    n_planes = rects.shape[1]
     flat_rects = rects.reshape(-1, 4)
     w = np.maximum(flat_rects[:, 2] - flat_rects[:, 0], 0)
     h = np.maximum(flat_rects[:, 3] - flat_rects[:, 1], 0)
@@ -111,16 +110,12 @@ def _band_hits(a: np.ndarray, b: np.ndarray, rects: np.ndarray, centres: np.ndar
     starts = np.zeros(len(sizes) + 1, np.int64)
     np.cumsum(sizes, out=starts[1:])
     within = np.empty(int(starts[-1]), bool)
-    # per rectangle: the line's direction and the centre folded into addWeighted's offset
-    n_holds = len(centres)
-    c_row = np.tile(cos.astype(np.float64), n_holds)
-    s_row = np.tile(sin.astype(np.float64), n_holds)
-    ca = np.repeat(centres[:, 0].astype(np.float64), n_planes)
-    cb = np.repeat(centres[:, 1].astype(np.float64), n_planes)
-    offset = -(c_row * cb - s_row * ca)
-    for (x0, y0, x1, y1), size, start, cw, c, ms, off in zip(
-            flat_rects.tolist(), sizes.tolist(), starts[:-1].tolist(), w.tolist(), c_row.tolist(),
-            (-s_row).tolist(), offset.tolist(), strict=True):
+    # per rectangle: the line's direction and the centre folded into addWeighted's offset (in
+    # Python floats, which are the float64 arithmetic numpy would do, without a call per array)
+    lines = [(c, s) for c, s in zip(cos.tolist(), sin.tolist(), strict=True)]
+    weights = [(c, -s, -(c * cb - s * ca)) for ca, cb in centres.tolist() for c, s in lines]
+    for (x0, y0, x1, y1), size, start, cw, (c, ms, off) in zip(
+            flat_rects.tolist(), sizes.tolist(), starts[:-1].tolist(), w.tolist(), weights, strict=True):
         if size == 0:
             continue
         across = cv2.addWeighted(b[y0:y1, x0:x1], c, a[y0:y1, x0:x1], ms, off)
@@ -139,10 +134,18 @@ def _band_hits(a: np.ndarray, b: np.ndarray, rects: np.ndarray, centres: np.ndar
     return flat, counts
 
 
-def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.ndarray, n_planes: int,
+def _bin_stride(n_half: int) -> int:
+    """Bins a plane takes in _profiles' layout: its 2 n_half + 1 and one spare."""
+    return 2 * n_half + 2
+
+
+def _profiles(row_base: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.ndarray, n_planes: int,
               n_half: int, bin_mm: float, smooth_mm: float, cover_mm: float,
               drop: np.ndarray | None = None) -> SectionProfiles:
     """Bin the section points and derive the smoothed, gap-filled profiles (any number of planes).
+
+    row_base: per point, its plane's first bin plus n_half (plane * _bin_stride(n_half) + n_half),
+    so that adding the point's bin offset from the centre gives its bin.
 
     The planes are processed end to end, each followed by one spare bin that is always an empty
     knot (NaN): one linear interpolation then bridges the gaps of every plane without ever bridging
@@ -151,11 +154,11 @@ def _profiles(plane: np.ndarray, along: np.ndarray, h: np.ndarray, observed: np.
     (cheaper than a compaction of every array).
     """
     n_bins = 2 * n_half + 1
-    stride = n_bins + 1
+    stride = _bin_stride(n_half)
     u_grid = _u_grid(n_half, bin_mm)
     q = np.divide(along, bin_mm)
     flat = np.rint(q, out=q).astype(np.int64)
-    flat += plane * stride + n_half
+    flat += row_base
     if drop is not None:
         np.copyto(flat, n_planes * stride, where=drop)
         n_planes += 1
@@ -246,17 +249,19 @@ def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, i
                         band_mm / 2, reach)
     flat, counts = _band_hits(a_all, b_all, rects, centres, cos, sin, band_mm / 2)
     n_rows = n_planes * len(windows)
-    plane = np.repeat(np.arange(n_rows), counts)
+    row_base = np.repeat(np.arange(n_rows) * _bin_stride(n_half) + n_half, counts)
 
     def per_point(per_row: np.ndarray) -> np.ndarray:
         return np.repeat(per_row, counts)
 
     x = a_all.reshape(-1).take(flat) - per_point(np.repeat(centres[:, 0], n_planes))
     y = b_all.reshape(-1).take(flat) - per_point(np.repeat(centres[:, 1], n_planes))
-    along = per_point(np.tile(cos, len(windows))) * x + per_point(np.tile(sin, len(windows))) * y
+    n_holds = len(windows)
+    along = (per_point(np.broadcast_to(cos, (n_holds, n_planes)).reshape(-1)) * x
+             + per_point(np.broadcast_to(sin, (n_holds, n_planes)).reshape(-1)) * y)
     far = x * x + y * y > reach * reach
     h, observed = rays.sample_flat(flat)
-    return _profiles(plane, along, h, observed, n_rows, n_half, bin_mm, smooth_mm, cover_mm, far)
+    return _profiles(row_base, along, h, observed, n_rows, n_half, bin_mm, smooth_mm, cover_mm, far)
 
 
 def split_profiles(stacked: SectionProfiles, n_planes: int) -> list[SectionProfiles]:
