@@ -157,3 +157,15 @@ def test_fill_matches_its_definition(seed):
     valid = z > 0
     got = fill_holes(z.astype(np.float32), valid)
     assert np.allclose(got, _reference(z.astype(np.float32), valid), rtol=1e-6, equal_nan=True)
+
+
+@pytest.mark.parametrize("w", [1, 7, 640, 2**25])
+def test_column_major_order(w):
+    """The packed-key sort gives the stable argsort's column-major order, and so does its fallback
+    (keys too wide for int32)."""
+    from suregrip.perception.fill import _column_major
+    rng = np.random.default_rng(w)
+    for n in (1, 2, 3, 100, 5000):
+        cols = rng.integers(0, w, n)
+        assert np.array_equal(_column_major(cols, w), np.argsort(cols, kind="stable"))
+        assert np.array_equal(_column_major(cols.astype(np.int32), w), np.argsort(cols, kind="stable"))

@@ -18,24 +18,26 @@ def _measured(d: np.ndarray) -> np.ndarray:
 
 
 def _measured_at(depth_flat: np.ndarray, valid_flat: np.ndarray | None, idx: np.ndarray) -> np.ndarray:
-    """Whether the pixels idx hold a measurement: valid_flat if given, else a positive finite depth."""
-    return valid_flat.take(idx) if valid_flat is not None else _measured(depth_flat.take(idx))
+    """Whether the pixels idx (clipped into the image) hold a measurement: valid_flat if given,
+    else a positive finite depth. Clipping spares masking bounds just off the image first."""
+    if valid_flat is not None:
+        return valid_flat.take(idx, mode="clip")
+    return _measured(depth_flat.take(idx, mode="clip"))
 
 
-def _runs(pos: np.ndarray, line: np.ndarray, flat: np.ndarray, step: int) -> tuple[np.ndarray, ...]:
-    """Runs of consecutive listed holes along lines: each hole's run, and per run the positions and
-    flat indices of the pixels just before and just after it."""
-    n = pos.size
-    new = np.empty(n, bool)
-    new[0] = True
-    np.not_equal(pos[1:], pos[:-1] + 1, out=new[1:])
-    new[1:] |= line[1:] != line[:-1]
-    starts = np.flatnonzero(new)
-    run = np.cumsum(new) - 1
-    ends = np.empty_like(starts)
-    ends[:-1] = starts[1:] - 1
-    ends[-1] = n - 1
-    return run, pos.take(starts) - 1, pos.take(ends) + 1, flat.take(starts) - step, flat.take(ends) + step
+def _column_major(cols: np.ndarray, w: int) -> np.ndarray:
+    """The permutation putting the (row-major) holes in column-major order, i.e. by column, then by
+    list index. Packed into one int32 key, a plain sort of unique keys is much cheaper than a
+    stable argsort."""
+    n = cols.size
+    bits = max(1, (n - 1).bit_length())
+    if (w - 1).bit_length() + bits > 31:
+        return np.argsort(cols, kind="stable")
+    key = (cols << bits).astype(np.int32, copy=False)
+    key |= np.arange(n, dtype=np.int32)
+    key.sort()
+    key &= (1 << bits) - 1
+    return key.astype(np.intp)
 
 
 def _first_last_lut() -> np.ndarray:
@@ -51,7 +53,7 @@ def _first_last_lut() -> np.ndarray:
 
 
 _LUT = _first_last_lut()
-_STEPS = 4     # at most this many pixel-by-pixel steps before the rest of the bounds jump
+_STEPS = 4     # pixels looked at one by one past a bound on an unlisted hole before it jumps
 
 
 def _lookup(byte: np.ndarray, j: np.ndarray, fwd: np.ndarray) -> np.ndarray:
@@ -62,27 +64,25 @@ def _lookup(byte: np.ndarray, j: np.ndarray, fwd: np.ndarray) -> np.ndarray:
 def _packed(src: np.ndarray, is_mask: bool, lines: np.ndarray, across: bool) -> np.ndarray:
     """(len(lines), bytes) uint8: the measured pixels of the given rows (columns if across), 8 to a
     byte as np.packbits packs them. Only contiguous reads: rows are gathered whole; columns come from
-    the band of columns that holds them, a row in every 8 at a time, each uint64 word of a row
-    carrying 8 columns' flags (0 or 1) that shift into their bits without touching their neighbours.
-    The pieces stay small: large temporaries cost page faults."""
+    the band of columns that holds them: as uint64 words each row carries 8 columns' flags (0 or 1),
+    so the 8 rows of a group shift into their bits without touching their neighbours
+    (np.packbits along columns is far slower)."""
     if not across:
         m = src[lines]
         return np.packbits(m if is_mask else _measured(m), axis=1)
     h, w = src.shape
     c0 = lines[0] - lines[0] % 8
     c1 = min(w, c0 + -(-(lines[-1] + 1 - c0) // 8) * 8)      # whole words where the image allows
-    n = c1 - c0
-    n8 = -(-n // 8) * 8
-    words = np.zeros((-(-h // 8), n8 // 8), np.uint64)
-    for i in range(min(8, h)):                                   # the bit of row i of each group of 8
-        m = src[i::8, c0:c1]
-        if not is_mask:
-            m = _measured(m)
-        if n != n8 or not m.flags.c_contiguous or m.dtype != bool:
-            pad = np.zeros((m.shape[0], n8), bool)
-            pad[:, :n] = m
-            m = pad
-        words[:m.shape[0]] |= m.view(np.uint64) << np.uint64(7 - i)
+    m = src[:, c0:c1] if is_mask else _measured(src[:, c0:c1])
+    h8, n8 = -(-h // 8) * 8, -(-(c1 - c0) // 8) * 8
+    if m.shape != (h8, n8) or not m.flags.c_contiguous:
+        pad = np.zeros((h8, n8), bool)
+        pad[:h, :c1 - c0] = m
+        m = pad
+    flags = m.view(np.uint64).reshape(h8 // 8, 8, n8 // 8)      # (group, row in it, word)
+    words = flags[:, 0] << np.uint64(7)
+    for i in range(1, 8):
+        words |= flags[:, i] << np.uint64(7 - i)
     return words.view(np.uint8)[:, lines - c0].T
 
 
@@ -95,7 +95,8 @@ def _jump(depth_flat: np.ndarray, valid_flat: np.ndarray | None, shape: tuple[in
     not a step per pixel."""
     h, w = shape
     # the lines the bounds lie on, rows numbered first and columns after them (h + column)
-    line = np.where(across, h + flat % w, flat // w)
+    row, col = np.divmod(flat, w)
+    line = np.where(across, col + h, row)
     present = np.zeros(h + w, bool)
     present[line] = True
     lines = np.flatnonzero(present)
@@ -114,9 +115,9 @@ def _jump(depth_flat: np.ndarray, valid_flat: np.ndarray | None, shape: tuple[in
     # within the bound's own byte, the pixels past it
     own = _lookup(packed.take(line0 + g), o + fwd, fwd)
     # else the nearest nonzero byte beyond it on its line: the first key above, or the last below
-    keys = np.append(np.flatnonzero(packed != 0), packed.size)    # and a sentinel past them all
+    keys = np.append(np.flatnonzero(packed), packed.size)          # and a sentinel past them all
     j = np.searchsorted(keys, line0 + g + fwd) - ~fwd
-    byte = keys.take(np.maximum(j, 0))
+    byte = keys.take(j, mode="clip")                     # (j >= -1)
     ok = np.where(fwd, byte < line0 + n_bytes, (j >= 0) & (byte >= line0))
     far = _lookup(packed.take(np.where(ok, byte, 0)), np.where(fwd, 0, 8), fwd)
     return np.where((own >= 0) & (own < 8), g * 8 + own,
@@ -124,63 +125,95 @@ def _jump(depth_flat: np.ndarray, valid_flat: np.ndarray | None, shape: tuple[in
 
 
 def _extend(depth_flat: np.ndarray, valid_flat: np.ndarray | None, shape: tuple[int, int],
-            bounds: list[tuple[np.ndarray, np.ndarray, bool, bool]]) -> None:
+            b_pos: np.ndarray, b_flat: np.ndarray, k: int, z: np.ndarray) -> None:
     """Move run bounds outward (in place) past holes the list lacks, to the nearest measured pixel.
 
-    bounds: (positions, flat indices, outward is forward, along columns) per side. One gather finds
-    the bounds on unlisted holes. Those step outward a pixel at a time while most of them meet a
-    measurement at once (speckle); the rest jump (_jump). With nothing beyond, a bound lands just
-    off the line (-1 or its length), as a run touching the border does.
+    b_pos, b_flat: positions and flat indices of the runs' bounds, the R backward ones then the R
+    forward ones, each the k row runs' then the column runs'; z: the depths there (clipped into
+    the image), updated too. The bounds on unlisted holes look at the next _STEPS pixels beyond
+    them in one block (speckle); only those with none measured jump (_jump). With nothing beyond,
+    a bound lands just off the line (-1 or its length), as a run touching the border does.
     """
     h, w = shape
-    sizes = np.cumsum([0] + [len(b[0]) for b in bounds])
-    pos_all = np.concatenate([b[0] for b in bounds])
-    flat_all = np.concatenate([b[1] for b in bounds])
-    need = np.flatnonzero(np.concatenate([(b[0] >= 0) & (b[0] < (h if b[3] else w)) for b in bounds]))
-    need = need[~_measured_at(depth_flat, valid_flat, flat_all.take(need))]
+    r = b_pos.size // 2
+    gap = ~(_measured(z) if valid_flat is None else valid_flat.take(b_flat, mode="clip"))
+    gap[:r] &= b_pos[:r] >= 0
+    gap[r:r + k] &= b_pos[r:r + k] < w
+    gap[r + k:] &= b_pos[r + k:] < h
+    need = np.flatnonzero(gap)
     if need.size == 0:
         return
-    side = np.searchsorted(sizes, need, side="right") - 1
-    across = np.array([b[3] for b in bounds]).take(side)
-    fwd = np.array([b[2] for b in bounds]).take(side)
-    pos, flat = pos_all.take(need), flat_all.take(need)
-    length, step = np.where(across, h, w), np.where(across, w, 1)
-    new = np.where(fwd, length, -1)                      # nothing beyond, unless found
-    # short gaps (speckle) go pixel by pixel while that settles most of the bounds left
-    act = np.arange(need.size)
-    for k in range(1, _STEPS + 1):
-        p = pos.take(act) + np.where(fwd.take(act), k, -k)
-        on = (p >= 0) & (p < length.take(act))
-        act, p = act[on], p[on]
-        hit = _measured_at(depth_flat, valid_flat, flat.take(act) + (p - pos.take(act)) * step.take(act))
-        new[act[hit]] = p[hit]
-        act = act[~hit]
-        if act.size == 0 or 2 * act.size > hit.size:
-            break
-    if act.size:
-        new[act] = _jump(depth_flat, valid_flat, shape, pos.take(act), flat.take(act), across.take(act),
-                         fwd.take(act))
-    new_flat = flat + (new - pos) * step
-    for i, b in enumerate(bounds):
-        lo, hi = np.searchsorted(need, sizes[i:i + 2])
-        b[0][need[lo:hi] - sizes[i]] = new[lo:hi]
-        b[1][need[lo:hi] - sizes[i]] = new_flat[lo:hi]
+    # need is sorted, so its sides come in four stretches: rows back, columns back, rows, columns
+    s0, s1, s2 = np.searchsorted(need, (k, r, r + k)).tolist()
+    pos, flat = b_pos.take(need), b_flat.take(need)
+    step = np.empty(need.size, np.intp)                  # flat index change a pixel outward
+    step[:s0], step[s0:s1], step[s1:s2], step[s2:] = -1, -w, 1, w
+    room = np.empty(need.size, np.intp)                  # pixels beyond the bound on its line
+    room[:s1] = pos[:s1]
+    np.subtract(w - 1, pos[s1:s2], out=room[s1:s2])
+    np.subtract(h - 1, pos[s2:], out=room[s2:])
+    k_out = np.arange(1, _STEPS + 1)[:, None]
+    hit = _measured_at(depth_flat, valid_flat, flat + step * k_out)       # (step, bound)
+    hit &= room >= k_out
+    # the first hit: a few wheres cost less than a reduction along the short axis
+    dist = np.full(need.size, _STEPS)
+    for i in range(_STEPS - 2, -1, -1):
+        dist = np.where(hit[i], i + 1, dist)
+    lost = np.flatnonzero(~hit.any(axis=0))
+    if lost.size:
+        across, fwd = np.zeros(need.size, bool), np.zeros(need.size, bool)
+        across[s0:s1] = across[s2:] = fwd[s1:] = True
+        p = pos.take(lost)
+        far = _jump(depth_flat, valid_flat, shape, p, flat.take(lost), across.take(lost), fwd.take(lost))
+        dist[lost] = np.abs(far - p)
+    flat += step * dist
+    pos[:s1] -= dist[:s1]
+    pos[s1:] += dist[s1:]
+    b_pos[need] = pos
+    b_flat[need] = flat
+    z[need] = depth_flat.take(flat, mode="clip")
 
 
-def _values(depth_flat: np.ndarray, scale: np.float32, pos: np.ndarray, run: np.ndarray, p_pos: np.ndarray,
-            n_pos: np.ndarray, p_flat: np.ndarray, n_flat: np.ndarray, length: int) -> np.ndarray:
-    """Linear interpolation between each run's bounds; one-sided runs take the one neighbour,
-    runs with none NaN. Everything but the last step is per run."""
-    has_p, has_n = p_pos >= 0, n_pos < length
-    zp = depth_flat.take(np.maximum(p_flat, 0)).astype(np.float32)
-    zn = depth_flat.take(np.minimum(n_flat, depth_flat.size - 1)).astype(np.float32)
+_RAMP = np.arange(0.0)
+
+
+def _ramp(n: int) -> np.ndarray:
+    """0.0, 1.0, ..., n - 1 (read only): a float arange costs more than the arithmetic it feeds."""
+    global _RAMP
+    ramp = _RAMP
+    if ramp.size < n:
+        ramp = np.arange(float(max(n, 2 * ramp.size)))
+        ramp.flags.writeable = False
+        _RAMP = ramp
+    return ramp[:n]
+
+
+def _values(z: np.ndarray, scale: np.float32, first: np.ndarray, length: np.ndarray, b_pos: np.ndarray,
+            k: int, shape: tuple[int, int]) -> np.ndarray:
+    """Linear interpolation between each run's bounds (z, b_pos: their depths and positions, laid
+    out as in _extend); one-sided runs take the one neighbour, runs with none NaN. first: each
+    run's first index minus its first position, so a hole's distance from the run's backward
+    bound is its index minus first minus that bound's position. Everything but the last step is
+    per run; that spreads the runs over their holes with np.repeat (much cheaper than gathering by
+    a run index), in float64 throughout: exact for these integers and for the float32 base, so the
+    values are those of float32 base + slope * distance."""
+    h, w = shape
+    r = length.size
+    z = z.astype(np.float32)
     if scale != 1:
-        zp *= scale
-        zn *= scale
-    base = np.where(has_p, zp, zn)
-    base[~(has_p | has_n)] = np.nan
-    slope = np.where(has_p & has_n, (zn - zp) / np.maximum(n_pos - p_pos, 1), 0.0)
-    return base.take(run) + slope.take(run) * (pos - p_pos.take(run))
+        z *= scale
+    zp, zn, p_pos, n_pos = z[:r], z[r:], b_pos[:r], b_pos[r:]
+    has_p = p_pos >= 0
+    has_n = np.empty(r, bool)
+    np.less(n_pos[:k], w, out=has_n[:k])
+    np.less(n_pos[k:], h, out=has_n[k:])
+    base = np.where(has_n, zn, np.float32(np.nan))
+    np.copyto(base, zp, where=has_p)
+    slope = np.where(has_p & has_n, (zn - zp) / (n_pos - p_pos), 0.0)     # n_pos - p_pos >= 2
+    dist = np.repeat((first + p_pos).astype(np.float64), length)
+    np.subtract(_ramp(dist.size), dist, out=dist)
+    dist *= np.repeat(slope, length)
+    return np.add(np.repeat(base.astype(np.float64), length), dist, out=dist)
 
 
 def hole_fill_values(depth_flat: np.ndarray, holes: np.ndarray, shape: tuple[int, int],
@@ -193,21 +226,54 @@ def hole_fill_values(depth_flat: np.ndarray, holes: np.ndarray, shape: tuple[int
     depth). The holes may be any subset of the image's holes; complete: they are all of them
     (which spares looking past unlisted ones). Rows and columns alike: a run is a stretch of
     consecutive listed holes on one line, bounded by the nearest measured pixels on either side.
+    Both passes share one set of arrays (the holes row-major, then column-major): the cost is
+    mostly per numpy call.
     """
     h, w = shape
-    rows, cols = np.divmod(holes, w)
-    order = np.argsort(cols.astype(np.uint16) if w <= 65536 else cols, kind="stable")   # column-major
-    holes_c, rows_c = holes.take(order), rows.take(order)
-    run_r, pp_r, np_r, pf_r, nf_r = _runs(cols, rows, holes, 1)
-    run_c, pp_c, np_c, pf_c, nf_c = _runs(rows_c, cols.take(order), holes_c, w)
+    holes = np.asarray(holes)
+    n = holes.size
+    if n == 0:
+        return np.empty(0)
+    # the per-hole arrays in int32 where it holds the flat indices: half the memory traffic
+    small = np.int32 if (h + 2) * (w + 1) < 2**31 else np.intp
+    holes = holes.astype(small, copy=False)
+    rows = holes // w
+    cols = holes - rows * w
+    order = _column_major(cols, w)
+    pos = np.empty(2 * n, small)                         # the position on the line
+    flat = np.empty(2 * n, small)
+    pos[:n] = cols
+    rows.take(order, out=pos[n:], mode="clip")           # (clip: unbuffered)
+    flat[:n] = holes
+    holes.take(order, out=flat[n:], mode="clip")         # (clip: unbuffered)
+    new = np.empty(2 * n, bool)                          # a run starts here: not the next pixel on
+    key = holes + rows                                   # r (w + 1) + c: a row's end is no neighbour
+    np.not_equal(key[1:], key[:-1] + 1, out=new[1:n])
+    np.not_equal(flat[n + 1:], flat[n:-1] + w, out=new[n + 1:])
+    new[0] = new[n] = True
+    starts = np.flatnonzero(new)
+    r = starts.size
+    k = int(np.searchsorted(starts, n))                  # the row runs come first
+    # the runs' bounds: the pixels just before (the first r) and just after (the last r) them
+    bound = np.empty(2 * r, np.intp)
+    bound[:r] = starts
+    np.subtract(starts[1:], 1, out=bound[r:-1])
+    bound[-1] = 2 * n - 1
+    b_pos, b_flat = pos.take(bound).astype(np.intp), flat.take(bound).astype(np.intp)
+    first = starts - b_pos[:r]
+    b_pos[:r] -= 1
+    b_pos[r:] += 1
+    b_flat[:k] -= 1
+    b_flat[k:r] -= w
+    b_flat[r:r + k] += 1
+    b_flat[r + k:] += w
+    z = depth_flat.take(b_flat, mode="clip")             # (clipped: bounds just off the image)
     if not complete:
-        _extend(depth_flat, valid_flat, shape, [(pp_r, pf_r, False, False), (np_r, nf_r, True, False),
-                                                (pp_c, pf_c, False, True), (np_c, nf_c, True, True)])
-    scale32 = np.float32(scale)
-    by_row = _values(depth_flat, scale32, cols, run_r, pp_r, np_r, pf_r, nf_r, w)
-    by_col = np.empty_like(by_row)
-    by_col[order] = _values(depth_flat, scale32, rows_c, run_c, pp_c, np_c, pf_c, nf_c, h)
-    return np.fmax(by_row, by_col)
+        _extend(depth_flat, valid_flat, shape, b_pos, b_flat, k, z)
+    values = _values(z, np.float32(scale), first, bound[r:] - starts + 1, b_pos, k, shape)
+    out = np.empty(n)
+    out[order] = values[n:]
+    return np.fmax(values[:n], out, out=out)
 
 
 def fill_holes_inplace(z_mm: np.ndarray, valid: np.ndarray | None = None,
