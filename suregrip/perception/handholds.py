@@ -127,8 +127,8 @@ def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.n
 def _full_table(intr: Intrinsics, matrix: tuple[float, ...], axis: int) -> np.ndarray:
     """T_axis as a whole (H, W) float32 image (read-only), the sum _ray_tables' parts stand for.
 
-    cv2.multiply by a full table runs several times faster than numpy's broadcast of a row or
-    column over a window; same products.
+    On a window narrower than the frame (a strided view) cv2.multiply by this table takes half the
+    time of numpy's broadcast of a row or column; same products.
     """
     col, row = _ray_tables(intr, matrix)[axis]
     shape = (intr.height, intr.width)
@@ -307,7 +307,8 @@ class WallRays:
     def coordinate(self, axis: int, y0: int, y1: int, x0: int, x1: int, shift_mm: float = 0.0,
                    out: np.ndarray | None = None) -> np.ndarray:
         """Wall coordinate `axis` minus shift_mm over a window, float32 (h, w) (into out if given)."""
-        if self.intr is None or self.matrix is None:
+        if self.intr is None or self.matrix is None or (x0, x1) == (0, self.z_mm.shape[1]):
+            # whole rows are contiguous: there numpy's broadcast is as fast and reads less
             out = np.multiply(self.z_mm[y0:y1, x0:x1], self.table(axis, y0, y1, x0, x1), out=out)
         else:
             table = _full_table(self.intr, tuple(self.matrix.ravel().tolist()), axis)
