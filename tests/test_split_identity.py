@@ -73,7 +73,11 @@ def ref_estimate_local_wall(relief_mm, valid, cell_px, window_mm, cell_wall_mm, 
     if smooth_cells > 1:
         wall_c = cv2.blur(wall_c, (smooth_cells, smooth_cells), borderType=cv2.BORDER_REPLICATE)
     height, width = relief_mm.shape
-    wall = wall_c if cell_px == 1 else cv2.resize(wall_c, (width, height), interpolation=cv2.INTER_LINEAR)
+    if cell_px == 1:
+        wall = wall_c
+    else:    # bilinear from the cell centres: the padded frame's integer-factor resize, cropped
+        hc, wc = wall_c.shape
+        wall = cv2.resize(wall_c, (wc * cell_px, hc * cell_px), interpolation=cv2.INTER_LINEAR)[:height, :width]
     rel_c = (coarse - wall_c).astype(np.float32)
     return LocalWall(cell_px, np.ascontiguousarray(wall, dtype=np.float32), rel_c, seen)
 
@@ -149,25 +153,24 @@ def ref_label_boxes(labels, n):
     return boxes
 
 
-def ref_regions_from_labels(mask_u8, labels_coarse, n, min_area_px):
+def ref_regions_from_labels(mask_u8, labels_coarse, n, min_area_px, cell_px):
     height, width = mask_u8.shape
-    hc, wc = labels_coarse.shape
     boxes = ref_label_boxes(labels_coarse, n).tolist()
     small = labels_coarse.astype(np.uint8) if n <= 255 else labels_coarse.astype(np.int32, copy=False)
-    full = cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST)
+    yy, xx = np.mgrid[0:height, 0:width]
+    full = small[yy // cell_px, xx // cell_px]           # the cell each pixel lies in
     if small.dtype == np.uint8:
         on = cv2.bitwise_and(full, full, mask=mask_u8)
     else:
         on = full
         on[mask_u8 == 0] = 0
-    sx, sy = width / wc, height / hc
     out = []
     for k in range(1, n + 1):
         cx0, cy0, cx1, cy1 = boxes[k]
         if cx0 >= cx1:
             continue
-        x0, x1 = max(int(cx0 * sx) - 1, 0), min(int(np.ceil(cx1 * sx)) + 1, width)
-        y0, y1 = max(int(cy0 * sy) - 1, 0), min(int(np.ceil(cy1 * sy)) + 1, height)
+        x0, x1 = cx0 * cell_px, min(cx1 * cell_px, width)
+        y0, y1 = cy0 * cell_px, min(cy1 * cell_px, height)
         part = cv2.compare(on[y0:y1, x0:x1], k, cv2.CMP_EQ)
         contours, _ = cv2.findContours(part, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, offset=(x0, y0))
         if not contours:
@@ -250,8 +253,8 @@ def test_climblab_frames_match_the_plain_versions(scene, gripper):
         labels = split_mod.watershed_labels(rel, inside, markers, n, scale_mm=0.25)
         assert same(labels, ref_watershed_labels(rel, inside, markers, n, scale_mm=0.25))
         assert same(split_mod._label_boxes(labels, n), ref_label_boxes(labels, n))
-        regions = split_mod.regions_from_labels(mask, labels, n, p.min_area_px)
-        assert regions and same_regions(regions, ref_regions_from_labels(mask, labels, n, p.min_area_px))
+        regions = split_mod.regions_from_labels(mask, labels, n, p.min_area_px, cell)
+        assert regions and same_regions(regions, ref_regions_from_labels(mask, labels, n, p.min_area_px, cell))
 
 
 # ---- random inputs -------------------------------------------------------------------------------
@@ -311,11 +314,13 @@ def test_label_boxes_and_regions_match_on_random_labels():
             else rng.integers(0, n + 1, (hc, wc)).astype(np.int32)
         assert same(split_mod._label_boxes(labels, n), ref_label_boxes(labels, n))
         if i < 50:
-            shape = (int(rng.integers(hc, 3 * hc + 2)), int(rng.integers(wc, 3 * wc + 2)))
+            cell = int(rng.integers(1, 4))
+            shape = (int(rng.integers((hc - 1) * cell + 1, hc * cell + 1)),
+                     int(rng.integers((wc - 1) * cell + 1, wc * cell + 1)))      # the ceil-sized grid's frames
             mask = cv2.morphologyEx((rng.random(shape) > 0.2).astype(np.uint8) * 255, cv2.MORPH_OPEN, _K3)
             min_area = int(rng.choice([0, 1, 50, 200, 2000]))
-            assert same_regions(split_mod.regions_from_labels(mask, labels, n, min_area),
-                                ref_regions_from_labels(mask, labels, n, min_area))
+            assert same_regions(split_mod.regions_from_labels(mask, labels, n, min_area, cell),
+                                ref_regions_from_labels(mask, labels, n, min_area, cell))
 
 
 def test_local_wall_matches_on_random_relief_with_holes():
@@ -366,12 +371,35 @@ def test_opening_matches_with_exact_zeros_and_negative_zeros():
             assert same(lw_mod._opening_nan(f0, window), ref_opening(f0, seen, window))
 
 
-def test_nearest_upsampling_matches_cv2_resize():
-    """Column resize + repeated rows == cv2.resize(INTER_NEAREST), grids past 256 cells included."""
+def test_cell_upsampling_and_block_means_are_the_plain_definitions():
+    """upsample_cells: pixel (x, y) takes cell (x // c, y // c); coarse_mean: the mean of each block's
+    valid pixels (edge blocks cut by the frame), seen where a twentieth of the block is valid;
+    cells_to_pixels_linear: a pixel at a cell's centre has that cell's value."""
     rng = np.random.default_rng(6)
-    for _ in range(200):
-        hc, wc = int(rng.integers(1, 320)), int(rng.integers(1, 340))
-        height, width = int(rng.integers(max(hc // 2, 1), 3 * hc + 2)), int(rng.integers(max(wc // 2, 1), 3 * wc + 2))
+    for _ in range(120):
+        cell = int(rng.integers(1, 8))
+        height, width = int(rng.integers(1, 120)), int(rng.integers(1, 150))
+        hc, wc = -(-height // cell), -(-width // cell)
         small = rng.integers(0, 256, (hc, wc)).astype(np.uint8)
-        assert same(split_mod._upsample_nearest(small, width, height),
-                    cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST))
+        yy, xx = np.mgrid[0:height, 0:width]
+        full = split_mod.upsample_cells(small, cell, width, height)
+        assert full.flags.c_contiguous and same(full, small[yy // cell, xx // cell])
+
+        values = (rng.standard_normal((height, width)) * 20).astype(np.float32)
+        valid = rng.random((height, width)) > rng.choice([0.0, 0.5, 0.97])
+        mean, seen = lw_mod.coarse_mean(values, valid, cell)
+        assert mean.shape == seen.shape == (hc, wc)
+        for i, j in zip(rng.integers(0, hc, 6), rng.integers(0, wc, 6), strict=True):
+            block = (slice(i * cell, (i + 1) * cell), slice(j * cell, (j + 1) * cell))
+            ok = valid[block]
+            assert seen[i, j] == (ok.sum() > 0.05 * cell * cell if cell > 1 else ok.any())
+            if seen[i, j]:
+                np.testing.assert_allclose(mean[i, j], values[block][ok].mean(), rtol=1e-5, atol=1e-4)
+            else:
+                assert np.isnan(mean[i, j])
+        if cell % 2:
+            wall = lw_mod.cells_to_pixels_linear(np.nan_to_num(mean), cell, width, height)
+            assert wall.shape == (height, width) and wall.flags.c_contiguous
+            c = cell // 2
+            centres = np.nan_to_num(mean)[: -(-(height - c) // cell), : -(-(width - c) // cell)]
+            np.testing.assert_allclose(wall[c::cell, c::cell], centres, rtol=1e-6, atol=1e-4)

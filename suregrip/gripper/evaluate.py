@@ -71,13 +71,15 @@ class Detection:
 
 
 def _section_args(geom: FrameGeometry, gripper: GripperModel, params: DetectParams) -> dict:
-    """Section sizes for this frame: the band widens to ~2 px and coverage to 1.5 px at range."""
+    """Section sizes for this frame: at range the band widens to ~2 px, coverage to 1.5 px and the bins
+    to a third of a pixel (finer bins would mostly be gaps between points, bridged; a row's few band
+    pixels still fall into bins of their own, which the fit's minimum count of bins relies on)."""
     pixel_mm = geom.wall_depth_mm / geom.intr.fx
     return {
         "plane_angles_deg": gripper.plane_angles_deg,
         "half_length_mm": gripper.reach_mm + params.reach_margin_mm,
         "band_mm": max(params.band_mm, 2.2 * pixel_mm),
-        "bin_mm": params.bin_mm,
+        "bin_mm": max(params.bin_mm, pixel_mm / 3),
         "smooth_mm": params.smooth_mm,
         "cover_mm": 1.5 * pixel_mm,
     }

@@ -49,7 +49,7 @@ class DetectParams:
     min_height_mm: float = 8.0         # a candidate must stand this proud of the wall to be hooked at all
     centroid: Literal["footprint", "mean"] = "footprint"
     band_mm: float = 4.0               # points within band_mm/2 of a section line; widened to ~2 px at range
-    bin_mm: float = 0.5
+    bin_mm: float = 0.5                # widened to a third of a pixel at range (past ~0.58 m on a D435i)
     smooth_mm: float = 3.0
     slope_window_mm: float = 12.0
     min_observed_share: float = 0.5
@@ -62,7 +62,7 @@ class DetectParams:
     # (larger than any hold: a hold narrower than the square is removed from the wall), computed
     # on a coarse grid of local_cell_mm cells
     local_window_mm: float = 160.0
-    local_cell_mm: float = 4.0
+    local_cell_mm: float = 6.0
     # wall='local': touching holds are split when each dome rises split_dynamic_mm above the saddle
     # between them; a dome's marker is its cap within split_cap_mm of its top. 0 disables the split.
     split_dynamic_mm: float = 5.0
@@ -520,7 +520,7 @@ def _local_regions(mask: np.ndarray, lw: LocalWall, params: DetectParams) -> lis
         return []
     inside = lw.seen_coarse & (rel > params.margin_mm)     # NaN compares False; margin_mm >= 0
     labels = watershed_labels(rel, inside | (markers > 0), markers, n, scale_mm=0.25)
-    return regions_from_labels(mask, labels, n, params.min_area_px)
+    return regions_from_labels(mask, labels, n, params.min_area_px, lw.cell_px)
 
 
 def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams, reach_mm: float,

@@ -42,23 +42,45 @@ def cell_px_for(depth_mm: float, fx: float, cell_mm: float) -> int:
 
 
 def coarse_mean(values: np.ndarray, valid: np.ndarray, cell_px: int) -> tuple[np.ndarray, np.ndarray]:
-    """Block means of the valid pixels over cells of cell_px (ceil-sized grid), and which cells saw any."""
+    """Block means of the valid pixels over cells of cell_px x cell_px pixels, and which cells saw enough.
+
+    Cell (i, j) holds pixels [i c, (i + 1) c) x [j c, (j + 1) c) (the last row and column of cells
+    cut by the image edge): the grid is ceil-sized. The frame is padded with unmeasured pixels to
+    whole cells, so cv2.resize takes its integer-factor area path (an exact block mean, and faster
+    than its fractional weights).
+    """
     height, width = values.shape
-    size = (-(-width // cell_px), -(-height // cell_px))
     if cell_px == 1:
         return np.where(valid, values, np.nan).astype(np.float32), valid.copy()
+    hc, wc = -(-height // cell_px), -(-width // cell_px)
+    pad_y, pad_x = hc * cell_px - height, wc * cell_px - width
     valid_u8 = (valid if valid.dtype == np.bool_ else valid.astype(bool)).view(np.uint8)
     v = values if values.dtype == np.float32 else values.astype(np.float32)
     # the valid pixels' values, 0 elsewhere (a masked copy into a zeroed frame, one pass)
     v = cv2.bitwise_and(v, v, mask=valid_u8)
-    w = valid.astype(np.float32)
-    s = cv2.resize(v, size, interpolation=cv2.INTER_AREA)
-    n = cv2.resize(w, size, interpolation=cv2.INTER_AREA)
-    seen = n > 0.05
+    if pad_y or pad_x:
+        v = cv2.copyMakeBorder(v, 0, pad_y, 0, pad_x, cv2.BORDER_CONSTANT, value=0.0)
+        valid_u8 = cv2.copyMakeBorder(valid_u8, 0, pad_y, 0, pad_x, cv2.BORDER_CONSTANT, value=0)
+    w = valid_u8.astype(np.float32)
+    s = cv2.resize(v, (wc, hc), interpolation=cv2.INTER_AREA)
+    n = cv2.resize(w, (wc, hc), interpolation=cv2.INTER_AREA)
+    seen = n > 0.05                              # a twentieth of the cell measured
     with np.errstate(invalid="ignore", divide="ignore"):
         np.divide(s, np.maximum(n, np.float32(1e-6), out=n), out=s)
     s[~seen] = np.nan
     return s, seen
+
+
+def cells_to_pixels_linear(coarse: np.ndarray, cell_px: int, width: int, height: int) -> np.ndarray:
+    """Bilinear interpolation of a coarse_mean grid back to (height, width) pixels (float32, contiguous).
+
+    Cell centres sit at pixel (j + 1/2) c - 1/2, as for an integer-factor resize of the padded frame.
+    """
+    if cell_px == 1:
+        return np.ascontiguousarray(coarse, dtype=np.float32)
+    hc, wc = coarse.shape
+    full = cv2.resize(coarse, (wc * cell_px, hc * cell_px), interpolation=cv2.INTER_LINEAR)
+    return np.ascontiguousarray(full[:height, :width], dtype=np.float32)
 
 
 def opening_wall(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int,
@@ -197,9 +219,9 @@ def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, 
     if smooth_cells > 1:
         wall_c = cv2.blur(wall_c, (smooth_cells, smooth_cells), borderType=cv2.BORDER_REPLICATE)
     height, width = relief_mm.shape
-    wall = wall_c if cell_px == 1 else cv2.resize(wall_c, (width, height), interpolation=cv2.INTER_LINEAR)
+    wall = cells_to_pixels_linear(wall_c, cell_px, width, height)
     rel_c = np.subtract(coarse, wall_c, dtype=np.float32)
-    return LocalWall(cell_px, np.ascontiguousarray(wall, dtype=np.float32), rel_c, seen)
+    return LocalWall(cell_px, wall, rel_c, seen)
 
 
 def flat_share(hist: np.ndarray, mode_bin: int, tol_bins: int) -> float:

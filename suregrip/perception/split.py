@@ -8,7 +8,7 @@ of the relief from those markers then cuts the mask along the valleys between th
 
 All on the coarse grid of local_wall (a few mm per cell): the reconstruction is a few dozen
 3x3 dilations of a small image, the watershed is cv2.watershed on an 8-bit image of the relief.
-The labels go back to full resolution by nearest cell, and each full-resolution region of the
+The labels go back to full resolution cell by cell, and each full-resolution region of the
 mask is cut by them. Pure: arrays in, regions out.
 """
 
@@ -203,55 +203,22 @@ def _label_boxes(labels: np.ndarray, n: int) -> np.ndarray:
     return boxes
 
 
-def _nearest_source(index: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """Which cell each pixel of cv2.resize(uint8, size, INTER_NEAREST) copies, for a grid of cell indices.
-
-    The index goes through the resize as two uint8 images (low and high byte), so it takes the
-    same path as the labels do.
-    """
-    lo = cv2.resize((index & 255).astype(np.uint8), size, interpolation=cv2.INTER_NEAREST)
-    hi = cv2.resize((index >> 8).astype(np.uint8), size, interpolation=cv2.INTER_NEAREST)
-    return (hi.astype(np.intp) << 8) | lo
-
-
-@lru_cache(maxsize=8)
-def _nearest_rows(coarse: tuple[int, int], full: tuple[int, int]) -> np.ndarray | None:
-    """Per coarse row, how many image rows cv2.resize (nearest, uint8) gives it; None if not separable.
-
-    Read off cv2 itself, once per grid (the mapping does not depend on the values). When every
-    pixel copies (row of its y, column of its x), rows in order, and a resize of the columns alone
-    keeps the coarse rows and picks the same columns, that resize followed by np.repeat of its
-    rows gives the same image for a third of the pixel work.
-    """
-    (hc, wc), (height, width) = coarse, full
-    rows = np.broadcast_to(np.arange(hc)[:, None], coarse)
-    cols = np.broadcast_to(np.arange(wc)[None, :], coarse)
-    src_y, src_x = _nearest_source(rows, (width, height)), _nearest_source(cols, (width, height))
-    kept_y, kept_x = _nearest_source(rows, (width, hc)), _nearest_source(cols, (width, hc))
-    y = src_y[:, 0]
-    if (np.any(src_y != y[:, None]) or np.any(np.diff(y) < 0) or np.any(kept_y != rows[:, :1])
-            or np.any(src_x != kept_x[0]) or np.any(kept_x != kept_x[0])):
-        return None
-    out = np.bincount(y, minlength=hc)
-    out.flags.writeable = False
-    return out
+def upsample_cells(small: np.ndarray, cell_px: int, width: int, height: int) -> np.ndarray:
+    """Each pixel (x, y) takes cell (x // cell_px, y // cell_px) of a coarse_mean grid (contiguous)."""
+    hc, wc = small.shape
+    cols = np.full(wc, cell_px, np.intp)
+    cols[-1] = width - cell_px * (wc - 1)
+    rows = np.full(hc, cell_px, np.intp)
+    rows[-1] = height - cell_px * (hc - 1)
+    return np.repeat(np.repeat(small, rows, axis=0), cols, axis=1)
 
 
-def _upsample_nearest(small: np.ndarray, width: int, height: int) -> np.ndarray:
-    """cv2.resize(small, (width, height), INTER_NEAREST) of a uint8 grid, the same pixels."""
-    repeats = _nearest_rows(small.shape, (height, width))
-    if repeats is None:
-        return cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST)
-    cols = cv2.resize(small, (width, small.shape[0]), interpolation=cv2.INTER_NEAREST)
-    return np.repeat(cols, repeats, axis=0)
-
-
-def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int,
-                        min_area_px: int) -> list[Region]:
+def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int, min_area_px: int,
+                        cell_px: int) -> list[Region]:
     """One region per basin: the mask's pixels whose coarse cell carries that basin's label.
 
-    Each full-resolution pixel takes the label of its nearest coarse cell (cv2.resize, nearest:
-    the inverse of local_wall.coarse_mean's ceil-sized grid). A basin's region is its largest outer
+    Each full-resolution pixel takes the label of the coarse cell it lies in (local_wall.coarse_mean's
+    grid of cell_px cells). A basin's region is its largest outer
     contour, filled (as mask.find_regions makes them), with at least min_area_px pixels; largest
     first. Pixels of the mask in no basin (rims finer than the grid, holds without a marker)
     belong to no region.
@@ -260,23 +227,24 @@ def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int,
     hc, wc = labels_coarse.shape
     # labels of the mask's pixels (0 off the mask), 8-bit when they fit: one frame-sized pass, then
     # each basin's part is a single compare in its box
+    if (hc, wc) != (-(-height // cell_px), -(-width // cell_px)):
+        raise ValueError(f"labels of {wc}x{hc} cells are not the grid of {cell_px} px cells on {width}x{height}")
     small = labels_coarse.astype(np.uint8) if n <= 255 else labels_coarse.astype(np.int32, copy=False)
     boxes = _label_boxes(small, n)
+    full = upsample_cells(small, cell_px, width, height)
     if small.dtype == np.uint8:
-        full = _upsample_nearest(small, width, height)
         on = cv2.bitwise_and(full, full, mask=mask_u8)
     else:
-        on = cv2.resize(small, (width, height), interpolation=cv2.INTER_NEAREST)
+        on = full
         on[mask_u8 == 0] = 0
-    # each basin's cells in pixels, one pixel of slack for cv2's rounding (all boxes at once); a
-    # box smaller than min_area_px cannot hold a region's bounding rectangle of that size
+    # each basin's cells in pixels (all boxes at once); a box smaller than min_area_px cannot hold a
+    # region's bounding rectangle of that size
     ids = np.arange(1, n + 1)
-    sx, sy = width / wc, height / hc
     b = boxes[1:]
-    x0 = np.maximum(np.floor(b[:, 0] * sx).astype(np.int64) - 1, 0)
-    x1 = np.minimum(np.ceil(b[:, 2] * sx).astype(np.int64) + 1, width)
-    y0 = np.maximum(np.floor(b[:, 1] * sy).astype(np.int64) - 1, 0)
-    y1 = np.minimum(np.ceil(b[:, 3] * sy).astype(np.int64) + 1, height)
+    x0 = b[:, 0] * cell_px
+    x1 = np.minimum(b[:, 2] * cell_px, width)
+    y0 = b[:, 1] * cell_px
+    y1 = np.minimum(b[:, 3] * cell_px, height)
     keep = (b[:, 0] < b[:, 2]) & ((x1 - x0) * (y1 - y0) >= min_area_px)
     ids, x0, y0, x1, y1 = ids[keep], x0[keep], y0[keep], x1[keep], y1[keep]
     out: list[Region] = []
