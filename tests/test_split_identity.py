@@ -239,7 +239,14 @@ def test_climblab_frames_match_the_plain_versions(scene, gripper):
         cell = cell_px_for(d_w, rs.intr.fx, p.local_cell_mm)
         args = (relief, valid, cell, p.local_window_mm, cell * d_w / rs.intr.fx)
         lw = lw_mod.estimate_local_wall(*args)
-        assert same_wall(lw, ref_estimate_local_wall(*args)) and same_wall(lw, g.local_wall)
+        assert same_wall(lw, ref_estimate_local_wall(*args))
+        # analyse_frame takes the cell means of relief = d_w - z from those of z (0 where unmeasured)
+        z_c, seen_z = lw_mod.coarse_mean(z, valid, cell, zero_where_invalid=True)
+        from_z = (np.subtract(np.float32(d_w), z_c), seen_z)
+        assert same(seen_z, lw.seen_coarse)
+        np.testing.assert_allclose(from_z[0], lw_mod.coarse_mean(relief, valid, cell)[0], atol=2e-4)
+        lw = lw_mod.estimate_local_wall(*args, coarse=from_z)
+        assert same_wall(lw, g.local_wall)
 
         above = cv2.subtract(relief, lw.wall_mm)
         mask = cv2.compare(above, float(p.margin_mm), cv2.CMP_GT) & (valid.view(np.uint8) * np.uint8(255))
@@ -373,7 +380,8 @@ def test_opening_matches_with_exact_zeros_and_negative_zeros():
 
 def test_cell_upsampling_and_block_means_are_the_plain_definitions():
     """upsample_cells: pixel (x, y) takes cell (x // c, y // c); coarse_mean: the mean of each block's
-    valid pixels (edge blocks cut by the frame), seen where a twentieth of the block is valid;
+    valid pixels (edge blocks cut by the frame), seen where a twentieth of its pixels are valid, and
+    the same with values already zero where invalid;
     cells_to_pixels_linear: a pixel at a cell's centre has that cell's value."""
     rng = np.random.default_rng(6)
     for _ in range(120):
@@ -392,11 +400,14 @@ def test_cell_upsampling_and_block_means_are_the_plain_definitions():
         for i, j in zip(rng.integers(0, hc, 6), rng.integers(0, wc, 6), strict=True):
             block = (slice(i * cell, (i + 1) * cell), slice(j * cell, (j + 1) * cell))
             ok = valid[block]
-            assert seen[i, j] == (ok.sum() > 0.05 * cell * cell if cell > 1 else ok.any())
+            assert seen[i, j] == (ok.mean() > 0.05 if cell > 1 else ok.any())
             if seen[i, j]:
                 np.testing.assert_allclose(mean[i, j], values[block][ok].mean(), rtol=1e-5, atol=1e-4)
             else:
                 assert np.isnan(mean[i, j])
+        zeroed = np.where(valid, values, np.float32(0))
+        mean_z, seen_z = lw_mod.coarse_mean(zeroed, valid, cell, zero_where_invalid=True)
+        assert same(seen_z, seen) and same(mean_z, mean)
         if cell % 2:
             wall = lw_mod.cells_to_pixels_linear(np.nan_to_num(mean), cell, width, height)
             assert wall.shape == (height, width) and wall.flags.c_contiguous

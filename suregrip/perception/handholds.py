@@ -21,7 +21,7 @@ import numpy as np
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
 from suregrip.perception.fill import hole_fill_values
-from suregrip.perception.local_wall import LocalWall, cell_px_for, estimate_local_wall, flat_share
+from suregrip.perception.local_wall import LocalWall, cell_px_for, coarse_mean, estimate_local_wall, flat_share
 from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab, pixel_areas, weighted_centroid_ab
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
@@ -498,11 +498,16 @@ def _is_flat(hist: np.ndarray, mode_bin: int, bin_mm: float, params: DetectParam
 
 
 def _local_mask(relief: np.ndarray, valid: np.ndarray, d_w: float, intr: Intrinsics,
-                params: DetectParams) -> tuple[LocalWall, np.ndarray, np.ndarray]:
+                params: DetectParams, z_mm: np.ndarray | None = None) -> tuple[LocalWall, np.ndarray, np.ndarray]:
     """wall='local': the local wall, the relief above it (float32, (H, W), -inf where unmeasured)
-    and the 0/255 mask of measured pixels more than margin_mm above it."""
+    and the 0/255 mask of measured pixels more than margin_mm above it. z_mm: the depth whose
+    relief this is (relief = d_w - z_mm, z_mm 0 where unmeasured), when the caller has it."""
     cell = cell_px_for(d_w, intr.fx, params.local_cell_mm)
-    lw = estimate_local_wall(relief, valid, cell, params.local_window_mm, cell * d_w / intr.fx)
+    coarse = None
+    if z_mm is not None:      # relief = d_w - z: its cell means from the depth's, which is 0 where unmeasured
+        z_c, seen = coarse_mean(z_mm, valid, cell, zero_where_invalid=True)
+        coarse = (np.subtract(np.float32(d_w), z_c, out=z_c), seen)
+    lw = estimate_local_wall(relief, valid, cell, params.local_window_mm, cell * d_w / intr.fx, coarse=coarse)
     above = cv2.subtract(relief, lw.wall_mm)
     np.copyto(above, -np.inf, where=~valid)       # unmeasured: below everything, so never in the mask
     mask = cv2.compare(above, float(params.margin_mm), cv2.CMP_GT)
@@ -553,7 +558,7 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
                 z *= np.float32(scale)
             valid = raw > 0
             relief = np.subtract(np.float32(d_w), z)             # square to the camera: relief = d_w - z
-            lw, above, raw_mask = _local_mask(relief, valid, d_w, intr, params)
+            lw, above, raw_mask = _local_mask(relief, valid, d_w, intr, params, z)
             z_mm = z
             measured_relief = above      # = d_w - z - wall where measured, as WallRays.sample_flat computes it
     else:

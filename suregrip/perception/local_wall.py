@@ -41,30 +41,45 @@ def cell_px_for(depth_mm: float, fx: float, cell_mm: float) -> int:
     return max(int(round(cell_mm * fx / max(depth_mm, 1.0))), 1)
 
 
-def coarse_mean(values: np.ndarray, valid: np.ndarray, cell_px: int) -> tuple[np.ndarray, np.ndarray]:
+def _block_means(x: np.ndarray, cell_px: int, hc: int, wc: int) -> np.ndarray:
+    """(hc, wc) means of x over the cells of coarse_mean's grid, each over its part inside the frame.
+
+    The whole cells go through cv2.resize's integer-factor area path on a view (exact, and faster
+    than its fractional weights); the cells cut by the right and bottom edges are averaged apart.
+    """
+    height, width = x.shape
+    h0, w0 = (height // cell_px) * cell_px, (width // cell_px) * cell_px
+    out = np.empty((hc, wc), np.float32)
+    for ys, yc in ((slice(0, h0), slice(0, h0 // cell_px)), (slice(h0, height), slice(h0 // cell_px, hc))):
+        for xs, xc in ((slice(0, w0), slice(0, w0 // cell_px)), (slice(w0, width), slice(w0 // cell_px, wc))):
+            part = x[ys, xs]
+            if part.size:
+                rows, cols = out[yc, xc].shape
+                out[yc, xc] = cv2.resize(part, (cols, rows), interpolation=cv2.INTER_AREA)
+    return out
+
+
+def coarse_mean(values: np.ndarray, valid: np.ndarray, cell_px: int,
+                zero_where_invalid: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Block means of the valid pixels over cells of cell_px x cell_px pixels, and which cells saw enough.
 
-    Cell (i, j) holds pixels [i c, (i + 1) c) x [j c, (j + 1) c) (the last row and column of cells
-    cut by the image edge): the grid is ceil-sized. The frame is padded with unmeasured pixels to
-    whole cells, so cv2.resize takes its integer-factor area path (an exact block mean, and faster
-    than its fractional weights).
+    Cell (i, j) holds pixels [i c, (i + 1) c) x [j c, (j + 1) c), the last row and column of cells
+    cut by the image edge (a ceil-sized grid); a cell is seen when a twentieth of its pixels inside
+    the frame were measured. zero_where_invalid: values is already 0 off the valid pixels (a depth
+    image in mm, say), which saves the masked copy.
     """
     height, width = values.shape
     if cell_px == 1:
         return np.where(valid, values, np.nan).astype(np.float32), valid.copy()
     hc, wc = -(-height // cell_px), -(-width // cell_px)
-    pad_y, pad_x = hc * cell_px - height, wc * cell_px - width
     valid_u8 = (valid if valid.dtype == np.bool_ else valid.astype(bool)).view(np.uint8)
     v = values if values.dtype == np.float32 else values.astype(np.float32)
-    # the valid pixels' values, 0 elsewhere (a masked copy into a zeroed frame, one pass)
-    v = cv2.bitwise_and(v, v, mask=valid_u8)
-    if pad_y or pad_x:
-        v = cv2.copyMakeBorder(v, 0, pad_y, 0, pad_x, cv2.BORDER_CONSTANT, value=0.0)
-        valid_u8 = cv2.copyMakeBorder(valid_u8, 0, pad_y, 0, pad_x, cv2.BORDER_CONSTANT, value=0)
-    w = valid_u8.astype(np.float32)
-    s = cv2.resize(v, (wc, hc), interpolation=cv2.INTER_AREA)
-    n = cv2.resize(w, (wc, hc), interpolation=cv2.INTER_AREA)
-    seen = n > 0.05                              # a twentieth of the cell measured
+    if not zero_where_invalid:
+        # the valid pixels' values, 0 elsewhere (a masked copy into a zeroed frame, one pass)
+        v = cv2.bitwise_and(v, v, mask=valid_u8)
+    s = _block_means(v, cell_px, hc, wc)
+    n = _block_means(valid_u8.astype(np.float32), cell_px, hc, wc)
+    seen = n > 0.05
     with np.errstate(invalid="ignore", divide="ignore"):
         np.divide(s, np.maximum(n, np.float32(1e-6), out=n), out=s)
     s[~seen] = np.nan
@@ -182,16 +197,17 @@ def _nanmedian(values: np.ndarray) -> float:
 
 
 def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, window_mm: float,
-                        cell_wall_mm: float, smooth_cells: int = 3, wall_band_mm: float = 3.0) -> LocalWall:
+                        cell_wall_mm: float, smooth_cells: int = 3, wall_band_mm: float = 3.0,
+                        coarse: tuple[np.ndarray, np.ndarray] | None = None) -> LocalWall:
     """Local wall of a full-resolution relief image (mm above a reference plane, valid = measured).
 
     cell_wall_mm: how many mm of wall one coarse cell spans (to size the window in cells).
     The wall is box-smoothed over smooth_cells before it goes back to full resolution, which
     softens the flat element's terraces; the opening stays below the relief, the smoothing
     barely moves it. wall_band_mm: cells within this of the opening count as wall when its
-    noise bias is corrected.
+    noise bias is corrected. coarse: coarse_mean(relief_mm, valid, cell_px), if the caller has it.
     """
-    coarse, seen = coarse_mean(relief_mm, valid, cell_px)
+    coarse, seen = coarse_mean(relief_mm, valid, cell_px) if coarse is None else coarse
     window_cells = int(round(window_mm / max(cell_wall_mm, 1e-6)))
     # the erosion takes a minimum over thousands of cells, so noise biases it low by a few sigma:
     # open a smoothed copy, then lift the result by the mean residual of the wall cells near it
