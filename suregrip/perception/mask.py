@@ -53,18 +53,20 @@ def find_regions(mask_u8: np.ndarray, min_area_px: int, offset: tuple[int, int] 
     offset: where the mask's first pixel lies in the image the regions are to describe.
     """
     contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, offset=offset)
-    regions = []
-    for c in contours:
-        x, y, w, h = cv2.boundingRect(c)
-        if w * h < min_area_px:
-            continue
-        local = np.zeros((h, w), np.uint8)
-        cv2.drawContours(local, [c], -1, 1, thickness=cv2.FILLED, offset=(-x, -y))
-        area = cv2.countNonZero(local)
-        if area >= min_area_px:
-            regions.append(Region(c, (x, y, w, h), local.view(bool), area))
+    regions = [r for c in contours if (r := filled_region(c, min_area_px)) is not None]
     regions.sort(key=lambda r: -r.area_px)
     return regions
+
+
+def filled_region(contour: np.ndarray, min_area_px: int) -> Region | None:
+    """The region inside an outer contour (filled, holes and all), None if under min_area_px pixels."""
+    x, y, w, h = cv2.boundingRect(contour)
+    if w * h < min_area_px:           # the box bounds the area: no fill needed to reject it
+        return None
+    local = np.zeros((h, w), np.uint8)
+    cv2.drawContours(local, [contour], -1, 1, thickness=cv2.FILLED, offset=(-x, -y))
+    area = cv2.countNonZero(local)
+    return Region(contour, (x, y, w, h), local.view(bool), area) if area >= min_area_px else None
 
 
 def clean_regions(mask_u8: np.ndarray, median_ksize: int, close_ksize: int, min_area_px: int) -> list[Region]:

@@ -21,7 +21,7 @@ from operator import attrgetter
 import cv2
 import numpy as np
 
-from suregrip.perception.mask import Region
+from suregrip.perception.mask import Region, filled_region
 
 _K3 = np.ones((3, 3), np.uint8)
 _STEPS = 4          # reconstruction: dilations between two stability checks
@@ -248,21 +248,15 @@ def regions_from_labels(mask_u8: np.ndarray, labels_coarse: np.ndarray, n: int, 
     keep = (b[:, 0] < b[:, 2]) & ((x1 - x0) * (y1 - y0) >= min_area_px)
     ids, x0, y0, x1, y1 = ids[keep], x0[keep], y0[keep], x1[keep], y1[keep]
     out: list[Region] = []
-    external, simple, filled = cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, cv2.FILLED
+    external, simple = cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
     for k, xa, ya, xb, yb in zip(ids.tolist(), x0.tolist(), y0.tolist(), x1.tolist(), y1.tolist(), strict=True):
         part = cv2.compare(on[ya:yb, xa:xb], k, cv2.CMP_EQ)
         contours, _ = cv2.findContours(part, external, simple, offset=(xa, ya))
         if not contours:
             continue
-        c = contours[0] if len(contours) == 1 else max(contours, key=cv2.contourArea)
-        bx, by, bw, bh = cv2.boundingRect(c)
-        if bw * bh < min_area_px:
-            continue
-        local = np.zeros((bh, bw), np.uint8)
-        cv2.drawContours(local, [c], -1, 1, thickness=filled, offset=(-bx, -by))
-        area = cv2.countNonZero(local)
-        if area < min_area_px:
-            continue
-        out.append(Region(c, (bx, by, bw, bh), local.view(bool), area))
+        region = filled_region(contours[0] if len(contours) == 1 else max(contours, key=cv2.contourArea),
+                               min_area_px)
+        if region is not None:
+            out.append(region)
     out.sort(key=attrgetter("area_px"), reverse=True)    # stable, as sorting by -area
     return out
