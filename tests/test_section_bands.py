@@ -1,8 +1,10 @@
-"""The band test's pixel rectangles: cutting each section's search to its rectangle loses no point.
+"""The compiled band test and binning (perception/band_bins.py) against a plain numpy oracle.
 
-The sections only look at the pixels of a rectangle per (hold, plane) that bounds the band and the
-reach at the window's depths (sections._band_rects). Against the whole window, the points within
-reach must be the same ones, in the same order, on flat boards and on natural terrain.
+The sections only look at a pixel rectangle per (hold, plane) that bounds the band and the reach
+at the window's depths (sections._band_rects), and on a square wall only at the part of each row
+the band's image can reach at those depths. The oracle tests every pixel of the whole window in
+numpy float32 and bincounts the points: the bins must be the same, to the last bit, on flat
+boards and on natural terrain, and the profiles built on them must be the plain definitions.
 """
 
 from __future__ import annotations
@@ -12,47 +14,131 @@ import pytest
 
 from suregrip.gripper.evaluate import _section_args
 from suregrip.perception import sections
+from suregrip.perception.band_bins import bin_bands
 from suregrip.perception.handholds import DetectParams, analyse_frame
 from suregrip.sim.noise import D435iNoise
 from tests.conftest import climblab, cone, fig7
 
-
-def _within_reach(geom, rects, cos, sin, band_mm, reach_mm):
-    cands = geom.candidates
-    centres = np.array([c.centroid_ab_mm for c in cands], np.float32)
-    flat, counts = sections._band_hits(geom.rays.a_mm, geom.rays.b_mm, rects, centres, cos, sin, band_mm / 2)
-    row = np.repeat(np.arange(len(counts)), counts)
-    hold = row // len(cos)
-    x = geom.rays.a_mm.reshape(-1)[flat] - centres[hold, 0]
-    y = geom.rays.b_mm.reshape(-1)[flat] - centres[hold, 1]
-    near = x * x + y * y <= reach_mm * reach_mm
-    return row[near], flat[near]
+SCENES = {"fig7": fig7, "cone70": lambda: cone(70.0), "testfield": lambda: climblab("testfield"),
+          "testfield_far": lambda: climblab("testfield", 800.0)}
 
 
-@pytest.mark.parametrize("scene", ["fig7", "cone70", "testfield", "testfield_far"])
-@pytest.mark.parametrize("seed", [0, 3])
-def test_rectangles_keep_every_band_point(gripper, scene, seed):
-    rs = {"fig7": fig7, "cone70": lambda: cone(70.0), "testfield": lambda: climblab("testfield"),
-          "testfield_far": lambda: climblab("testfield", 800.0)}[scene]()
+def _setup(gripper, scene: str, seed: int):
     params = DetectParams()
+    rs = SCENES[scene]()
     geom = analyse_frame(rs.frame(D435iNoise(), seed), rs.intr, params, gripper.reach_mm, rs.pose)
     assert geom.candidates
     args = _section_args(geom, gripper, params)
     cos, sin = sections._unit_cached(tuple(np.asarray(args["plane_angles_deg"], float).tolist()))
     n_half = int(np.ceil(args["half_length_mm"] / args["bin_mm"]))
-    reach = n_half * args["bin_mm"] + args["bin_mm"] / 2
+    return geom, args, cos, sin, n_half
+
+
+def _oracle_bins(geom, windows, centres, cos, sin, half_band, reach, bin_mm, n_half):
+    """Every pixel of every window, tested in numpy float32; relief by the plain formula."""
+    rays = geom.rays
+    stride = sections._bin_stride(n_half)
+    n_rows = len(windows) * len(cos)
+    count = np.zeros(n_rows * stride, np.int64)
+    count_obs = np.zeros(n_rows * stride)
+    sums = np.zeros(n_rows * stride)
+    col, row = rays.tables[2]
+    table = ((0 if col is None else col[:, None]) + (0 if row is None else row[None, :])).astype(np.float32)
+    relief = rays.z_mm * np.broadcast_to(table, rays.z_mm.shape) - np.float32(rays.offsets_mm[2])
+    if rays.wall_h_mm is not None:
+        relief = relief - rays.wall_h_mm
+    seen = geom.raw > 0
+    for i, (x0, y0, x1, y1) in enumerate(windows.tolist()):
+        x = rays.a_mm[y0:y1, x0:x1] - centres[i, 0]
+        y = rays.b_mm[y0:y1, x0:x1] - centres[i, 1]
+        for p, (c, s) in enumerate(zip(cos, sin, strict=True)):
+            within = (np.abs(c * y - s * x) <= np.float32(half_band)) & (x * x + y * y <= np.float32(reach * reach))
+            along = (c * x + s * y)[within]
+            k = np.rint(along / np.float32(bin_mm)).astype(np.int64) + (i * len(cos) + p) * stride + n_half
+            count += np.bincount(k, minlength=count.size)
+            count_obs += np.bincount(k, weights=seen[y0:y1, x0:x1][within].astype(float), minlength=count.size)
+            sums += np.bincount(k, weights=relief[y0:y1, x0:x1][within].astype(float), minlength=count.size)
+    return count, count_obs, sums
+
+
+def _kernel_bins(geom, rects, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half, square):
+    rays = geom.rays
+    stride = sections._bin_stride(n_half)
+    size = rects.shape[0] * rects.shape[1] * stride
+    count, count_obs, sums = np.zeros(size, np.int64), np.zeros(size), np.zeros(size)
+    camera, is_square = rays.square_camera()
+    bin_bands(rays.a_mm, rays.b_mm, rays.relief_source(), rects.reshape(-1, 4), z_range, camera,
+              square and is_square, centres, cos, sin, np.float32(half_band), reach, np.float32(reach * reach),
+              np.float32(bin_mm), n_half, stride, count, count_obs, sums)
+    return count, count_obs, sums
+
+
+@pytest.mark.parametrize("scene", list(SCENES))
+@pytest.mark.parametrize("seed", [0, 3])
+def test_compiled_bins_are_the_plain_band_points(gripper, scene, seed):
+    geom, args, cos, sin, n_half = _setup(gripper, scene, seed)
+    bin_mm, half_band = args["bin_mm"], args["band_mm"] / 2
+    reach = n_half * bin_mm + bin_mm / 2
     windows = np.array([c.window for c in geom.candidates], np.int64)
     centres = np.array([c.centroid_ab_mm for c in geom.candidates], np.float32)
-    cut = sections._band_rects(geom.rays, windows, centres, cos, sin, args["band_mm"] / 2, reach)
+    rects, z_range = sections._band_rects(geom.rays, windows, centres, cos, sin, half_band, reach)
     whole = np.repeat(windows[:, None, :], len(cos), axis=1)
-    # the rectangles are real cuts (else this test proves nothing) and stay inside the windows
+
     def area(r):
         return np.maximum(r[..., 2] - r[..., 0], 0) * np.maximum(r[..., 3] - r[..., 1], 0)
 
-    assert area(cut).sum() < 0.8 * area(whole).sum()
-    assert (cut[..., :2] >= whole[..., :2]).all() and (cut[..., 2:] <= whole[..., 2:]).all()
-    row_cut, flat_cut = _within_reach(geom, cut, cos, sin, args["band_mm"], reach)
-    row_all, flat_all = _within_reach(geom, whole, cos, sin, args["band_mm"], reach)
-    assert len(flat_all) > 100 * len(geom.candidates)
-    np.testing.assert_array_equal(row_cut, row_all)
-    np.testing.assert_array_equal(flat_cut, flat_all)
+    # the rectangles are real cuts (else this test proves little) and stay inside the windows
+    assert area(rects).sum() < 0.8 * area(whole).sum()
+    assert (rects[..., :2] >= whole[..., :2]).all() and (rects[..., 2:] <= whole[..., 2:]).all()
+    want = _oracle_bins(geom, windows, centres, cos, sin, half_band, reach, bin_mm, n_half)
+    assert want[0].sum() > 100 * len(geom.candidates)
+    for square in (True, False):       # the row cuts of a square wall, and the whole rectangles
+        got = _kernel_bins(geom, rects, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half, square)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
+
+
+def _plain_profiles(count, count_obs, sums, n_rows, n_half, smooth_half, cover_half):
+    """np.interp between the filled bins of each row, a NaN-aware mean of 2 smooth_half + 1 bins, a
+    max filter of 2 cover_half + 1 bins of the measured flags."""
+    stride, n_bins = sections._bin_stride(n_half), 2 * n_half + 1
+    c = count.reshape(n_rows, stride)[:, :n_bins]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = sums.reshape(n_rows, stride)[:, :n_bins] / c
+    smooth = np.full_like(mean, np.nan)
+    covered = np.zeros(mean.shape, bool)
+    idx = np.arange(n_bins)
+    for r in range(n_rows):
+        have = np.flatnonzero(c[r] > 0)
+        if have.size >= 2:
+            filled = np.interp(idx, have, mean[r, have], left=np.nan, right=np.nan)
+            for j in range(n_bins):
+                if np.isfinite(filled[j]):
+                    part = filled[max(j - smooth_half, 0): j + smooth_half + 1]
+                    smooth[r, j] = part[np.isfinite(part)].mean()
+        obs = np.flatnonzero(count_obs.reshape(n_rows, stride)[r, :n_bins] > 0)
+        for j in obs:
+            covered[r, max(j - cover_half, 0): j + cover_half + 1] = True
+    return mean, smooth, covered
+
+
+@pytest.mark.parametrize("scene", ["fig7", "testfield_far"])
+def test_profiles_are_the_plain_definitions(gripper, scene):
+    geom, args, cos, sin, n_half = _setup(gripper, scene, 1)
+    cands = geom.candidates
+    prof = sections.stacked_window_profiles(geom.rays, [c.window for c in cands], [c.centroid_ab_mm for c in cands],
+                                            **args)
+    bin_mm, half_band = args["bin_mm"], args["band_mm"] / 2
+    reach = n_half * bin_mm + bin_mm / 2
+    windows = np.array([c.window for c in cands], np.int64)
+    centres = np.array([c.centroid_ab_mm for c in cands], np.float32)
+    count, count_obs, sums = _oracle_bins(geom, windows, centres, cos, sin, half_band, reach, bin_mm, n_half)
+    n_rows = len(cands) * len(cos)
+    mean, smooth, covered = _plain_profiles(count, count_obs, sums, n_rows, n_half,
+                                            int(round(args["smooth_mm"] / 2 / bin_mm)),
+                                            int(np.ceil(args["cover_mm"] / bin_mm)))
+    np.testing.assert_array_equal(prof.h_mean_mm, mean)
+    np.testing.assert_array_equal(np.isnan(prof.h_smooth_mm), np.isnan(smooth))
+    np.testing.assert_allclose(prof.h_smooth_mm, smooth, rtol=0, atol=1e-9)   # a running sum, not a fresh one
+    np.testing.assert_array_equal(prof.covered, covered)
+    assert np.isfinite(smooth).sum() > 0.5 * smooth.size and not covered.all()

@@ -20,6 +20,7 @@ import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
+from suregrip.perception.band_bins import ReliefSource
 from suregrip.perception.fill import hole_fill_values
 from suregrip.perception.local_wall import LocalWall, cell_px_for, coarse_mean, estimate_local_wall, flat_share
 from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab, pixel_areas, weighted_centroid_ab
@@ -121,6 +122,14 @@ def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.n
         keep_row = row.any() or not col.any()
         out.append((col if col.any() else None, row if keep_row else None))
     return tuple(out)
+
+
+@lru_cache(maxsize=1)
+def _placeholder() -> np.ndarray:
+    """A read-only 1 x 1 float32 image: an argument of the compiled loop it does not read."""
+    out = np.zeros((1, 1), np.float32)
+    out.flags.writeable = False
+    return out
 
 
 @lru_cache(maxsize=8)
@@ -294,6 +303,34 @@ class WallRays:
     def observed(self) -> np.ndarray:
         """(H, W) bool: the camera measured the pixel (not hole-filled)."""
         return _measured(self.raw)
+
+    def square_camera(self) -> tuple[np.ndarray, bool]:
+        """(m00, m01, m10, m11, k_a, k_b, fx, fy, ppx, ppy) float64 and whether the wall is square to the
+        camera (a and b then do not depend on the ray's third component; zeros when unknown)."""
+        m, i = self.matrix, self.intr
+        if m is None or i is None or m[0, 2] != 0 or m[1, 2] != 0:
+            return np.zeros(10), False
+        return np.array([m[0, 0], m[0, 1], m[1, 0], m[1, 1], self.offsets_mm[0], self.offsets_mm[1],
+                         i.fx, i.fy, i.ppx, i.ppy], np.float64), True
+
+    def relief_source(self) -> ReliefSource:
+        """How the sections' compiled loop gets a pixel's relief: the measured relief where the caller
+        gave it, else z * T_h - k_h - wall (T_h one number for a camera square to the wall)."""
+        none = _placeholder()
+        if self.relief_table is not None:
+            t_h, t_const, use_table = none, np.float32(self.relief_table), False
+        elif self.intr is None or self.matrix is None:
+            shape = self.z_mm.shape
+            t_h = np.ascontiguousarray(np.broadcast_to(self.table(2, 0, shape[0], 0, shape[1]), shape))
+            t_const, use_table = np.float32(0), True
+        else:
+            t_h = _full_table(self.intr, tuple(self.matrix.ravel().tolist()), 2)
+            t_const, use_table = np.float32(0), True
+        wall = none if self.wall_h_mm is None else self.wall_h_mm
+        rel = self.measured_relief_mm
+        measured = none.view(bool)[:1, :1] if rel is not None else _measured(self.raw)
+        return ReliefSource(self.z_mm, t_h, t_const, np.float32(self.offsets_mm[2]), wall, measured,
+                            none if rel is None else rel, use_table, self.wall_h_mm is not None, rel is not None)
 
     def table(self, axis: int, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
         """T_axis over a window, broadcastable to (y1 - y0, x1 - x0); 1-D parts stay 1-D."""

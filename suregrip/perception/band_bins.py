@@ -1,0 +1,240 @@
+"""The section band test, binning and profile smoothing as compiled loops (numba).
+
+In numpy the band test was a pass per (hold, plane) rectangle, then a list of hits, gathers of a,
+b, z and the wall at each, a bin index per hit, three bincounts and the gap bridging and smoothing
+in a dozen more passes: at 30-60 holds a frame, most of the sections' time was spent on calls and
+on pixels far off the line (a band at 54° fills a twentieth of its bounding rectangle).
+
+On a wall square to the camera a pixel's wall point is its depth z times a linear function of its
+ray, so along an image row a point's distance across the line is z * L(x) - K with L linear in x
+(and its position along the line z * A(x) - K' alike). For the depths of the hold's window that
+bounds x in closed form; the exact test (numpy's float32 arithmetic, no fused multiply-add) runs
+branch-free on the pixels left, and each point in the band adds to its bin at once. Off a square
+wall every pixel of the rectangle is tested.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+
+class ReliefSource(NamedTuple):
+    """A pixel's relief: rel where the camera measured it (use_rel; -inf marks the rest), else
+    z * T_h - k_h - wall (T_h the table or one number, the wall only with use_wall); measured is
+    read only without use_rel. Arrays not used may be 1 x 1 placeholders."""
+
+    z: np.ndarray
+    t_h: np.ndarray
+    t_h_const: np.float32
+    k_h: np.float32
+    wall: np.ndarray
+    measured: np.ndarray
+    rel: np.ndarray
+    use_table: bool
+    use_wall: bool
+    use_rel: bool
+
+# the bounds are exact in float64; a float32 wall coordinate is off by ~1e-4 mm: widen by far more
+_SLACK_MM = 1e-2
+_RINT = np.float32(1.5 * 2**23)   # adding and taking off 1.5 * 2^23 rounds a float32 below 2^22 to even
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def _span(p0: float, p1: float, inv_p1: float, lo: float, hi: float, xs: int, xe: int) -> tuple[int, int]:
+    """The integers x in [xs, xe) with lo <= p0 + p1 * x <= hi, as [start, end) (inv_p1 = 1 / p1)."""
+    if p1 == 0.0:
+        return (xs, xe) if lo <= p0 <= hi else (xs, xs)
+    a, b = (lo - p0) * inv_p1, (hi - p0) * inv_p1
+    if p1 < 0.0:
+        a, b = b, a
+    return max(xs, int(np.ceil(a))), min(xe, int(np.floor(b)) + 1)
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def _row_span(z_lo: float, z_hi: float, xs: int, xe: int, lines: np.ndarray, half_band: float,
+              reach: float) -> tuple[int, int]:
+    """Where on the row a point at a depth in [z_lo, z_hi] can lie within half a band of the line
+    and within reach along it, as [start, end) within [xs, xe).
+
+    lines: across(x) = z * (l0 + l1 x) - k and along(x) = z * (a0 + a1 x) - k2 on this row, as
+    (l0, l1, 1 / l1, k, a0, a1, 1 / a1, k2).
+    """
+    if not z_lo > 0.0:
+        return xs, xe
+    inv_lo, inv_hi = 1.0 / z_lo, 1.0 / z_hi
+    # z * L - k within +-h for some z in [z_lo, z_hi]: L between the extremes of (k +- h) / z
+    h, k = half_band + _SLACK_MM, lines[3]
+    lo = min((k - h) * inv_lo, (k - h) * inv_hi)
+    hi = max((k + h) * inv_lo, (k + h) * inv_hi)
+    xs, xe = _span(lines[0], lines[1], lines[2], lo, hi, xs, xe)
+    h, k = reach + _SLACK_MM, lines[7]
+    lo = min((k - h) * inv_lo, (k - h) * inv_hi)
+    hi = max((k + h) * inv_lo, (k + h) * inv_hi)
+    return _span(lines[4], lines[5], lines[6], lo, hi, xs, xe)
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def bin_bands(a: np.ndarray, b: np.ndarray, relief: ReliefSource, rects: np.ndarray, z_range: np.ndarray,
+              camera: np.ndarray, square: bool, centres: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+              half_band: np.float32, reach: float, reach_sq: np.float32, bin_mm: np.float32, n_half: int, stride: int,
+              count: np.ndarray, count_obs: np.ndarray, sums: np.ndarray) -> None:
+    """Add every band point of rectangle (i, p) to bins row (i * P + p) of count, count_obs, sums.
+
+    a, b: (H, W) float32 wall coordinates; relief: where the relief of a pixel comes from (see
+    ReliefSource). rects: (n * P, 4) x0, y0, x1, y1; z_range: (n, 2) depths of hold i's window.
+    camera: m00, m01, m10, m11, k_a, k_b, fx, fy, ppx, ppy (wall axes and offsets of a square wall;
+    read with square only). count, count_obs, sums: flat (n * P * stride,), added to in place.
+    """
+    z, t_h, t_h_const, k_h, wall, measured, rel = (relief.z, relief.t_h, relief.t_h_const, relief.k_h, relief.wall,
+                                                   relief.measured, relief.rel)
+    use_table, use_wall, use_rel = relief.use_table, relief.use_wall, relief.use_rel
+    n_planes = cos.shape[0]
+    m00, m01, m10, m11, k_a, k_b, fx, fy, ppx, ppy = (camera[0], camera[1], camera[2], camera[3], camera[4],
+                                                      camera[5], camera[6], camera[7], camera[8], camera[9])
+    lines = np.empty(8)
+    flags = np.empty(a.shape[1], np.bool_)
+    for r in range(rects.shape[0]):
+        x0, y0, x1, y1 = rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3]
+        if x1 <= x0 or y1 <= y0:
+            continue
+        i, p = r // n_planes, r % n_planes
+        ca, cb = centres[i, 0], centres[i, 1]
+        c, s = cos[p], sin[p]
+        base = r * stride + n_half
+        # across = z * (lx * rx + ly * ry) - k, along = z * (ax * rx + ay * ry) - k2, r = normalised ray
+        cd, sd = np.float64(c), np.float64(s)
+        lx, ly, ax, ay = 0.0, 0.0, 0.0, 0.0
+        if square:
+            lx, ly = (cd * m10 - sd * m00) / fx, cd * m11 - sd * m01
+            ax, ay = (cd * m00 + sd * m10) / fx, cd * m01 + sd * m11
+            lines[1], lines[2] = lx, 1.0 / lx if lx != 0.0 else 0.0
+            lines[3] = cd * (k_b + cb) - sd * (k_a + ca)
+            lines[5], lines[6] = ax, 1.0 / ax if ax != 0.0 else 0.0
+            lines[7] = cd * (k_a + ca) + sd * (k_b + cb)
+        for y in range(y0, y1):
+            xs, xe = x0, x1
+            if square:
+                ry = (y - ppy) / fy
+                lines[0] = ly * ry - lx * ppx
+                lines[4] = ay * ry - ax * ppx
+                xs, xe = _row_span(z_range[i, 0], z_range[i, 1], x0, x1, lines, half_band, reach)
+            n = xe - xs
+            # the band test of the row's pixels in one branch-free loop (SIMD), then the points
+            for j in range(n):
+                dx = a[y, xs + j] - ca
+                dy = b[y, xs + j] - cb
+                across = c * dy - s * dx
+                flags[j] = (abs(across) <= half_band) & (dx * dx + dy * dy <= reach_sq)
+            for j in range(n):
+                if not flags[j]:
+                    continue
+                x = xs + j
+                dx = a[y, x] - ca
+                dy = b[y, x] - cb
+                along = c * dx + s * dy
+                k = base + np.int64((along / bin_mm + _RINT) - _RINT)     # |along / bin| < 2^22: np.rint
+                if use_rel:
+                    h = rel[y, x]
+                    seen = h != -np.inf
+                else:
+                    seen = measured[y, x]
+                if not (seen and use_rel):
+                    h = z[y, x] * (t_h[y, x] if use_table else t_h_const) - k_h
+                    if use_wall:
+                        h -= wall[y, x]
+                count[k] += 1
+                if seen:
+                    count_obs[k] += 1.0
+                sums[k] += np.float64(h)
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def _box_mean_finite(values: np.ndarray, half: int, out: np.ndarray) -> None:
+    """out[j] = mean of the finite values within half bins of j (a running sum), NaN where values[j] is
+    not finite and a number."""
+    n = values.shape[0]
+    total, k = 0.0, 0
+    for q in range(min(half, n)):               # the window of bin -1: values[0 .. half - 1]
+        if np.isfinite(values[q]):
+            total += values[q]
+            k += 1
+    for j in range(n):
+        enter, leave = j + half, j - half - 1
+        if enter < n and np.isfinite(values[enter]):
+            total += values[enter]
+            k += 1
+        if leave >= 0 and np.isfinite(values[leave]):
+            total -= values[leave]
+            k -= 1
+        out[j] = total / k + values[j] * 0.0 if k > 0 else values[j] * 0.0
+        if not np.isfinite(values[j]):
+            out[j] = np.nan
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def _within(weights: np.ndarray, half: int, out: np.ndarray) -> None:
+    """out[j] = some weight within half bins of j is > 0 (the distance to the last one on the left,
+    and on the right: two passes)."""
+    n = weights.shape[0]
+    last = -(1 << 30)
+    for j in range(n):
+        if weights[j] > 0:
+            last = j
+        out[j] = j - last <= half
+    last = 1 << 30
+    for j in range(n - 1, -1, -1):
+        if weights[j] > 0:
+            last = j
+        out[j] = out[j] or last - j <= half
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def finish_profiles(count: np.ndarray, sums: np.ndarray, count_obs: np.ndarray, n_rows: int, n_bins: int,
+                    stride: int, smooth_half: int, cover_half: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean, smooth, covered), each (n_rows, n_bins), of binned section points (bins_bands' layout).
+
+    mean: the bin means, NaN where empty. smooth: the gaps between filled bins bridged linearly
+    (np.interp's arithmetic), NaN before the first and after the last, a row with fewer than two
+    filled bins all NaN; then the mean of the finite values within smooth_half bins (NaN where the
+    bridged value is NaN). covered: a measured point lies within cover_half bins.
+    """
+    mean = np.empty((n_rows, n_bins))
+    smooth = np.empty((n_rows, n_bins))
+    covered = np.zeros((n_rows, n_bins), np.bool_)
+    filled = np.empty(n_bins)
+    for r in range(n_rows):
+        o = r * stride
+        knots = 0
+        for j in range(n_bins):
+            c = count[o + j]
+            mean[r, j] = sums[o + j] / c if c > 0 else np.nan
+            knots += c > 0
+        if knots < 2:
+            smooth[r, :] = np.nan
+        else:
+            last = -1                          # the knot left of the current gap
+            for j in range(n_bins):
+                if count[o + j] > 0:
+                    filled[j] = mean[r, j]
+                    if last >= 0 and j - last > 1:
+                        y0, y1 = mean[r, last], mean[r, j]
+                        slope = (y1 - y0) / (j - last)
+                        for g in range(last + 1, j):
+                            v = slope * (g - last) + y0
+                            if np.isnan(v):        # an infinite knot, as np.interp: from the right, then flat
+                                alt = slope * (g - j) + y1
+                                v = y0 if np.isnan(alt) and y0 == y1 else alt
+                            filled[g] = v
+                    elif last < 0:
+                        filled[:j] = np.nan
+                    last = j
+            filled[last + 1:] = np.nan
+            if smooth_half <= 0:
+                smooth[r, :] = filled
+            else:
+                _box_mean_finite(filled, smooth_half, smooth[r])
+        _within(count_obs[o : o + n_bins], cover_half, covered[r])
+    return mean, smooth, covered
