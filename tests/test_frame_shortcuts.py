@@ -122,6 +122,24 @@ def _plain_coordinate(rays: hh.WallRays, axis: int) -> np.ndarray:
     return out
 
 
+def _relief_of_source(src, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A ReliefSource read at frame-flat pixels as the sections' compiled loop reads it, in numpy."""
+    def at(img):
+        return img.reshape(-1)[flat]
+
+    t_h = at(src.t_h) if src.use_table else src.t_h_const
+    h = at(src.z) * t_h - src.k_h
+    if src.use_wall:
+        h = h - at(src.wall)
+    if src.use_rel:
+        rel = at(src.rel)
+        seen = rel != -np.inf
+        h = np.where(seen, rel, h)
+    else:
+        seen = at(src.measured)
+    return h, seen
+
+
 @pytest.mark.parametrize("wall", ["mode", "plane", "local"])
 def test_wall_coordinates_and_sampled_relief_are_the_plain_formula(wall: str) -> None:
     rs = climblab("testfield")
@@ -134,11 +152,11 @@ def test_wall_coordinates_and_sampled_relief_are_the_plain_formula(wall: str) ->
         assert np.array_equal(got, _plain_coordinate(rays, axis))
         assert np.array_equal(rays.coordinate(axis, 10, 50, 20, 90), got[10:50, 20:90])
     flat = np.arange(0, raw.size, 7)
-    h, observed = rays.sample_flat(flat)
+    h, observed = _relief_of_source(rays.relief_source(), flat)
     want = _plain_coordinate(rays, 2).reshape(-1)[flat]
     if rays.wall_h_mm is not None:
         want = want - rays.wall_h_mm.reshape(-1)[flat]
     assert np.array_equal(h, want)
     assert np.array_equal(observed, raw.reshape(-1)[flat] > 0)
     if wall == "local":
-        assert rays.measured_relief_mm is not None and not observed.all()   # both branches ran
+        assert rays.relief_source().use_rel and not observed.all()   # both branches ran

@@ -124,10 +124,10 @@ def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.n
     return tuple(out)
 
 
-@lru_cache(maxsize=1)
-def _placeholder() -> np.ndarray:
-    """A read-only 1 x 1 float32 image: an argument of the compiled loop it does not read."""
-    out = np.zeros((1, 1), np.float32)
+@lru_cache(maxsize=2)
+def _placeholder(dtype: type = np.float32) -> np.ndarray:
+    """A read-only 1 x 1 image: an argument of the compiled loop it does not read."""
+    out = np.zeros((1, 1), dtype)
     out.flags.writeable = False
     return out
 
@@ -161,13 +161,13 @@ class WallRays:
     offsets_mm: np.ndarray       # (3,) k_i = M_i . origin
     relief_table: np.float32 | None = None   # T_h when it is the same for every pixel
     # wall='local': (H, W) float32 height of the local wall in the frame's relief; relief is then
-    # measured above it (sample_flat, crop), so the fit and min_height_mm see the wall behind each hold
+    # measured above it (relief_source, crop), so the fit and min_height_mm see the wall behind each hold
     wall_h_mm: np.ndarray | None = field(default=None, repr=False)
     matrix: np.ndarray | None = field(default=None, repr=False)     # wall axes (rows e_x, e_y, e_z)
     intr: Intrinsics | None = field(default=None, repr=False)
     # x0, y0, x1, y1: the box around every window; z_mm is filled and a_mm, b_mm defined inside it
     span: tuple[int, int, int, int] | None = None
-    # (H, W) float32: what sample_flat gives at the measured pixels (anything elsewhere), when the
+    # (H, W) float32: the relief (relief_source's formula) at the measured pixels (anything elsewhere), when the
     # caller already has it (the local wall's relief above the wall): one gather instead of four
     measured_relief_mm: np.ndarray | None = field(default=None, repr=False)
 
@@ -328,7 +328,7 @@ class WallRays:
             t_const, use_table = np.float32(0), True
         wall = none if self.wall_h_mm is None else self.wall_h_mm
         rel = self.measured_relief_mm
-        measured = none.view(bool)[:1, :1] if rel is not None else _measured(self.raw)
+        measured = _placeholder(np.bool_) if rel is not None else _measured(self.raw)
         return ReliefSource(self.z_mm, t_h, t_const, np.float32(self.offsets_mm[2]), wall, measured,
                             none if rel is None else rel, use_table, self.wall_h_mm is not None, rel is not None)
 
@@ -354,31 +354,6 @@ class WallRays:
         if k != 0:
             cv2.subtract(out, float(np.float32(k)), dst=out)
         return out
-
-    def sample_flat(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Relief (float32) and measured flag of the pixels with frame-flat indices `flat`."""
-        observed = _measured(self.raw.reshape(-1).take(flat))
-        if self.measured_relief_mm is None:
-            return self._relief_at(flat), observed
-        h = self.measured_relief_mm.reshape(-1).take(flat)
-        filled = np.flatnonzero(~observed)
-        if filled.size:
-            h[filled] = self._relief_at(flat.take(filled))
-        return h, observed
-
-    def _relief_at(self, flat: np.ndarray) -> np.ndarray:
-        """Relief (float32) of the hole-filled depth at frame-flat indices."""
-        z = self.z_mm.reshape(-1).take(flat)
-        if self.relief_table is not None:     # camera square to the wall plane: T_h is one number
-            h = z * self.relief_table
-        else:
-            col, row = self.tables[2]
-            r, c = np.divmod(flat, self.z_mm.shape[1])
-            h = z * (row[c] if col is None else col[r] if row is None else col[r] + row[c])
-        h -= np.float32(self.offsets_mm[2])
-        if self.wall_h_mm is not None:
-            h -= self.wall_h_mm.reshape(-1).take(flat)
-        return h
 
     def crop(self, x0: int, y0: int, x1: int, y1: int) -> Crop:
         """Wall-frame points of a window; the relief is above the local wall when there is one."""
@@ -597,7 +572,7 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
             relief = np.subtract(np.float32(d_w), z)             # square to the camera: relief = d_w - z
             lw, above, raw_mask = _local_mask(relief, valid, d_w, intr, params, z)
             z_mm = z
-            measured_relief = above      # = d_w - z - wall where measured, as WallRays.sample_flat computes it
+            measured_relief = above      # = d_w - z - wall where measured, as WallRays.relief_source's formula gives it
     else:
         z, valid = depth_to_mm(raw, intr)
         if wall != "plane":
