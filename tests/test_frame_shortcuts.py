@@ -1,7 +1,7 @@
 """The frame-level shortcuts of the perception pipeline give exactly what the plain computations give.
 
 Each shortcut was taken for speed (handholds.py, localize.py, mask.py): the mode histogram by a
-nearest resize and cv2.calcHist, gradients by shifted views instead of cv2.Sobel, the mask's
+nearest resize and cv2.calcHist, the footprint centroids by one compiled loop, the mask's
 clean-up on the box its pixels can reach, wall coordinates by cv2.multiply with a whole-frame
 table, the local wall's relief reused for the sections. The plain versions are written out here
 and compared bit for bit, on random inputs and on rendered frames.
@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from suregrip.perception import handholds as hh
-from suregrip.perception.localize import _doubled_gradients, footprint_centroid_ab, pixel_areas
+from suregrip.perception.localize import footprint_centroids_ab
 from suregrip.perception.mask import clean_binary_mask, clean_regions, find_regions
 from suregrip.sim.noise import D435iNoise
 from tests.conftest import climblab, fig7
@@ -40,42 +40,40 @@ def test_half_grid_hist_is_the_strided_bincount(h: int, w: int, top: int, seed: 
     assert np.array_equal(got, np.bincount(raw[::2, ::2].ravel(), minlength=2))
 
 
-@settings(max_examples=60, deadline=None)
-@given(h=st.integers(2, 30), w=st.integers(2, 30), dtype=st.sampled_from([np.float32, np.float64]),
-       seed=st.integers(0, 2**31 - 1))
-def test_doubled_gradients_are_twice_numpys(h: int, w: int, dtype, seed: int) -> None:
-    f = (np.random.default_rng(seed).random((h, w)) * 1000 - 500).astype(dtype)
-    d_u, d_v = _doubled_gradients(f)
-    g_v, g_u = np.gradient(f)
-    assert np.array_equal(d_u, 2 * g_u) and np.array_equal(d_v, 2 * g_v)
-    # a view into a larger image, as the pipeline passes its span
-    big = np.zeros((h + 4, w + 6), dtype)
-    big[2:-2, 3:-3] = f
-    v_u, v_v = _doubled_gradients(big[2:-2, 3:-3])
-    assert np.array_equal(v_u, d_u) and np.array_equal(v_v, d_v)
+def _gradient_centroid(a: np.ndarray, b: np.ndarray, x: int, y: int, inside: np.ndarray) -> np.ndarray:
+    """The plain footprint centroid: np.gradient's pixel areas over the whole image, their weighted mean."""
+    a_v, a_u = np.gradient(a.astype(np.float64))
+    b_v, b_u = np.gradient(b.astype(np.float64))
+    h, w = inside.shape
+    area = np.abs(a_u * b_v - a_v * b_u)[y : y + h, x : x + w] * inside
+    return np.array([(area * a[y : y + h, x : x + w]).sum(), (area * b[y : y + h, x : x + w]).sum()]) / area.sum()
 
 
 @pytest.mark.parametrize("scene", ["fig7", "testfield"])
-def test_pixel_areas_and_box_centroids_match_np_gradient(scene: str) -> None:
+def test_compiled_footprint_centroids_match_np_gradient(scene: str) -> None:
     rs = fig7() if scene == "fig7" else climblab("testfield")
-    geom = hh.analyse_frame(rs.frame(D435iNoise(), 3), rs.intr, hh.DetectParams(), 77.0, rs.pose)
-    a, b = geom.rays.a_mm, geom.rays.b_mm
-    x0, y0, x1, y1 = geom.rays.span
-    a, b = a[y0:y1, x0:x1], b[y0:y1, x0:x1]
-    a_v, a_u = np.gradient(a)
-    b_v, b_u = np.gradient(b)
-    assert np.array_equal(pixel_areas(a, b), np.abs(a_u * b_v - a_v * b_u))
-    # a region touching its window's edge (one-sided differences) and one inside it agree with the
-    # plain weighted mean of np.gradient's areas
-    for r0, c0 in ((0, 0), (5, 7)):
-        inside = np.zeros((40, 50), bool)
-        inside[r0:r0 + 20, c0:c0 + 25] = True
-        box_a, box_b = a[:40, :50], b[:40, :50]
-        sv, su = np.gradient(box_a)
-        tv, tu = np.gradient(box_b)
-        w = np.abs(su * tv - sv * tu).astype(np.float64) * inside
-        want = np.array([(w * box_a).sum() / w.sum(), (w * box_b).sum() / w.sum()])
-        assert np.allclose(footprint_centroid_ab(box_a, box_b, inside), want, rtol=0, atol=1e-4)
+    geom = hh.analyse_frame(rs.frame(D435iNoise(), 3), rs.intr, hh.DetectParams(wall="local"), 77.0, rs.pose)
+    height, width = geom.raw.shape
+    a = geom.rays.coordinate(0, 0, height, 0, width)
+    b = geom.rays.coordinate(1, 0, height, 0, width)
+    # the pipeline's regions, and rectangles on each edge and corner of the image (one-sided differences)
+    regions = [(c.region.box, c.region.mask) for c in geom.candidates]
+    rng = np.random.default_rng(0)
+    for x, y in ((0, 0), (width - 25, 0), (0, height - 20), (width - 25, height - 20), (100, 0), (0, 100)):
+        regions.append(((x, y, 25, 20), rng.random((20, 25)) < 0.7))
+    boxes = np.array([box for box, _ in regions], np.int64)
+    masks = np.concatenate([m.ravel() for _, m in regions])
+    starts = np.concatenate([[0], np.cumsum([m.size for _, m in regions])[:-1]]).astype(np.int64)
+    got = footprint_centroids_ab(a, b, masks, boxes, starts)
+    for (box, inside), ab, cand in zip(regions, got, list(geom.candidates) + [None] * 6, strict=True):
+        want = _gradient_centroid(a, b, box[0], box[1], inside)
+        assert np.allclose(ab, want, rtol=0, atol=1e-4)
+        if cand is not None:       # the pipeline's own centroid is this one
+            assert np.allclose(cand.centroid_ab_mm, want, rtol=0, atol=1e-4)
+    # no area at all (a flat image): NaN, which the pipeline answers with the plain mean
+    flat = np.zeros((10, 10), np.float32)
+    assert np.isnan(footprint_centroids_ab(flat, flat, np.ones(4, bool), np.array([[3, 3, 2, 2]]),
+                                           np.zeros(1, np.int64))).all()
 
 
 def _blobs(seed: int, h: int, w: int) -> np.ndarray:

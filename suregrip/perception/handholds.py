@@ -23,7 +23,7 @@ from suregrip.geometry import CameraPose, Intrinsics, deproject
 from suregrip.perception.band_bins import ReliefSource
 from suregrip.perception.fill import hole_fill_values
 from suregrip.perception.local_wall import LocalWall, cell_px_for, coarse_mean, estimate_local_wall, flat_share
-from suregrip.perception.localize import footprint_centroid_ab, mean_centroid_ab, pixel_areas, weighted_centroid_ab
+from suregrip.perception.localize import footprint_centroids_ab, mean_centroid_ab
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
@@ -256,19 +256,6 @@ class WallRays:
         """(H, W) float32 wall coordinate b (up) over the span."""
         return self._over_span(1)
 
-    @cached_property
-    def footprint_area(self) -> np.ndarray:
-        """(H, W) float32 wall area of each pixel's surface patch over the span (np.gradient's
-        differences of a, b; one-sided on the span's edges, which lie 2 px or more off any region
-        unless they are the image's)."""
-        x0, y0, x1, y1 = self._span
-        area = pixel_areas(self.a_mm[y0:y1, x0:x1], self.b_mm[y0:y1, x0:x1])
-        if area.shape == self.z_mm.shape:
-            return area
-        out = np.empty(self.z_mm.shape, np.float32)
-        out[y0:y1, x0:x1] = area
-        return out
-
     def pixel_boxes(self, corners_ab_mm: np.ndarray, z_lo_mm: np.ndarray, z_hi_mm: np.ndarray) -> np.ndarray | None:
         """(n, m, 4) int pixel bounds x0, y0, x1, y1 (exclusive, unclipped) of the pixels whose point
         lies in the convex hull of the wall positions corners_ab_mm (n, m, K, 2) at a depth within
@@ -362,9 +349,6 @@ class WallRays:
             pts[..., 2] -= self.wall_h_mm[y0:y1, x0:x1]
         return Crop(x0, y0, pts, _measured(self.raw[y0:y1, x0:x1]))
 
-
-# what a hold's own gradient box costs beyond its pixels, in frame pixels of WallRays.footprint_area
-_PER_BOX_PX = 4000
 
 
 def _measured(raw: np.ndarray) -> np.ndarray:
@@ -606,7 +590,6 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     if not regions:
         return g
     reach = reach_mm + params.reach_margin_mm
-    footprint = params.centroid == "footprint"
     width, height = intr.width, intr.height
     kept = []
     for region in regions:
@@ -630,24 +613,17 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept], wall_h, z_mm,
                                    measured_relief)
     a_all, b_all = rays.a_mm, rays.b_mm
-    # many holds: the pixel areas once over the frame beat a box of gradients per hold
-    boxes_px = sum((r.box[2] + 4) * (r.box[3] + 4) for r, _ in kept)
-    area_all = rays.footprint_area if footprint and boxes_px + _PER_BOX_PX * len(kept) >= raw.size else None
-    for region, window in kept:
-        x, y, w, h = region.box
-        # the region plus two pixels of wall, so a shadowed flank's jump in area counts half
-        px0, py0, px1, py1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, width), min(y + h + 2, height)
-        inside = np.zeros((py1 - py0, px1 - px0), bool)
-        inside[y - py0 : y - py0 + h, x - px0 : x - px0 + w] = region.mask
-        a, b = a_all[py0:py1, px0:px1], b_all[py0:py1, px0:px1]
-        if area_all is not None:
-            ab = weighted_centroid_ab(area_all[py0:py1, px0:px1], a, b, inside)
-        elif footprint:
-            # the region reaches the box edge only where the image border clipped the margin
-            clipped = x < 2 or y < 2 or x + w + 2 > width or y + h + 2 > height
-            ab = footprint_centroid_ab(a, b, inside, exact_edges=clipped)
-        else:
-            ab = mean_centroid_ab(a, b, inside)
+    if params.centroid == "footprint":
+        masks = np.concatenate([r.mask.ravel() for r, _ in kept])
+        sizes = [r.mask.size for r, _ in kept]
+        starts = np.concatenate([[0], np.cumsum(sizes[:-1])]).astype(np.int64)
+        centroids = footprint_centroids_ab(a_all, b_all, masks, np.array([r.box for r, _ in kept], np.int64), starts)
+    else:
+        centroids = np.full((len(kept), 2), np.nan)
+    for (region, window), ab in zip(kept, centroids, strict=True):
+        if not np.isfinite(ab).all():       # 'mean', or a footprint of no area: the plain mean of the points
+            x, y, w, h = region.box
+            ab = mean_centroid_ab(a_all[y : y + h, x : x + w], b_all[y : y + h, x : x + w], region.mask)
         g.candidates.append(Candidate(region, ab, window, rays))
     if lw is not None:
         # the local wall under each centroid: where the centroid's foot on the reference plane is seen

@@ -7,85 +7,88 @@ pixel -> wall coordinates. The paper's plain mean of points over-weights the fla
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
+from numba import njit, uint64
 
 
-def _doubled_gradients(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Twice (d/du, d/dv) as np.gradient gives them: central differences, one-sided on the edges.
+@njit(cache=True, nogil=True, boundscheck=False)
+def _difference(f: np.ndarray, y: int, x: int, along_x: bool) -> float:
+    """Twice np.gradient of f at (y, x) along x or y: a central difference, one-sided (doubled) on the
+    image's edges."""
+    n = f.shape[1] if along_x else f.shape[0]
+    i = x if along_x else y
+    if n < 2:
+        return 0.0
+    lo, hi, k = i - 1, i + 1, 1.0
+    if i == 0:
+        lo, hi, k = 0, 1, 2.0
+    elif i == n - 1:
+        lo, hi, k = n - 2, n - 1, 2.0
+    if along_x:
+        return k * (np.float64(f[y, hi]) - np.float64(f[y, lo]))
+    return k * (np.float64(f[hi, x]) - np.float64(f[lo, x]))
 
-    Doubled so the interior is one subtraction of two shifted views (exact; halving is left to the
-    caller, or cancels in a weighted mean). Several times faster than cv2.Sobel's 1x3 kernel, whose
-    column pass is the slow one.
+
+@njit(cache=True, nogil=True, boundscheck=False, fastmath={"reassoc", "contract"})
+def _inner_row(above: np.ndarray, a: np.ndarray, below: np.ndarray, above_b: np.ndarray, b: np.ndarray,
+               below_b: np.ndarray, mask: np.ndarray, x0: int, w: int) -> tuple[float, float, float]:
+    """(area, area * a, area * b) summed over the masked pixels x0 .. x0 + w - 1 of an image row off
+    the image's edges (central differences only), from the rows of a and b above, at and below it.
+    Branch-free, unsigned indices and reorderable sums, so it runs in SIMD lanes (float32 products,
+    float64 sums; the coordinates are finite)."""
+    total, sum_a, sum_b = 0.0, 0.0, 0.0
+    for c in range(w):
+        x, left, right = uint64(x0 + c), uint64(x0 + c - 1), uint64(x0 + c + 1)
+        a_u, a_v = a[right] - a[left], below[x] - above[x]
+        b_u, b_v = b[right] - b[left], below_b[x] - above_b[x]
+        area = abs(a_u * b_v - a_v * b_u) * np.float32(mask[uint64(c)])
+        total += area
+        sum_a += area * a[x]
+        sum_b += area * b[x]
+    return total, sum_a, sum_b
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def footprint_centroids_ab(a_mm: np.ndarray, b_mm: np.ndarray, masks: np.ndarray, boxes: np.ndarray,
+                           starts: np.ndarray) -> np.ndarray:
+    """(n, 2) area-weighted centroids (a, b) of n regions; NaN where a region's area is zero.
+
+    a_mm, b_mm: (H, W) wall coordinates of the frame, defined on each region and one pixel around it.
+    Region i is the (h, w) bool mask masks[starts[i] : starts[i] + h * w] (row-major) at box
+    x, y, w, h = boxes[i]. A pixel's weight is the wall area of its surface patch, |det| of
+    np.gradient's Jacobian of pixel -> (a, b) (the factor four of the doubled differences cancels);
+    one call for all regions of a frame, instead of gradient images of the frame and a weighted sum
+    per region.
     """
-    if min(f.shape) < 2:
-        raise ValueError("footprint centroid: the window must be at least 2 x 2 pixels")
-    d_u, d_v = np.empty_like(f), np.empty_like(f)
-    if f.shape[1] > 2:
-        cv2.subtract(f[:, 2:], f[:, :-2], dst=d_u[:, 1:-1])
-    if f.shape[0] > 2:
-        cv2.subtract(f[2:], f[:-2], dst=d_v[1:-1])
-    # the edges one-sided, doubled like the interior
-    np.subtract(f[:, 1], f[:, 0], out=d_u[:, 0])
-    np.subtract(f[:, -1], f[:, -2], out=d_u[:, -1])
-    np.subtract(f[1], f[0], out=d_v[0])
-    np.subtract(f[-1], f[-2], out=d_v[-1])
-    for edge in (d_u[:, 0], d_u[:, -1], d_v[0], d_v[-1]):
-        edge *= 2
-    return d_u, d_v
-
-
-def footprint_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray,
-                          exact_edges: bool | None = None) -> np.ndarray:
-    """Area-weighted centroid (a, b) of the pixels inside, from the two wall coordinates as (h, w) arrays.
-
-    exact_edges: whether the region may touch the window's edge (None: look). When it does not,
-    only interior pixels carry weight, and there np.gradient is a plain central difference: the
-    doubled differences of four slices give 4x the area everywhere (as _doubled_gradients does on
-    the edges too), which the weighted mean cancels exactly.
-    """
-    inside = np.asarray(inside, dtype=bool)
-    if exact_edges is None:
-        exact_edges = bool(inside[0].any() or inside[-1].any() or inside[:, 0].any() or inside[:, -1].any())
-    dtype = np.result_type(a_mm.dtype, np.float32)
-    a = np.asarray(a_mm, dtype=dtype)
-    b = np.asarray(b_mm, dtype=dtype)
-    if exact_edges or min(a.shape) < 3:
-        a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
-        a_u, a_v = _doubled_gradients(a)
-        b_u, b_v = _doubled_gradients(b)
-        a_in, b_in, weight = a, b, inside
-    else:
-        # cv2.subtract of two views: the same differences as numpy's, in about two thirds the time
-        a_u, a_v = cv2.subtract(a[1:-1, 2:], a[1:-1, :-2]), cv2.subtract(a[2:, 1:-1], a[:-2, 1:-1])
-        b_u, b_v = cv2.subtract(b[1:-1, 2:], b[1:-1, :-2]), cv2.subtract(b[2:, 1:-1], b[:-2, 1:-1])
-        a_in, b_in, weight = a[1:-1, 1:-1], b[1:-1, 1:-1], inside[1:-1, 1:-1]
-    area = cv2.multiply(a_u, b_v, dst=b_v)
-    area = cv2.absdiff(area, cv2.multiply(a_v, b_u, dst=b_u), dst=area)
-    return weighted_centroid_ab(area, a_in, b_in, weight)
-
-
-def pixel_areas(a_mm: np.ndarray, b_mm: np.ndarray) -> np.ndarray:
-    """Wall area of every pixel's surface patch over a whole image (np.gradient's differences).
-
-    For many holds at once: one pass per derivative over the frame instead of one per hold. Only
-    the image's own edges are one-sided, so a region whose box stops short of them gets the same
-    areas as footprint_centroid_ab computes in its box.
-    """
-    a_u, a_v = _doubled_gradients(a_mm)
-    b_u, b_v = _doubled_gradients(b_mm)
-    # a quarter of the doubled differences' products (exact: a power of two)
-    area = cv2.multiply(a_u, b_v, scale=0.25)
-    return cv2.absdiff(area, cv2.multiply(a_v, b_u, dst=a_u, scale=0.25), dst=area)
-
-
-def weighted_centroid_ab(area: np.ndarray, a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:
-    """footprint_centroid_ab from precomputed pixel areas (pixel_areas) over the same box."""
-    w = np.multiply(area, inside)
-    total = w.sum()
-    if total <= 0:
-        return mean_centroid_ab(a_mm, b_mm, inside)
-    return np.array([np.vdot(w, a_mm) / total, np.vdot(w, b_mm) / total])
+    out = np.empty((boxes.shape[0], 2))
+    height, width = a_mm.shape
+    for i in range(boxes.shape[0]):
+        x0, y0, w, h = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
+        o = starts[i]
+        total, sum_a, sum_b = 0.0, 0.0, 0.0
+        inner_x = x0 > 0 and x0 + w < width
+        for r in range(h):
+            y = y0 + r
+            row = masks[o + r * w : o + (r + 1) * w]
+            if inner_x and 0 < y < height - 1:
+                t, sa, sb = _inner_row(a_mm[y - 1], a_mm[y], a_mm[y + 1], b_mm[y - 1], b_mm[y], b_mm[y + 1], row, x0, w)
+                total += t
+                sum_a += sa
+                sum_b += sb
+                continue
+            for c in range(w):          # a row or column on the image's edge: one-sided differences there
+                if not row[c]:
+                    continue
+                x = x0 + c
+                a_u, a_v = _difference(a_mm, y, x, True), _difference(a_mm, y, x, False)
+                b_u, b_v = _difference(b_mm, y, x, True), _difference(b_mm, y, x, False)
+                area = abs(a_u * b_v - a_v * b_u)
+                total += area
+                sum_a += area * a_mm[y, x]
+                sum_b += area * b_mm[y, x]
+        out[i, 0] = sum_a / total if total > 0 else np.nan
+        out[i, 1] = sum_b / total if total > 0 else np.nan
+    return out
 
 
 def mean_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:
