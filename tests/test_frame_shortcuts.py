@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from suregrip.perception import handholds as hh
-from suregrip.perception.localize import footprint_centroids_ab
+from suregrip.perception.localize import footprint_centroids_ab, region_near_and_top
 from suregrip.perception.mask import clean_binary_mask, clean_regions, find_regions
 from suregrip.sim.noise import D435iNoise
 from tests.conftest import climblab, fig7
@@ -158,3 +158,27 @@ def test_wall_coordinates_and_sampled_relief_are_the_plain_formula(wall: str) ->
     assert np.array_equal(observed, raw.reshape(-1)[flat] > 0)
     if wall == "local":
         assert rays.relief_source().use_rel and not observed.all()   # both branches ran
+
+
+@pytest.mark.parametrize("scene", ["fig7", "testfield", "testfield_far"])
+def test_region_near_depth_and_top_are_the_plain_extremes(scene: str) -> None:
+    rs = {"fig7": fig7, "testfield": lambda: climblab("testfield"),
+          "testfield_far": lambda: climblab("testfield", 800.0)}[scene]()
+    raw = rs.frame(D435iNoise(), 2)
+    geom = hh.analyse_frame(raw, rs.intr, hh.DetectParams(wall="local"), 77.0, rs.pose)
+    above = geom.rays.measured_relief_mm
+    regions = [(c.region.box, c.region.mask) for c in geom.candidates]
+    # and a region on a hole of the frame (nothing measured: no near depth, no top)
+    hole = np.argwhere(raw == 0)
+    y, x = hole[len(hole) // 2]
+    regions.append(((int(x), int(y), 1, 1), np.ones((1, 1), bool)))
+    boxes = np.array([box for box, _ in regions], np.int64)
+    masks = np.concatenate([m.ravel() for _, m in regions])
+    starts = np.concatenate([[0], np.cumsum([m.size for _, m in regions])[:-1]]).astype(np.int64)
+    near, top = region_near_and_top(raw, above, True, masks, boxes, starts)
+    for ((x, y, w, h), inside), n, t in zip(regions, near, top, strict=True):
+        box = raw[y : y + h, x : x + w][inside]
+        seen = box[box > 0]
+        assert (np.isnan(n) and seen.size == 0) or n == seen.min()
+        assert t == above[y : y + h, x : x + w][inside].max()
+    assert np.isnan(near[-1]) and top[-1] == -np.inf and np.isfinite(near[:-1]).all()

@@ -23,7 +23,7 @@ from suregrip.geometry import CameraPose, Intrinsics, deproject
 from suregrip.perception.band_bins import ReliefSource
 from suregrip.perception.fill import hole_fill_values
 from suregrip.perception.local_wall import LocalWall, cell_px_for, coarse_mean, estimate_local_wall, flat_share
-from suregrip.perception.localize import footprint_centroids_ab, mean_centroid_ab
+from suregrip.perception.localize import footprint_centroids_ab, mean_centroid_ab, region_near_and_top
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
@@ -441,16 +441,6 @@ def _square_axes(up_camera: tuple[float, float, float]) -> tuple[np.ndarray, np.
     return f.e_x, f.e_y, f.e_z
 
 
-def _near_depth_mm(box: np.ndarray, mask: np.ndarray, scale: float) -> float | None:
-    """Closest measured depth inside a region (mm), None when the camera measured none of it."""
-    if box.dtype == np.uint16:
-        # counts - 1 wraps a missing 0 to 65535, the largest value: one masked min finds the nearest
-        low = cv2.minMaxLoc(np.subtract(box, 1, dtype=np.uint16), mask.view(np.uint8))[0]
-        return None if low >= 65535 else (low + 1) * scale
-    seen = mask & (box > 0)
-    return float(box[seen].min()) * scale if seen.any() else None
-
-
 def _half_grid_hist(raw: np.ndarray) -> np.ndarray:
     """np.bincount(raw[::2, ::2].ravel(), minlength=2) (int64), for uint16 frames of even size by
     a nearest resize (which samples exactly that grid) and cv2.calcHist: no intp copy of the sample."""
@@ -591,22 +581,29 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         return g
     reach = reach_mm + params.reach_margin_mm
     width, height = intr.width, intr.height
-    kept = []
-    for region in regions:
+    # every region's pixels in one buffer: the compiled loops below read all regions in one call
+    masks = np.concatenate([r.mask.ravel() for r in regions])
+    starts = np.zeros(len(regions), np.int64)
+    np.cumsum([r.mask.size for r in regions[:-1]], out=starts[1:])
+    boxes = np.array([r.box for r in regions], np.int64)
+    # closest measured depth (raw counts), and the highest relief above the local wall (-inf where
+    # unmeasured: a region the camera never saw is dropped)
+    near_raw, tops = region_near_and_top(raw, _placeholder() if above is None else above, above is not None, masks,
+                                         boxes, starts)
+    kept, kept_at = [], []
+    for i, (region, near, top) in enumerate(zip(regions, near_raw.tolist(), tops.tolist(), strict=True)):
         x, y, w, h = region.box
-        near = _near_depth_mm(raw[y : y + h, x : x + w], region.mask, scale)
-        z_near = d_w if near is None else near
+        z_near = d_w if math.isnan(near) else near * scale
         if wall == "mode" and d_w - z_near < params.min_height_mm:
             continue
-        if above is not None:     # -inf where unmeasured: a region the camera never saw is dropped
-            top = cv2.minMaxLoc(above[y : y + h, x : x + w], region.mask.view(np.uint8))[1]
-            if not top >= params.min_height_mm:
-                continue
+        if above is not None and not top >= params.min_height_mm:
+            continue
         # one window per hold: the region and the gripper's reach around it
         rx = max(math.ceil(reach * intr.fx / max(z_near, 1.0) - w / 2) + 2, 2)
         ry = max(math.ceil(reach * intr.fy / max(z_near, 1.0) - h / 2) + 2, 2)
         window = (max(x - rx, 0), max(y - ry, 0), min(x + w + rx, width), min(y + h + ry, height))
         kept.append((region, window))
+        kept_at.append(i)
     if not kept:
         return g
     wall_h = None if lw is None else lw.wall_mm
@@ -614,10 +611,7 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
                                    measured_relief)
     a_all, b_all = rays.a_mm, rays.b_mm
     if params.centroid == "footprint":
-        masks = np.concatenate([r.mask.ravel() for r, _ in kept])
-        sizes = [r.mask.size for r, _ in kept]
-        starts = np.concatenate([[0], np.cumsum(sizes[:-1])]).astype(np.int64)
-        centroids = footprint_centroids_ab(a_all, b_all, masks, np.array([r.box for r, _ in kept], np.int64), starts)
+        centroids = footprint_centroids_ab(a_all, b_all, masks, boxes[kept_at], starts[kept_at])
     else:
         centroids = np.full((len(kept), 2), np.nan)
     for (region, window), ab in zip(kept, centroids, strict=True):

@@ -95,3 +95,34 @@ def mean_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> 
     """The paper's centroid: the plain mean of the region's points (wall coordinates as (h, w) arrays)."""
     return np.array([a_mm[inside].mean(), b_mm[inside].mean()])
 
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def region_near_and_top(raw: np.ndarray, above: np.ndarray, use_above: bool, masks: np.ndarray, boxes: np.ndarray,
+                        starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per region (masks, boxes, starts as in footprint_centroids_ab): the smallest measured raw depth
+    count (> 0; NaN where the camera measured none of it), and the highest value of `above` (read
+    only with use_above; -inf where there is none: NaN never counts)."""
+    n = boxes.shape[0]
+    near = np.full(n, np.nan)
+    top = np.full(n, -np.inf)
+    for i in range(n):
+        x0, y0, w, h = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
+        o = starts[i]
+        low, high = np.inf, -np.inf
+        for r in range(h):
+            y = y0 + r
+            for c in range(w):
+                if not masks[o + r * w + c]:
+                    continue
+                d = raw[y, x0 + c]
+                if d > 0 and d < low:
+                    low = d
+                if use_above:
+                    v = above[y, x0 + c]
+                    if v > high:
+                        high = v
+        if low < np.inf:
+            near[i] = low
+        top[i] = high
+    return near, top
