@@ -18,7 +18,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 
 class ReliefSource(NamedTuple):
@@ -123,28 +123,33 @@ def bin_bands(a: np.ndarray, b: np.ndarray, relief: ReliefSource, rects: np.ndar
                 xs, xe = _row_span(z_range[i, 0], z_range[i, 1], x0, x1, lines, half_band, reach)
             n = xe - xs
             # the band test of the row's pixels in one branch-free loop (SIMD), then the points
-            for j in range(n):
-                dx = a[y, xs + j] - ca
-                dy = b[y, xs + j] - cb
+            uy = uint64(y)
+            for j in range(n):          # unsigned indices: no wraparound test, so the loop vectorises
+                ux = uint64(xs + j)
+                dx = a[uy, ux] - ca
+                dy = b[uy, ux] - cb
                 across = c * dy - s * dx
-                flags[j] = (abs(across) <= half_band) & (dx * dx + dy * dy <= reach_sq)
+                flags[uint64(j)] = (abs(across) <= half_band) & (dx * dx + dy * dy <= reach_sq)
             for j in range(n):
-                if not flags[j]:
+                if not flags[uint64(j)]:
                     continue
-                x = xs + j
-                dx = a[y, x] - ca
-                dy = b[y, x] - cb
+                x = uint64(xs + j)
+                dx = a[uy, x] - ca
+                dy = b[uy, x] - cb
                 along = c * dx + s * dy
-                k = base + np.int64((along / bin_mm + _RINT) - _RINT)     # |along / bin| < 2^22: np.rint
+                # |along / bin| < 2^22: np.rint. At most half a bin past the last one, which is a
+                # plane's spare bin (or, before the first plane, the last one's, as numpy's -1 would)
+                k = base + np.int64((along / bin_mm + _RINT) - _RINT)
+                k = uint64(k if k >= 0 else count.shape[0] - 1)
                 if use_rel:
-                    h = rel[y, x]
+                    h = rel[uy, x]
                     seen = h != -np.inf
                 else:
-                    seen = measured[y, x]
+                    seen = measured[uy, x]
                 if not (seen and use_rel):
-                    h = z[y, x] * (t_h[y, x] if use_table else t_h_const) - k_h
+                    h = z[uy, x] * (t_h[uy, x] if use_table else t_h_const) - k_h
                     if use_wall:
-                        h -= wall[y, x]
+                        h -= wall[uy, x]
                 count[k] += 1
                 if seen:
                     count_obs[k] += 1.0
