@@ -157,43 +157,44 @@ def bin_bands(a: np.ndarray, b: np.ndarray, relief: ReliefSource, rects: np.ndar
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
-def _box_mean_finite(values: np.ndarray, half: int, out: np.ndarray) -> None:
-    """out[j] = mean of the finite values within half bins of j (a running sum), NaN where values[j] is
-    not finite and a number."""
+def _box_mean_finite(values: np.ndarray, half: int, out: np.ndarray, at: int) -> None:
+    """out[at + j] = the mean of the finite values[q], |q - j| <= half (a running sum); NaN where
+    values[j] is not finite and a number."""
     n = values.shape[0]
     total, k = 0.0, 0
     for q in range(min(half, n)):               # the window of bin -1: values[0 .. half - 1]
-        if np.isfinite(values[q]):
-            total += values[q]
+        v = values[uint64(q)]
+        if np.isfinite(v):
+            total += v
             k += 1
     for j in range(n):
         enter, leave = j + half, j - half - 1
-        if enter < n and np.isfinite(values[enter]):
-            total += values[enter]
-            k += 1
-        if leave >= 0 and np.isfinite(values[leave]):
-            total -= values[leave]
-            k -= 1
-        out[j] = total / k + values[j] * 0.0 if k > 0 else values[j] * 0.0
-        if not np.isfinite(values[j]):
-            out[j] = np.nan
+        if enter < n:
+            v = values[uint64(enter)]
+            if np.isfinite(v):
+                total += v
+                k += 1
+        if leave >= 0:
+            v = values[uint64(leave)]
+            if np.isfinite(v):
+                total -= v
+                k -= 1
+        v = values[uint64(j)]
+        out[uint64(at + j)] = total / k + v * 0.0 if k > 0 and np.isfinite(v) else np.nan
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
-def _within(weights: np.ndarray, half: int, out: np.ndarray) -> None:
-    """out[j] = some weight within half bins of j is > 0 (the distance to the last one on the left,
-    and on the right: two passes)."""
-    n = weights.shape[0]
-    last = -(1 << 30)
+def _within(weights: np.ndarray, start: int, n: int, half: int, out: np.ndarray, at: int) -> None:
+    """out[at + j] = some weights[start + q] > 0 with |q - j| <= half, 0 <= q < n (a running count)."""
+    inside = 0
+    for q in range(min(half, n)):
+        inside += weights[uint64(start + q)] > 0
     for j in range(n):
-        if weights[j] > 0:
-            last = j
-        out[j] = j - last <= half
-    last = 1 << 30
-    for j in range(n - 1, -1, -1):
-        if weights[j] > 0:
-            last = j
-        out[j] = out[j] or last - j <= half
+        if j + half < n:
+            inside += weights[uint64(start + j + half)] > 0
+        if j - half - 1 >= 0:
+            inside -= weights[uint64(start + j - half - 1)] > 0
+        out[uint64(at + j)] = inside > 0
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
@@ -204,42 +205,46 @@ def finish_profiles(count: np.ndarray, sums: np.ndarray, count_obs: np.ndarray, 
     mean: the bin means, NaN where empty. smooth: the gaps between filled bins bridged linearly
     (np.interp's arithmetic), NaN before the first and after the last, a row with fewer than two
     filled bins all NaN; then the mean of the finite values within smooth_half bins (NaN where the
-    bridged value is NaN). covered: a measured point lies within cover_half bins.
+    bridged value is NaN). covered: a measured point lies within cover_half bins. Flat arrays and
+    unsigned indices inside: no slices (each costs reference counting) and no wraparound tests.
     """
-    mean = np.empty((n_rows, n_bins))
-    smooth = np.empty((n_rows, n_bins))
-    covered = np.zeros((n_rows, n_bins), np.bool_)
+    mean = np.empty(n_rows * n_bins)
+    smooth = np.full(n_rows * n_bins, np.nan)
+    covered = np.zeros(n_rows * n_bins, np.bool_)
     filled = np.empty(n_bins)
     for r in range(n_rows):
-        o = r * stride
+        o, m = r * stride, r * n_bins
         knots = 0
         for j in range(n_bins):
-            c = count[o + j]
-            mean[r, j] = sums[o + j] / c if c > 0 else np.nan
+            c = count[uint64(o + j)]
+            mean[uint64(m + j)] = sums[uint64(o + j)] / c if c > 0 else np.nan
             knots += c > 0
+        _within(count_obs, o, n_bins, cover_half, covered, m)
         if knots < 2:
-            smooth[r, :] = np.nan
-        else:
-            last = -1                          # the knot left of the current gap
+            continue
+        last = -1                              # the knot left of the current gap
+        for j in range(n_bins):
+            if count[uint64(o + j)] > 0:
+                y1 = mean[uint64(m + j)]
+                filled[uint64(j)] = y1
+                if last >= 0 and j - last > 1:
+                    y0 = mean[uint64(m + last)]
+                    slope = (y1 - y0) / (j - last)
+                    for g in range(last + 1, j):
+                        v = slope * (g - last) + y0
+                        if np.isnan(v):        # an infinite knot, as np.interp: from the right, then flat
+                            alt = slope * (g - j) + y1
+                            v = y0 if np.isnan(alt) and y0 == y1 else alt
+                        filled[uint64(g)] = v
+                elif last < 0:
+                    for g in range(j):
+                        filled[uint64(g)] = np.nan
+                last = j
+        for g in range(last + 1, n_bins):
+            filled[uint64(g)] = np.nan
+        if smooth_half <= 0:
             for j in range(n_bins):
-                if count[o + j] > 0:
-                    filled[j] = mean[r, j]
-                    if last >= 0 and j - last > 1:
-                        y0, y1 = mean[r, last], mean[r, j]
-                        slope = (y1 - y0) / (j - last)
-                        for g in range(last + 1, j):
-                            v = slope * (g - last) + y0
-                            if np.isnan(v):        # an infinite knot, as np.interp: from the right, then flat
-                                alt = slope * (g - j) + y1
-                                v = y0 if np.isnan(alt) and y0 == y1 else alt
-                            filled[g] = v
-                    elif last < 0:
-                        filled[:j] = np.nan
-                    last = j
-            filled[last + 1:] = np.nan
-            if smooth_half <= 0:
-                smooth[r, :] = filled
-            else:
-                _box_mean_finite(filled, smooth_half, smooth[r])
-        _within(count_obs[o : o + n_bins], cover_half, covered[r])
-    return mean, smooth, covered
+                smooth[uint64(m + j)] = filled[uint64(j)]
+        else:
+            _box_mean_finite(filled, smooth_half, smooth, m)
+    return mean.reshape(n_rows, n_bins), smooth.reshape(n_rows, n_bins), covered.reshape(n_rows, n_bins)
