@@ -111,15 +111,16 @@ def region_near_and_top(raw: np.ndarray, above: np.ndarray, use_above: bool, mas
         o = starts[i]
         low, high = np.inf, -np.inf
         for r in range(h):
-            y = y0 + r
-            for c in range(w):
-                if not masks[o + r * w + c]:
+            y, row = uint64(y0 + r), o + r * w
+            for c in range(w):          # unsigned indices: no wraparound test per access
+                if not masks[uint64(row + c)]:
                     continue
-                d = raw[y, x0 + c]
+                x = uint64(x0 + c)
+                d = raw[y, x]
                 if d > 0 and d < low:
                     low = d
                 if use_above:
-                    v = above[y, x0 + c]
+                    v = above[y, x]
                     if v > high:
                         high = v
         if low < np.inf:
