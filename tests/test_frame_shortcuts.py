@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from suregrip.perception import handholds as hh
+from suregrip.perception.local_wall import above_wall
 from suregrip.perception.localize import footprint_centroids_ab, region_near_and_top
 from suregrip.perception.mask import clean_binary_mask, clean_regions, find_regions
 from suregrip.sim.noise import D435iNoise
@@ -182,3 +183,19 @@ def test_region_near_depth_and_top_are_the_plain_extremes(scene: str) -> None:
         assert (np.isnan(n) and seen.size == 0) or n == seen.min()
         assert t == above[y : y + h, x : x + w][inside].max()
     assert np.isnan(near[-1]) and top[-1] == -np.inf and np.isfinite(near[:-1]).all()
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_above_wall_is_the_plain_relief_and_threshold(seed: int) -> None:
+    rs = climblab("testfield", 800.0)
+    raw = rs.frame(D435iNoise(), seed)
+    z = raw.astype(np.float32)
+    valid = raw > 0
+    wall = (np.random.default_rng(seed).random(raw.shape) * 40 - 10).astype(np.float32)
+    d_w = np.float32(812.0)
+    above, mask = above_wall(z, valid, d_w, wall, np.float32(4.0))
+    want = (d_w - z) - wall
+    want[~valid] = -np.inf
+    assert np.array_equal(above, want)
+    assert np.array_equal(mask, np.where(want > 4.0, 255, 0).astype(np.uint8))
+    assert 0 < np.count_nonzero(mask) < mask.size and not valid.all()

@@ -22,7 +22,14 @@ from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
 from suregrip.perception.band_bins import ReliefSource
 from suregrip.perception.fill import hole_fill_values
-from suregrip.perception.local_wall import LocalWall, cell_px_for, coarse_mean, estimate_local_wall, flat_share
+from suregrip.perception.local_wall import (
+    LocalWall,
+    above_wall,
+    cell_px_for,
+    coarse_mean,
+    estimate_local_wall,
+    flat_share,
+)
 from suregrip.perception.localize import footprint_centroids_ab, mean_centroid_ab, region_near_and_top
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
@@ -483,17 +490,21 @@ def _is_flat(hist: np.ndarray, mode_bin: int, bin_mm: float, params: DetectParam
     return flat_share(hist, mode_bin, tol) >= params.flat_share
 
 
-def _local_mask(relief: np.ndarray, valid: np.ndarray, d_w: float, intr: Intrinsics,
+def _local_mask(relief: np.ndarray | None, valid: np.ndarray, d_w: float, intr: Intrinsics,
                 params: DetectParams, z_mm: np.ndarray | None = None) -> tuple[LocalWall, np.ndarray, np.ndarray]:
     """wall='local': the local wall, the relief above it (float32, (H, W), -inf where unmeasured)
     and the 0/255 mask of measured pixels more than margin_mm above it. z_mm: the depth whose
-    relief this is (relief = d_w - z_mm, z_mm 0 where unmeasured), when the caller has it."""
+    relief this is (relief = d_w - z_mm, z_mm 0 where unmeasured), when the caller has it; the
+    relief image is then not needed (None)."""
     cell = cell_px_for(d_w, intr.fx, params.local_cell_mm)
     coarse = None
     if z_mm is not None:      # relief = d_w - z: its cell means from the depth's, which is 0 where unmeasured
         z_c, seen = coarse_mean(z_mm, valid, cell, zero_where_invalid=True)
         coarse = (np.subtract(np.float32(d_w), z_c, out=z_c), seen)
     lw = estimate_local_wall(relief, valid, cell, params.local_window_mm, cell * d_w / intr.fx, coarse=coarse)
+    if z_mm is not None:
+        above, mask = above_wall(z_mm, valid, np.float32(d_w), lw.wall_mm, np.float32(params.margin_mm))
+        return lw, above, mask
     above = cv2.subtract(relief, lw.wall_mm)
     np.copyto(above, -np.inf, where=~valid)       # unmeasured: below everything, so never in the mask
     mask = cv2.compare(above, float(params.margin_mm), cv2.CMP_GT)
@@ -543,8 +554,8 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
             if scale != 1:
                 z *= np.float32(scale)
             valid = raw > 0
-            relief = np.subtract(np.float32(d_w), z)             # square to the camera: relief = d_w - z
-            lw, above, raw_mask = _local_mask(relief, valid, d_w, intr, params, z)
+            # square to the camera: relief = d_w - z, which _local_mask works out from z itself
+            lw, above, raw_mask = _local_mask(None, valid, d_w, intr, params, z)
             z_mm = z
             measured_relief = above      # = d_w - z - wall where measured, as WallRays.relief_source's formula gives it
     else:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numba import njit, uint64
 
 _FAR = np.float32(1e6)   # stands for "no data" in the erosion: never the minimum
 
@@ -234,10 +235,29 @@ def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, 
     wall_c += lift
     if smooth_cells > 1:
         wall_c = cv2.blur(wall_c, (smooth_cells, smooth_cells), borderType=cv2.BORDER_REPLICATE)
-    height, width = relief_mm.shape
+    height, width = valid.shape
     wall = cells_to_pixels_linear(wall_c, cell_px, width, height)
     rel_c = np.subtract(coarse, wall_c, dtype=np.float32)
     return LocalWall(cell_px, wall, rel_c, seen)
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def above_wall(z_mm: np.ndarray, valid: np.ndarray, depth_mm: np.float32, wall_mm: np.ndarray,
+               margin_mm: np.float32) -> tuple[np.ndarray, np.ndarray]:
+    """(above, mask) of a frame square to the wall: above = (depth_mm - z) - wall in float32, -inf
+    where unmeasured; mask 255 where above > margin_mm, else 0. One pass instead of five."""
+    height, width = z_mm.shape
+    above = np.empty((height, width), np.float32)
+    mask = np.empty((height, width), np.uint8)
+    for y in range(height):
+        uy = uint64(y)
+        for x in range(width):          # unsigned indices: no wraparound test, so the loop vectorises
+            ux = uint64(x)
+            v = (depth_mm - z_mm[uy, ux]) - wall_mm[uy, ux]
+            v = v if valid[uy, ux] else np.float32(-np.inf)
+            above[uy, ux] = v
+            mask[uy, ux] = 255 if v > margin_mm else 0
+    return above, mask
 
 
 def flat_share(hist: np.ndarray, mode_bin: int, tol_bins: int) -> float:
