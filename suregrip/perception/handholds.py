@@ -357,7 +357,6 @@ class WallRays:
         return Crop(x0, y0, pts, _measured(self.raw[y0:y1, x0:x1]))
 
 
-
 def _measured(raw: np.ndarray) -> np.ndarray:
     """Pixels with a depth: > 0 counts, or finite and > 0 for float frames."""
     if raw.dtype.kind in "iu":
