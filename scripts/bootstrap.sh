@@ -1,9 +1,17 @@
 #!/usr/bin/env bash
-# Create .venv and install SureGrip Lab with everything it needs, system packages included.
-# Idempotent: `make` calls it whenever pyproject.toml is newer than the last install.
+# Create .venv and install SureGrip Lab exactly as locked in requirements.lock, system packages
+# included. Idempotent: `make` calls it whenever pyproject.toml, the lock or this script changes.
+#
+#   bash scripts/bootstrap.sh           the package and its locked dependencies (make demo)
+#   bash scripts/bootstrap.sh --test    also what the tests need from Debian (make test)
+#
+# The lock (hashes for every file, made by `make lock` with the Python of .python-version) is the
+# only source of versions: a fresh clone on a new machine gets exactly what CI got.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
+LOCK=requirements.lock
+WANT_PY=$(cat .python-version)
 
 # System packages: pyrealsense2 needs libusb-1.0; weasyprint (PDF reports) needs pango and a font.
 # The report tests also check the HTML in headless Chromium, the PDF with pdftotext and the LaTeX
@@ -30,11 +38,25 @@ if [ ${#need[@]} -gt 0 ]; then
   fi
 fi
 
+have_py=$("$PY" -c 'import sys; print("%d.%d" % sys.version_info[:2])')
+if [ "$have_py" != "$WANT_PY" ]; then
+  echo "bootstrap: $PY is Python $have_py, the lock was made for $WANT_PY (.python-version);" \
+       "set PYTHON=python$WANT_PY" >&2
+  exit 2
+fi
 if [ ! -x .venv/bin/python ]; then
-  echo "bootstrap: creating .venv with $($PY --version)"
+  echo "bootstrap: creating .venv with $("$PY" --version)"
   "$PY" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e '.[dev]'
+
+# uv itself comes from the lock, by hash, through the venv's own pip; then uv makes the venv hold
+# exactly the lock (removing anything else) and adds this package on top, editable.
+uv_req=$(mktemp)
+trap 'rm -f "$uv_req"' EXIT
+awk '/^uv==/{on=1} on{print} on && !/\\$/{exit}' "$LOCK" > "$uv_req"
+.venv/bin/python -m pip install -q --isolated --disable-pip-version-check --no-deps --require-hashes -r "$uv_req"
+export UV_PYTHON_DOWNLOADS=never UV_NO_PROGRESS=1
+.venv/bin/uv pip sync -q --python .venv/bin/python --require-hashes "$LOCK"
+.venv/bin/uv pip install -q --python .venv/bin/python --no-deps -e .
 touch .venv/.installed
-echo "bootstrap: ready ($(.venv/bin/labrun --version))"
+echo "bootstrap: ready ($(.venv/bin/labrun --version), from $LOCK)"
