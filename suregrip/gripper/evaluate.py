@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -10,8 +10,9 @@ from suregrip.geometry import CameraPose, Intrinsics, project
 from suregrip.gripper.fit import FingerFit, fit_fingers_arrays, split_fits
 from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics_stacked
 from suregrip.gripper.model import GripperModel
-from suregrip.perception.handholds import DetectParams, FrameGeometry, analyse_frame
+from suregrip.perception.handholds import DetectParams, FrameGeometry, analyse_frame, uses_wall_map
 from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
+from suregrip.perception.terrain_map import DepthView, TerrainMap, single_view_map
 
 
 @dataclass
@@ -96,6 +97,8 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
     gripper = gripper or GripperModel()
     params = params or DetectParams()
     thresholds = thresholds or Thresholds()
+    if uses_wall_map(params, pose):
+        return detect_posed_frame(DepthView(depth_raw, intr, pose), gripper, params, thresholds)
     geom = analyse_frame(depth_raw, intr, params, gripper.reach_mm, pose)
     out = Detection(geom.wall_depth_mm, geometry=geom)
     cands = geom.candidates
@@ -125,4 +128,31 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
             area_px=cands[i].region.area_px, fit=fits[i], metrics=metrics[i], profiles=profiles[i],
             contour_px=cands[i].region.contour,
         ))
+    return out
+
+
+def detect_on_map(tmap: TerrainMap, gripper: GripperModel | None = None, params: DetectParams | None = None,
+                  thresholds: Thresholds | None = None) -> Detection:
+    """The pipeline on a wall map (fused views, a posed frame, a heightfield): handholds in world
+    coordinates; centroid_px and area_px are map cells (column, row)."""
+    depth, intr, vpose = tmap.as_depth_frame()
+    return detect(depth, intr, gripper, params, thresholds, vpose)
+
+
+def detect_posed_frame(view: DepthView, gripper: GripperModel, params: DetectParams,
+                       thresholds: Thresholds) -> Detection:
+    """An oblique frame with its pose: resampled into a wall map first, so sections and slopes are in
+    the wall and a hold hidden behind another is a gap, not part of it. Centroids are given back in
+    the frame's camera and pixels; a hold whose surround went partly unseen is centred on its seen
+    outline (centroid 'outline')."""
+    tmap = single_view_map(view)
+    centroid = "outline" if params.centroid == "footprint" else params.centroid
+    out = detect_on_map(tmap, gripper, replace(params, wall="auto", centroid=centroid), thresholds)
+    pose = view.pose
+    for h in out.handholds:
+        h.centroid_camera_mm = pose.to_camera(h.centroid_world_mm)
+        h.centroid_px = project(h.centroid_camera_mm, view.intr)
+    axis = pose.rotation[:, 2]
+    along = -float(axis[2])
+    out.wall_depth_mm = float(pose.position_mm[2] / along) if along > 1e-6 else float("nan")
     return out

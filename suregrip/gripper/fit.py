@@ -342,6 +342,13 @@ def fit_fingers_arrays(profiles: SectionProfiles, n_holds: int, gripper: Gripper
         return _fit(profiles, n_holds, gripper, slope_window_mm, min_observed_share, sweep_step_deg)
 
 
+def _share(covered: np.ndarray, part: np.ndarray) -> np.ndarray:
+    """Per row (axis 1), the share of the `part` bins that are covered (0 where part is empty)."""
+    n = np.add.reduce(part.view(np.uint8), axis=0, dtype=np.uint16)
+    hit = np.add.reduce((covered & part).view(np.uint8), axis=0, dtype=np.uint16)
+    return hit / np.maximum(n, 1)
+
+
 def _fit(profiles: SectionProfiles, n_holds: int, gripper: GripperModel, slope_window_mm: float,
          min_observed_share: float, sweep_step_deg: float) -> tuple[FingerFit, np.ndarray]:
     half, du = profiles.half, profiles.bin_mm
@@ -399,10 +406,15 @@ def _fit(profiles: SectionProfiles, n_holds: int, gripper: GripperModel, slope_w
     flat += row_start
     covered_flat = profiles.covered.ravel()
     covered = covered_flat.take(flat)
-    # observed: the camera measured most of the window, and the contact itself
-    n_window = np.add.reduce(window.view(np.uint8), axis=0, dtype=np.uint8)
+    # observed: the camera measured most of the window on each side of the contact, and the contact
+    # itself. One side is not enough: next to a shadow (a flank the hold hides from the camera) the
+    # window's measured half is the hold's top or the wall beyond, whose slope is not the flank's.
     covered &= window
-    share = np.add.reduce(covered.view(np.uint8), axis=0, dtype=np.uint8) / np.maximum(n_window, 1)
+    inner = s_band < s_c
+    outer = s_band > s_c
+    inner &= window
+    outer &= window
+    share = np.minimum(_share(covered, inner), _share(covered, outer))
     at = np.rint(s_c / du).astype(np.int64)
     np.minimum(np.maximum(at, 0, out=at), half, out=at)
     at *= row_step
@@ -446,5 +458,6 @@ def _fit(profiles: SectionProfiles, n_holds: int, gripper: GripperModel, slope_w
     np.multiply(s_c, sides, out=res[0])
     np.rad2deg(np.arctan(slope, out=slope), out=res[2])
     np.copyto(res, np.nan, where=~contact)
+    res[2, ~observed] = np.nan          # a contact the camera did not see has no measured slope
     u_mm, v_mm, slope_deg = res
     return FingerFit(contact, u_mm, v_mm, slope_deg, observed, float("nan")), top

@@ -30,7 +30,13 @@ from suregrip.perception.local_wall import (
     estimate_local_wall,
     flat_share,
 )
-from suregrip.perception.localize import footprint_centroids_ab, mean_centroid_ab, region_near_and_top
+from suregrip.perception.localize import (
+    circle_centre_ab,
+    footprint_centroids_ab,
+    mean_centroid_ab,
+    region_near_and_top,
+    seen_outline,
+)
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
@@ -45,17 +51,25 @@ class DetectParams:
       'plane' a RANSAC plane (a flat board seen at an angle);
       'local' the wall behind each hold (natural terrain: folded, tilted, holds touching), see
               local_wall.py; touching holds are then split into one handhold each (split.py);
-      'auto'  (default) 'mode' when the frame is a flat board, that is at least flat_share of
-              the measured pixels lie within flat_tol_mm of the mode, else 'local'.
+      'pose'  the wall is the world's z = 0 plane (DESIGN.md §3), from the camera pose (the limb's
+              kinematics): the frame is resampled into a wall map first (terrain_map.single_view_map:
+              relief above the wall on a grid, cells no ray reached unobserved) and detection runs
+              on the map, so sections and slopes are in the wall frame whatever the view;
+      'auto'  (default) 'pose' when a pose is given and the camera looks at the wall more than
+              oblique_deg off its normal; else 'mode' when the frame is a flat board, that is at
+              least flat_share of the measured pixels lie within flat_tol_mm of the mode, else 'local'.
     """
 
-    wall: Literal["auto", "mode", "plane", "local"] = "auto"
+    wall: Literal["auto", "mode", "plane", "local", "pose"] = "auto"
     margin_mm: float = 4.0             # 0 reproduces eq. (5)
     median_ksize: int = 5
     close_ksize: int = 9
     min_area_px: int = 200
     min_height_mm: float = 8.0         # a candidate must stand this proud of the wall to be hooked at all
-    centroid: Literal["footprint", "mean"] = "footprint"
+    # 'outline': the footprint's, unless more than outline_unseen_share of the wall around the region
+    # went unmeasured (a hidden side): then the centre of the circle through the outline that was seen
+    centroid: Literal["footprint", "mean", "outline"] = "footprint"
+    outline_unseen_share: float = 0.15
     band_mm: float = 4.0               # points within band_mm/2 of a section line; widened to ~2 px at range
     bin_mm: float = 0.5                # widened to a third of a pixel at range (past ~0.58 m on a D435i)
     smooth_mm: float = 3.0
@@ -66,6 +80,8 @@ class DetectParams:
     # of the mode (four holds on a board: ~0.9; the ClimbLab test field: 0.26 at 0.45 m, 0.33 at 0.8 m)
     flat_tol_mm: float = 5.0
     flat_share: float = 0.5
+    # wall='auto' with a pose: the pose's wall is used once the optical axis is this far off the normal
+    oblique_deg: float = 2.0
     # wall='local': the wall is a grey opening of the relief with a flat square of local_window_mm
     # (larger than any hold: a hold narrower than the square is removed from the wall), computed
     # on a coarse grid of local_cell_mm cells
@@ -83,9 +99,9 @@ class DetectParams:
                 raise InputError(f"detect parameters: {name} = {k} must be a positive odd size")
         if self.margin_mm < 0:
             raise InputError(f"detect parameters: margin_mm = {self.margin_mm} must be >= 0")
-        if self.wall not in ("auto", "mode", "plane", "local"):
+        if self.wall not in ("auto", "mode", "plane", "local", "pose"):
             raise InputError(
-                f"detect parameters: wall must be 'auto', 'mode', 'plane' or 'local', not {self.wall!r}"
+                f"detect parameters: wall must be 'auto', 'mode', 'plane', 'local' or 'pose', not {self.wall!r}"
             )
         for name in ("local_window_mm", "local_cell_mm"):
             if not getattr(self, name) > 0:
@@ -94,9 +110,9 @@ class DetectParams:
             raise InputError(f"detect parameters: flat_share = {self.flat_share} must lie in [0, 1]")
         if self.split_dynamic_mm < 0 or self.split_cap_mm < 0:
             raise InputError("detect parameters: split_dynamic_mm and split_cap_mm must be >= 0")
-        if self.centroid not in ("footprint", "mean"):
+        if self.centroid not in ("footprint", "mean", "outline"):
             raise InputError(
-                f"detect parameters: centroid must be 'footprint' or 'mean', not {self.centroid!r}"
+                f"detect parameters: centroid must be 'footprint', 'mean' or 'outline', not {self.centroid!r}"
             )
 
 
@@ -524,6 +540,36 @@ def _local_regions(mask: np.ndarray, lw: LocalWall, params: DetectParams) -> lis
     return regions_from_labels(mask, labels, n, params.min_area_px, lw.cell_px)
 
 
+def _outline_centroid(region: Region, rays: WallRays, unseen_share: float, footprint_ab: np.ndarray) -> np.ndarray:
+    """centroid='outline': the seen outline's circle centre when much of the region's surround went
+    unmeasured, else the footprint centroid (see localize.seen_outline)."""
+    x, y, w, h = region.box
+    height, width = rays.raw.shape
+    x0, y0, x1, y1 = max(x - 1, 0), max(y - 1, 0), min(x + w + 1, width), min(y + h + 1, height)
+    mask = np.zeros((y1 - y0, x1 - x0), bool)
+    mask[y - y0 : y - y0 + h, x - x0 : x - x0 + w] = region.mask
+    edge, share = seen_outline(mask, _measured(rays.raw[y0:y1, x0:x1]))
+    if share <= unseen_share:
+        return footprint_ab
+    rr, cc = np.nonzero(edge)
+    centre = circle_centre_ab(rays.a_mm[y0:y1, x0:x1][rr, cc], rays.b_mm[y0:y1, x0:x1][rr, cc])
+    return footprint_ab if centre is None else centre
+
+
+def uses_wall_map(params: DetectParams, pose: CameraPose | None) -> bool:
+    """Whether a frame is first resampled into a wall map (wall='pose', or 'auto' with an oblique
+    pose): relief above the pose's wall on a regular grid, the unseen cells unobserved."""
+    if params.wall == "pose" and pose is None:
+        raise InputError("detect: wall 'pose' needs the camera pose (sidecar camera_pose or --pose POSE.json)")
+    if params.wall == "pose":
+        return True
+    if params.wall != "auto" or pose is None:
+        return False
+    axis_world = pose.rotation[:, 2]          # the optical axis in the world
+    off_normal = math.degrees(math.acos(min(1.0, max(-1.0, -float(axis_world[2])))))
+    return off_normal > params.oblique_deg
+
+
 def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams, reach_mm: float,
                   pose: CameraPose | None = None) -> FrameGeometry:
     """Everything about a frame that does not depend on the gripper's fingers."""
@@ -532,6 +578,8 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     up_camera = np.array([0.0, -1.0, 0.0]) if pose is None else pose.rotation.T @ np.array([0.0, 1.0, 0.0])
     frame = None
     wall = params.wall
+    if wall == "pose":
+        raise InputError("detect: wall 'pose' is a wall map's; resample the frame first (terrain_map.single_view_map)")
     lw: LocalWall | None = None
     above: np.ndarray | None = None
     valid: np.ndarray | None = None
@@ -620,7 +668,7 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
     rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept], wall_h, z_mm,
                                    measured_relief)
     a_all, b_all = rays.a_mm, rays.b_mm
-    if params.centroid == "footprint":
+    if params.centroid in ("footprint", "outline"):
         centroids = footprint_centroids_ab(a_all, b_all, masks, boxes[kept_at], starts[kept_at])
     else:
         centroids = np.full((len(kept), 2), np.nan)
@@ -628,6 +676,8 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         if not np.isfinite(ab).all():       # 'mean', or a footprint of no area: the plain mean of the points
             x, y, w, h = region.box
             ab = mean_centroid_ab(a_all[y : y + h, x : x + w], b_all[y : y + h, x : x + w], region.mask)
+        if params.centroid == "outline":
+            ab = _outline_centroid(region, rays, params.outline_unseen_share, ab)
         g.candidates.append(Candidate(region, ab, window, rays))
     if lw is not None:
         # the local wall under each centroid: where the centroid's foot on the reference plane is seen

@@ -7,6 +7,7 @@ pixel -> wall coordinates. The paper's plain mean of points over-weights the fla
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from numba import njit, uint64
 
@@ -127,3 +128,62 @@ def region_near_and_top(raw: np.ndarray, above: np.ndarray, use_above: bool, mas
             near[i] = low
         top[i] = high
     return near, top
+
+
+def seen_outline(mask: np.ndarray, observed: np.ndarray) -> tuple[np.ndarray, float]:
+    """The part of a region's outline that borders wall the camera measured, and the share of the
+    ring just outside the region that it did not measure.
+
+    mask, observed: (h, w) bool of one region's box (one pixel of margin around the region). An
+    outline pixel next to an unmeasured pixel (an occlusion shadow behind the hold, a stereo
+    shadow) does not mark where the hold ends: the hold goes on, unseen. Returns a bool (h, w)
+    image of the outline pixels whose 3 x 3 neighbourhood is all measured, and the unseen share.
+    """
+    m = mask.astype(np.uint8)
+    kernel = np.ones((3, 3), np.uint8)
+    ring = cv2.dilate(m, kernel).astype(bool) & ~mask
+    unseen = ring & ~observed
+    n_ring = int(np.count_nonzero(ring))
+    edge = mask & ~cv2.erode(m, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    near_unseen = cv2.dilate((~observed).astype(np.uint8), kernel).astype(bool)
+    share = float(np.count_nonzero(unseen)) / n_ring if n_ring else 0.0
+    return edge & ~near_unseen, share
+
+
+def _kasa(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
+    """Kåsa's linear least-squares circle (centre, radius) of centred points; None if degenerate."""
+    design = np.column_stack([x, y, np.ones_like(x)])
+    sol, _, rank, _ = np.linalg.lstsq(design, x * x + y * y, rcond=None)
+    if rank < 3:
+        return None
+    ca, cb = sol[0] / 2, sol[1] / 2
+    return ca, cb, float(np.sqrt(max(sol[2] + ca * ca + cb * cb, 0.0)))
+
+
+def circle_centre_ab(a_mm: np.ndarray, b_mm: np.ndarray, inlier_mm: float = 2.0,
+                     rounds: int = 3) -> np.ndarray | None:
+    """Centre of the circle through the points (Kåsa's linear fit, refitted on the points within
+    inlier_mm of the last circle), or None when the points are too few or collinear.
+
+    A footprint's seen arc fixes its centre where the area centroid, missing the hidden side, is
+    pulled towards the camera. On a half arc a few stray points (a top's rim next to a thin
+    shadow) move a plain fit by millimetres, hence the refits.
+    """
+    a = np.asarray(a_mm, np.float64).ravel()
+    b = np.asarray(b_mm, np.float64).ravel()
+    if a.size < 12:
+        return None
+    a0, b0 = a.mean(), b.mean()
+    x, y = a - a0, b - b0
+    keep = np.ones(x.size, bool)
+    fit = None
+    for _ in range(rounds):
+        fit = _kasa(x[keep], y[keep])
+        if fit is None:
+            return None
+        ca, cb, r = fit
+        inside = np.abs(np.hypot(x - ca, y - cb) - r) <= inlier_mm
+        if np.count_nonzero(inside) < 12 or (inside == keep).all():
+            break
+        keep = inside
+    return np.array([a0 + fit[0], b0 + fit[1]])

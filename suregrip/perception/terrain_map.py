@@ -265,6 +265,36 @@ def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
                       float(cell_mm))
 
 
+def view_cell_mm(view: DepthView) -> float:
+    """A single view's map cell: the sensor's footprint where the optical axis meets the wall (one
+    pixel there, at least 1 mm, in 0.5 mm steps), so the grid neither drops nor invents detail."""
+    axis_world = view.pose.rotation[:, 2]
+    height = float(view.pose.position_mm[2])
+    along = -float(axis_world[2])
+    reach = height / along if along > 1e-6 and height > 0 else height
+    pixel = abs(reach) / view.intr.fx
+    return max(1.0, 0.5 * round(2.0 * pixel))
+
+
+def single_view_map(view: DepthView, cell_mm: float | None = None, max_range_factor: float = 1.6) -> TerrainMap:
+    """One posed frame as a wall map: relief above the pose's wall (world z = 0) on a regular grid,
+    NaN where no ray reached (hidden flanks, occlusion shadows).
+
+    The grid spans what the camera saw within max_range_factor times the median measured range
+    (an oblique camera also sees the wall far up, where a pixel covers centimetres).
+    """
+    x, y, _ = _world_points(view)
+    if x.size == 0:
+        raise InputError("depth frame has no valid pixels (all zero or NaN)")
+    depth = np.asarray(view.depth)
+    valid = depth > 0 if depth.dtype.kind in "iu" else np.isfinite(depth) & (depth > 0)
+    rng = depth[valid].astype(np.float64)
+    near = rng <= max_range_factor * np.median(rng)
+    bounds = (float(x[near].min()), float(x[near].max()), float(y[near].min()), float(y[near].max()))
+    cell = view_cell_mm(view) if cell_mm is None else cell_mm
+    return fuse_views([view], cell_mm=cell, bounds_mm=bounds)
+
+
 def _fill_gaps_axis(a: np.ndarray, seen: np.ndarray, axis: int, max_gap: int,
                     max_step_mm: float) -> tuple[np.ndarray, np.ndarray]:
     """Linear interpolation across runs of <= max_gap unseen cells between two seen cells of a line.
