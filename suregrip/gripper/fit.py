@@ -458,6 +458,7 @@ def _fit(profiles: SectionProfiles, n_holds: int, gripper: GripperModel, slope_w
     np.multiply(s_c, sides, out=res[0])
     np.rad2deg(np.arctan(slope, out=slope), out=res[2])
     np.copyto(res, np.nan, where=~contact)
+    observed &= np.isfinite(res[2])    # a slope the measured points could not fix is not observed
     res[2, ~observed] = np.nan          # a contact the camera did not see has no measured slope
     u_mm, v_mm, slope_deg = res
     return FingerFit(contact, u_mm, v_mm, slope_deg, observed, float("nan")), top

@@ -480,11 +480,12 @@ def _mode_hist(raw: np.ndarray, scale: float) -> tuple[float, np.ndarray, int, f
     hist[0] = 0
     if not hist.any() and cv2.countNonZero(raw) == 0:   # the sample saw no depth; did the frame?
         raise InputError(_NO_DEPTH)
-    if scale < 1.0:   # bins of 1 mm whatever the depth unit
+    if scale < 1.0:   # bins of 1 mm whatever the depth unit, centred on whole mm (as the float path rounds)
         per = max(int(round(1.0 / scale)), 1)
-        hist = np.add.reduceat(hist, np.arange(0, len(hist), per))
+        shifted = np.concatenate([np.zeros(per // 2, hist.dtype), hist])
+        hist = np.add.reduceat(shifted, np.arange(0, len(shifted), per))
         m = int(np.argmax(hist))
-        return (m + 0.5) * per * scale, hist, m, per * scale
+        return m * per * scale, hist, m, per * scale
     m = int(np.argmax(hist))
     return float(m) * scale, hist, m, scale
 
@@ -610,7 +611,7 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         if wall != "plane":
             d_w = wall_depth_mode_mm(z)
             if wall == "auto":
-                zi = np.rint(z[::2, ::2][valid[::2, ::2]]).astype(np.int64)
+                zi = np.floor(z[::2, ::2][valid[::2, ::2]] + 0.5).astype(np.int64)     # half up, as _mode_hist
                 wall = "mode" if _is_flat(np.bincount(zi), int(round(d_w)), 1.0, params) else "local"
             plane = WallPlane.square(d_w)
             if wall == "local":

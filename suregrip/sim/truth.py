@@ -6,7 +6,8 @@ import numpy as np
 
 from suregrip.gripper.cone import ConeContact, cone_contacts
 
-__all__ = ["ConeContact", "cone_contacts", "footprint_centroid_truth", "hold_cells", "on_holds"]
+__all__ = ["ConeContact", "cone_contacts", "contact_view_angles_deg", "footprint_centroid_truth", "hold_cells",
+           "on_holds"]
 
 
 def hold_cells(grid, opening_mm: float = 80.0, min_relief_mm: float = 5.0) -> np.ndarray:
@@ -43,3 +44,42 @@ def footprint_centroid_truth(hold, margin_mm: float = 4.0, cell_mm: float = 0.2)
     xx, yy = np.meshgrid(xs, ys)
     inside = hold.relief(xx, yy) > margin_mm
     return np.array([xx[inside].mean(), yy[inside].mean()])
+
+
+def _hidden_from(scene, p_mm: np.ndarray, eye_mm: np.ndarray, step_mm: float = 0.25) -> bool:
+    """Whether the scene's surface crosses the straight line from p_mm to the camera at eye_mm
+    (sampled every step_mm from 1 mm off the point until the line clears the highest relief)."""
+    d = eye_mm - p_mm
+    d = d / np.linalg.norm(d)
+    top = scene.relief_range_mm()[1]
+    if d[2] <= 0:
+        return True
+    t = np.arange(1.0, max((top - p_mm[2]) / d[2], 1.0) + step_mm, step_mm)
+    q = p_mm + t[:, None] * d
+    rel = scene.relief(q[:, 0], q[:, 1])
+    return bool(np.any(rel > q[:, 2]))
+
+
+def contact_view_angles_deg(cone, gripper, rendered) -> np.ndarray:
+    """Per finger, the angle (deg) at which the camera of `rendered` sees the cone's flank at the
+    finger's contact (gripper centred on the cone's axis): positive when the flank faces the camera
+    and nothing stands between the contact and the camera, -inf when the flank faces away or a
+    surface (the hold itself, another hold: an occlusion shadow) hides the contact, NaN where the
+    contact is not on the flank.
+    """
+    out = np.full(gripper.finger_count, np.nan)
+    eye = rendered.pose.position_mm
+    o_mm = cone.height_mm + gripper.palm_clearance_mm
+    for k, c in enumerate(cone_contacts(cone, gripper)):
+        incline = float(cone.incline_at(np.array(gripper.finger_angles_deg[k])))
+        if c is None or abs(c.slope_deg - incline) > 1e-6:
+            continue
+        lam = np.deg2rad(gripper.finger_angles_deg[k])
+        r = abs(c.u_mm)
+        p = np.array([cone.x_mm + r * np.cos(lam), cone.y_mm + r * np.sin(lam), o_mm - c.v_mm])
+        a = np.deg2rad(incline)
+        normal = np.array([np.sin(a) * np.cos(lam), np.sin(a) * np.sin(lam), np.cos(a)])
+        to_cam = eye - p
+        seen = float(np.degrees(np.arcsin(normal @ to_cam / np.linalg.norm(to_cam))))
+        out[k] = -np.inf if seen <= 0 or _hidden_from(rendered.scene, p, eye) else seen
+    return out
