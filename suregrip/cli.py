@@ -40,14 +40,18 @@ def _root(
 
 @app.command()
 def detect(
-    path: Annotated[Path, typer.Argument(help="Depth image (.npy uint16, 16-bit .png) or recording (.bag, .db3).")],
+    path: Annotated[Path, typer.Argument(help="Depth image (.npy uint16, 16-bit .png), recording (.bag, .db3), "
+                                              "terrain map (.npy with a heightmap sidecar) or point cloud "
+                                              "(.pcd, .ply).")],
     gripper: Annotated[Path | None, typer.Option(help="Gripper definition YAML (default: the PSG-10).")] = None,
     intrinsics: Annotated[str | None, typer.Option(help="fx,fy,ppx,ppy in pixels (overrides the sidecar).")] = None,
     depth_units: Annotated[float | None, typer.Option(help="Metres per depth count (RealSense: 0.001).")] = None,
     frame: Annotated[int | None, typer.Option(help="Frame index in a recording or .npy stack.")] = None,
-    pose: Annotated[Path | None, typer.Option(help="Camera pose JSON {position_mm, rotation} for world frame.")]
+    pose: Annotated[Path | None, typer.Option(help="Camera (or cloud) pose JSON {position_mm, rotation}, "
+                                                   "to the world whose z = 0 is the wall.")]
     = None,
-    wall: Annotated[str, typer.Option(help="Wall estimate: 'auto' (mode on a flat board, else local), 'mode' "
+    wall: Annotated[str, typer.Option(help="Wall estimate: 'auto' (the pose's wall map for an oblique posed "
+                                           "camera; else mode on a flat board, else local), 'pose', 'mode' "
                                            "(paper), 'local' (natural terrain) or 'plane' (tilted camera).")]
     = "auto",
     margin_mm: Annotated[float, typer.Option(help="Mask margin in front of the wall, mm (0 = paper eq. 5).")] = 4.0,
@@ -55,26 +59,58 @@ def detect(
     gr_min: Annotated[float, typer.Option("--gr-min", help="Minimum grasp rating GR.")] = 0.4,
     fu_min: Annotated[int, typer.Option("--fu-min", help="Minimum qualifying upper fingers f_u.")] = 2,
     table: Annotated[bool, typer.Option("--table", help="Print a readable table instead of JSON.")] = False,
+    overlay: Annotated[Path | None, typer.Option(help="Write the handholds, ids and finger contacts drawn on "
+                                                      "the image detection ran on (frame or wall map), PNG.")]
+    = None,
+    debug_dir: Annotated[Path | None, typer.Option(help="Write each stage's image (input, observed mask, local "
+                                                        "wall, candidates, overlay) into this folder.")]
+    = None,
 ) -> None:
-    """Find handholds in one depth frame and rate each for the gripper (JSON on stdout)."""
-    from suregrip.devices.depth_files import load_depth, parse_intrinsics_flag
-    from suregrip.gripper.evaluate import detect as run_detect
+    """Find handholds in one depth frame or point cloud and rate each for the gripper (JSON on stdout)."""
     from suregrip.gripper.metrics import Thresholds
     from suregrip.perception.handholds import DetectParams
     from suregrip.protocol.loading import load_gripper
 
     model = load_gripper(gripper)
-    flags = parse_intrinsics_flag(intrinsics) if intrinsics is not None else None
-    image = load_depth(path, flags, depth_units, frame, pose)
     params = DetectParams(wall=wall, margin_mm=margin_mm)  # type: ignore[arg-type]
     thresholds = Thresholds(theta_min_deg, gr_min, fu_min)
-    result = run_detect(image.depth, image.intr, model, params, thresholds, image.pose).to_json(model)
+    det = _detect_input(path, model, params, thresholds, intrinsics, depth_units, frame, pose)
+    if overlay is not None or debug_dir is not None:
+        from suregrip.report.overlay import overlay_bgr, write_png, write_stages
+
+        if overlay is not None:
+            write_png(overlay, overlay_bgr(det))
+        if debug_dir is not None:
+            write_stages(det, debug_dir)
+    result = det.to_json(model)
     if table:
         from suregrip.report.console import print_detection
 
         print_detection(result, path, thresholds)
     else:
         typer.echo(json.dumps(result, indent=1))
+
+
+def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None, depth_units: float | None,
+                  frame: int | None, pose: Path | None):
+    """labrun detect's input, read and detected: a point cloud, else a depth frame, recording or map."""
+    from suregrip.devices.cloud_files import CLOUD_SUFFIXES, load_cloud_mm
+    from suregrip.devices.depth_files import load_depth, load_pose_file, parse_intrinsics_flag
+    from suregrip.errors import InputError
+    from suregrip.gripper.evaluate import detect as run_detect
+    from suregrip.gripper.evaluate import detect_cloud
+
+    if path.suffix.lower() in CLOUD_SUFFIXES:
+        given = [name for name, value in (("--intrinsics", intrinsics), ("--depth-units", depth_units),
+                                          ("--frame", frame)) if value is not None]
+        if given:
+            raise InputError(f"{path}: is a point cloud; {', '.join(given)} do not apply to it (give --pose for "
+                             "its wall, or none for a RANSAC plane)")
+        cloud_pose = load_pose_file(pose) if pose is not None else None
+        return detect_cloud(load_cloud_mm(path), model, params, thresholds, cloud_pose)
+    flags = parse_intrinsics_flag(intrinsics) if intrinsics is not None else None
+    image = load_depth(path, flags, depth_units, frame, pose)
+    return run_detect(image.depth, image.intr, model, params, thresholds, image.pose)
 
 
 @app.command()

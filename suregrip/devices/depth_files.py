@@ -146,17 +146,22 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
                          f"{intr.width}x{intr.height}")
     pose = None
     if pose_file is not None:
-        pf = Path(pose_file)
-        if not pf.is_file():
-            raise InputError(f"{pf}: pose file not found")
-        try:
-            pose_data = json.loads(pf.read_text())
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{pf}: not valid JSON ({exc})") from None
-        pose = _pose(pose_data, pf)
+        pose = load_pose_file(pose_file)
     elif "camera_pose" in side:
         pose = _pose(side["camera_pose"], sidecar_path(p))
     return DepthImage(depth, intr, pose, p)
+
+
+def load_pose_file(path: str | Path) -> CameraPose:
+    """A pose JSON {"position_mm": [x, y, z], "rotation": 3x3} (camera- or cloud-to-world)."""
+    pf = Path(path)
+    if not pf.is_file():
+        raise InputError(f"{pf}: pose file not found")
+    try:
+        pose_data = json.loads(pf.read_text())
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{pf}: not valid JSON ({exc})") from None
+    return _pose(pose_data, pf)
 
 
 def _pose(data: object, where: Path) -> CameraPose:

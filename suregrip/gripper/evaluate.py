@@ -10,6 +10,7 @@ from suregrip.geometry import CameraPose, Intrinsics, project
 from suregrip.gripper.fit import FingerFit, fit_fingers_arrays, split_fits
 from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics_stacked
 from suregrip.gripper.model import GripperModel
+from suregrip.perception.cloud_map import CloudWall, cloud_wall, cloud_wall_map
 from suregrip.perception.handholds import DetectParams, FrameGeometry, analyse_frame, uses_wall_map
 from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
 from suregrip.perception.terrain_map import DepthView, TerrainMap, single_view_map
@@ -27,7 +28,9 @@ class Handhold:
     fit: FingerFit
     metrics: GraspMetrics
     profiles: SectionProfiles
-    contour_px: np.ndarray
+    contour_px: np.ndarray           # in the image detection ran on (the frame, or the wall map's cells)
+    contacts_camera_mm: np.ndarray | None = None   # (F, 3) each finger's contact, in centroid_camera_mm's frame
+    image_px: np.ndarray | None = None             # (F + 1, 2) centroid then contacts in contour_px's image (NaN: none)
 
     def to_json(self, gripper: GripperModel) -> dict:
         def num(x: float, nd: int = 2) -> float | None:
@@ -65,10 +68,15 @@ class Detection:
     wall_depth_mm: float
     handholds: list[Handhold] = field(default_factory=list)
     geometry: FrameGeometry | None = None
+    map: TerrainMap | None = None          # the wall map detection ran on, when the input was resampled
 
     def to_json(self, gripper: GripperModel) -> dict:
-        return {"wall_depth_mm": round(self.wall_depth_mm, 1),
-                "handholds": [h.to_json(gripper) for h in self.handholds]}
+        out = {"wall_depth_mm": round(self.wall_depth_mm, 1),
+               "handholds": [h.to_json(gripper) for h in self.handholds]}
+        if self.map is not None:
+            out["wall_map"] = {"cell_mm": self.map.cell_mm, "origin_mm": [round(v, 2) for v in self.map.origin_mm],
+                               "rows": int(self.map.shape[0]), "cols": int(self.map.shape[1])}
+        return out
 
 
 def _section_args(geom: FrameGeometry, gripper: GripperModel, params: DetectParams) -> dict:
@@ -121,12 +129,20 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
     cams = geom.frame.to_camera(wall_pts)
     pixels = project(cams, intr)
     worlds = pose.to_world(cams) if pose is not None else None
+    lam = np.deg2rad(gripper.finger_angles_deg)
     for j, i in enumerate(keep):
+        f = fits[i]
+        # each contact in the frame's wall axes: |u| along the finger's direction, O - v above the wall there
+        contact_wall = np.column_stack([wall_pts[j, 0] + np.abs(f.u_mm) * np.cos(lam),
+                                        wall_pts[j, 1] + np.abs(f.u_mm) * np.sin(lam),
+                                        top[i] + gripper.palm_clearance_mm - f.v_mm + cands[i].wall_h_mm])
+        contact_cam = geom.frame.to_camera(contact_wall)
         out.handholds.append(Handhold(
             id=j + 1, centroid_px=pixels[j], centroid_camera_mm=cams[j],
             centroid_world_mm=None if worlds is None else worlds[j], centroid_wall_mm=wall_pts[j],
-            area_px=cands[i].region.area_px, fit=fits[i], metrics=metrics[i], profiles=profiles[i],
-            contour_px=cands[i].region.contour,
+            area_px=cands[i].region.area_px, fit=f, metrics=metrics[i], profiles=profiles[i],
+            contour_px=cands[i].region.contour, contacts_camera_mm=contact_cam,
+            image_px=np.vstack([pixels[j], project(contact_cam, intr)]),
         ))
     return out
 
@@ -136,7 +152,37 @@ def detect_on_map(tmap: TerrainMap, gripper: GripperModel | None = None, params:
     """The pipeline on a wall map (fused views, a posed frame, a heightfield): handholds in world
     coordinates; centroid_px and area_px are map cells (column, row)."""
     depth, intr, vpose = tmap.as_depth_frame()
-    return detect(depth, intr, gripper, params, thresholds, vpose)
+    return detect(depth, intr, gripper, map_params(params or DetectParams(), tmap.cell_mm), thresholds, vpose)
+
+
+def _odd_at_least(value: float, low: int) -> int:
+    k = max(int(round(value)), low)
+    return k if k % 2 else k + 1
+
+
+def map_params(params: DetectParams, cell_mm: float) -> DetectParams:
+    """The pixel-sized clean-up of DetectParams (median, closing, smallest area), which is tuned for a
+    pixel of about 1 mm at the wall, rescaled to map cells coarser than 1.5 mm (a point cloud's);
+    finer maps keep it as given."""
+    if cell_mm <= 1.5:
+        return params
+    return replace(params, median_ksize=_odd_at_least(params.median_ksize / cell_mm, 1),
+                   close_ksize=_odd_at_least(params.close_ksize / cell_mm, 3),
+                   min_area_px=max(int(round(params.min_area_px / cell_mm**2)), 8))
+
+
+def _map_pose(tmap: TerrainMap) -> CameraPose:
+    """The pose of the virtual camera a map is detected through (TerrainMap.as_depth_frame)."""
+    return tmap.as_depth_frame()[2]
+
+
+def _on_map(params: DetectParams) -> DetectParams:
+    """A frame's or cloud's parameters on its wall map: the map is square to its wall ('pose' and
+    'plane' are how the map was made: 'auto' on it), and a hold with a hidden side is centred on
+    its seen outline."""
+    wall = params.wall if params.wall in ("mode", "local") else "auto"
+    centroid = "outline" if params.centroid == "footprint" else params.centroid
+    return replace(params, wall=wall, centroid=centroid)
 
 
 def detect_posed_frame(view: DepthView, gripper: GripperModel, params: DetectParams,
@@ -146,13 +192,47 @@ def detect_posed_frame(view: DepthView, gripper: GripperModel, params: DetectPar
     the frame's camera and pixels; a hold whose surround went partly unseen is centred on its seen
     outline (centroid 'outline')."""
     tmap = single_view_map(view)
-    centroid = "outline" if params.centroid == "footprint" else params.centroid
-    out = detect_on_map(tmap, gripper, replace(params, wall="auto", centroid=centroid), thresholds)
-    pose = view.pose
+    out = detect_on_map(tmap, gripper, _on_map(params), thresholds)
+    pose, vpose = view.pose, _map_pose(tmap)
     for h in out.handholds:
         h.centroid_camera_mm = pose.to_camera(h.centroid_world_mm)
         h.centroid_px = project(h.centroid_camera_mm, view.intr)
+        h.contacts_camera_mm = pose.to_camera(vpose.to_world(h.contacts_camera_mm))
     axis = pose.rotation[:, 2]
     along = -float(axis[2])
     out.wall_depth_mm = float(pose.position_mm[2] / along) if along > 1e-6 else float("nan")
+    out.map = tmap
     return out
+
+
+@dataclass
+class CloudDetection(Detection):
+    wall: CloudWall | None = None
+
+    def to_json(self, gripper: GripperModel) -> dict:
+        out = super().to_json(gripper)
+        if self.wall is not None:
+            out["wall_fit"] = {"source": "ransac" if self.wall.fitted else "pose",
+                               "inlier_share": round(self.wall.inlier_share, 3),
+                               "cloud_to_wall": self.wall.cloud_to_wall.to_dict()}
+        return out
+
+
+def detect_cloud(points_mm: np.ndarray, gripper: GripperModel | None = None, params: DetectParams | None = None,
+                 thresholds: Thresholds | None = None, pose: CameraPose | None = None) -> CloudDetection:
+    """The pipeline on a point cloud: its wall (the pose's, cloud-to-world, else a RANSAC plane), the
+    points binned into a wall map, detection on the map. centroid_world_mm is in the wall frame (the
+    world's with a pose), centroid_camera_mm in the cloud's frame, centroid_px a map cell."""
+    params = params or DetectParams()
+    wall = cloud_wall(points_mm, pose)
+    tmap = cloud_wall_map(points_mm, wall)
+    # a cloud's board is natural terrain for the map's 'auto' (flat but for holds that touch): 'local'
+    # splits touching holds where 'mode' would merge them
+    on_map = _on_map(replace(params, wall="local") if params.wall == "auto" else params)
+    det = detect_on_map(tmap, gripper, on_map, thresholds)
+    vpose = _map_pose(tmap)
+    for h in det.handholds:
+        h.centroid_camera_mm = wall.cloud_to_wall.to_camera(h.centroid_world_mm)
+        h.contacts_camera_mm = wall.cloud_to_wall.to_camera(vpose.to_world(h.contacts_camera_mm))
+    sensor_height = float(wall.cloud_to_wall.to_world(np.zeros(3))[2])
+    return CloudDetection(abs(sensor_height), det.handholds, det.geometry, tmap, wall)

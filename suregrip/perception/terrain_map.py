@@ -180,15 +180,25 @@ def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
     items = [v if isinstance(v, DepthView) else DepthView(*v) for v in views]
     if not items:
         raise InputError("terrain map: no frames to fuse")
-    band = float(band_mm) if band_mm is not None else cell_mm * math.tan(math.radians(80.0)) + 4.0
-    xs, ys, zs, frame_n = [], [], [], []
+    xs, ys, zs = [], [], []
     for item in items:
         x, y, z = _world_points(item)
         xs.append(x)
         ys.append(y)
         zs.append(z)
-        frame_n.append(len(x))
-    if sum(frame_n) == 0:
+    return fuse_points(xs, ys, zs, cell_mm, bounds_mm, band_mm, fill_gap_cells, max_fill_slope_deg, max_cells)
+
+
+def fuse_points(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], zs: Sequence[np.ndarray], cell_mm: float = 1.0,
+                bounds_mm: tuple[float, float, float, float] | None = None, band_mm: float | None = None,
+                fill_gap_cells: int = 2, max_fill_slope_deg: float = 80.0,
+                max_cells: int = 40_000_000) -> TerrainMap:
+    """World points (float32 x, y, z in mm, one array per view: `views` counts views per cell) binned
+    into a TerrainMap; fuse_views' arguments."""
+    if not np.isfinite(cell_mm) or cell_mm <= 0:
+        raise InputError(f"terrain map: cell_mm = {cell_mm} must be a positive number")
+    band = float(band_mm) if band_mm is not None else cell_mm * math.tan(math.radians(80.0)) + 4.0
+    if sum(len(x) for x in xs) == 0:
         raise InputError("terrain map: no frame has a valid depth pixel")
     if bounds_mm is None:
         x_lo = min(float(x.min()) for x in xs if x.size)

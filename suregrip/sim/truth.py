@@ -7,7 +7,7 @@ import numpy as np
 from suregrip.gripper.cone import ConeContact, cone_contacts
 
 __all__ = ["ConeContact", "cone_contacts", "contact_view_angles_deg", "footprint_centroid_truth", "hold_cells",
-           "on_holds"]
+           "on_holds", "relief_peaks_xy_mm"]
 
 
 def hold_cells(grid, opening_mm: float = 80.0, min_relief_mm: float = 5.0) -> np.ndarray:
@@ -83,3 +83,17 @@ def contact_view_angles_deg(cone, gripper, rendered) -> np.ndarray:
         seen = float(np.degrees(np.arcsin(normal @ to_cam / np.linalg.norm(to_cam))))
         out[k] = -np.inf if seen <= 0 or _hidden_from(rendered.scene, p, eye) else seen
     return out
+
+
+def relief_peaks_xy_mm(tmap, min_relief_mm: float = 20.0, spacing_mm: float = 50.0,
+                       smooth_mm: float = 6.0) -> np.ndarray:
+    """(n, 2) world x, y of the tops of a wall map's holds, found without the detector: maxima of the
+    smoothed relief, at least min_relief_mm high, spacing_mm apart (a hold's top is a peak)."""
+    from scipy import ndimage
+
+    z = np.nan_to_num(tmap.relief_mm, nan=float(np.nanmin(tmap.relief_mm)))
+    smooth = ndimage.gaussian_filter(z, smooth_mm / tmap.cell_mm)
+    size = int(round(spacing_mm / tmap.cell_mm)) | 1
+    peaks = (smooth == ndimage.maximum_filter(smooth, size=size)) & (smooth >= min_relief_mm)
+    rows, cols = np.nonzero(peaks)
+    return np.column_stack([tmap.x_mm[cols], tmap.y_mm[rows]])

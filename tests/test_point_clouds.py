@@ -1,0 +1,95 @@
+"""Point clouds: the two real RealSense captures of ClimbLab bouldering boards, and clouds made from
+the renderer's truth. The holds' tops are found without the detector (sim.truth.relief_peaks_xy_mm)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from suregrip.devices.cloud_files import load_cloud_mm
+from suregrip.geometry import CameraPose
+from suregrip.gripper.evaluate import detect_cloud
+from suregrip.sim.truth import relief_peaks_xy_mm
+from tests.conftest import labrun
+from tests.test_perception_oblique import four_cones, matches
+
+CLIMBLAB = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "climblab"
+DATA = CLIMBLAB if CLIMBLAB.is_dir() else Path("/work/shared/data/climblab")
+BOARDS = {"vertical": DATA / "vertical_bouldering_holds.pcd", "leaning": DATA / "leaning_bouldering_holds.pcd"}
+
+
+@pytest.mark.parametrize("board", ["vertical", "leaning"])
+def test_real_boards_give_each_hold_once(gripper, board):
+    if not BOARDS[board].is_file():
+        pytest.skip(f"{BOARDS[board]} not present")
+    det = detect_cloud(load_cloud_mm(BOARDS[board]), gripper)
+    assert det.wall.fitted and det.wall.inlier_share > 0.4
+    tops = relief_peaks_xy_mm(det.map)
+    assert len(tops) == 10            # both boards carry ten holds whose tops the camera saw
+    found = np.array([h.centroid_world_mm[:2] for h in det.handholds])
+    near = np.linalg.norm(tops[:, None] - found[None], axis=2) < 35.0
+    print(f"\n{board} board: {len(found)} handholds, {near.any(axis=1).sum()} of {len(tops)} hold tops matched")
+    assert (near.sum(axis=1) == 1).all(), "a hold found twice or not at all"
+    assert (near.sum(axis=0) == 1).all(), "a handhold on bare board"
+
+
+def _cloud_of(scene, step_mm: float = 2.0, tilt_deg: float = 25.0) -> tuple[np.ndarray, CameraPose]:
+    """The scene's surface sampled every step_mm, in the frame of a sensor 450 mm from the wall and
+    tilted tilt_deg: (points in that frame, its sensor-to-world pose)."""
+    xs = np.arange(-250.0, 250.0, step_mm)
+    xx, yy = np.meshgrid(xs, xs)
+    world = np.column_stack([xx.ravel(), yy.ravel(), scene.relief(xx, yy).ravel()])
+    t = np.radians(tilt_deg)
+    rot_x = np.array([[1, 0, 0], [0, np.cos(t), -np.sin(t)], [0, np.sin(t), np.cos(t)]])
+    pose = CameraPose(rot_x, np.array([0.0, -100.0, 450.0]))
+    return pose.to_camera(world), pose
+
+
+def test_synthetic_cloud_with_and_without_pose(gripper):
+    scene = four_cones()
+    cloud, pose = _cloud_of(scene)
+    with_pose = detect_cloud(cloud, gripper, pose=pose)
+    assert [len(f) for f in matches(with_pose, scene, 3.0)] == [1, 1, 1, 1]
+    fitted = detect_cloud(cloud, gripper)          # the plane found by itself: the same holds, same places
+    assert fitted.wall.fitted
+    a = np.array([h.centroid_camera_mm for h in with_pose.handholds])
+    b = np.array([h.centroid_camera_mm for h in fitted.handholds])
+    assert len(a) == len(b) == 4
+    assert np.linalg.norm(a[:, None] - b[None], axis=2).min(axis=1).max() < 3.0
+
+
+def test_cli_detects_a_ply_cloud_and_draws_it(tmp_path):
+    from plyfile import PlyData, PlyElement
+
+    cloud, pose = _cloud_of(four_cones(), step_mm=2.5)
+    vertex = np.array([tuple(p) for p in cloud / 1000.0], dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
+    ply = tmp_path / "wall.ply"
+    PlyData([PlyElement.describe(vertex, "vertex")]).write(str(ply))
+    pose_file = tmp_path / "pose.json"
+    pose_file.write_text(json.dumps(pose.to_dict()))
+    png, stages = tmp_path / "overlay.png", tmp_path / "stages"
+    r = labrun("detect", str(ply), "--pose", str(pose_file), "--overlay", str(png), "--debug-dir", str(stages))
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["wall_fit"]["source"] == "pose" and out["wall_map"]["cell_mm"] == 2.5
+    axes = np.array([[c.x_mm, c.y_mm] for c in four_cones().holds])
+    found = np.array([h["centroid_world_mm"][:2] for h in out["handholds"]])
+    assert len(found) == 4 and np.linalg.norm(found[:, None] - axes[None], axis=2).min(axis=0).max() < 3.0
+    import cv2
+
+    picture = cv2.imread(str(png))
+    assert picture is not None and picture.shape[0] >= 200
+    assert {"0_input.png", "4_overlay.png"} <= {p.name for p in stages.iterdir()}
+
+
+def test_cli_cloud_errors_are_one_line(tmp_path):
+    bad = tmp_path / "bad.pcd"
+    bad.write_text("not a pcd\n")
+    r = labrun("detect", str(bad))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "bad.pcd" in r.stderr
+    r = labrun("detect", str(BOARDS["vertical"]), "--frame", "2")
+    assert r.returncode == 2 and "point cloud" in r.stderr and "Traceback" not in r.stderr
