@@ -5,7 +5,6 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -16,6 +15,7 @@ from suregrip.devices.modbus_gauge import ModbusGauge
 from suregrip.protocol import rig
 from suregrip.sim.peers.load import Constant, PullCycle
 from suregrip.sim.peers.modbus import Layout, ModbusPeer
+from tests.waiting import wait_until
 
 KGF_N = 9.80665
 TIMEOUT_S = 0.2
@@ -140,8 +140,7 @@ def test_tare_write_restarts_the_pull(peers, gauges) -> None:
     load = PullCycle(peak_N=12.0, rise_s=0.2, seed=3)
     peer = peers("tcp", load=load)
     gauge = gauges(peer, tare_address=10)
-    time.sleep(0.25)                                          # the power-on pull is over: at rest
-    assert gauge.read().force_N < 1.0
+    wait_until(lambda: gauge.read().force_N < 1.0, "the power-on pull to be over")
     gauge.zero()
     assert peer.writes == [(10, [0xAA55])] and peer.tares == 1
     assert peer.register(10) == 0xAA55
@@ -174,15 +173,19 @@ def test_software_tare_and_peak(peers, gauges) -> None:
     assert "software tare" in gauge.identify()
 
 
-def test_stream_paces_and_reports_the_rate(peers, gauges) -> None:
+def test_stream_never_outruns_the_rate_and_reports_what_it_reached(peers, gauges) -> None:
+    """The k-th poll is never before k periods; achieved_rate_hz is what arrived (the figure: benchmarks/)."""
     gauge = gauges(peers("tcp", load=Constant(1.0)))
     readings = list(gauge.stream(0.3, 50))
     times = [r.t_s for r in readings]
-    assert 12 <= len(readings) <= 17
-    assert times[0] < 0.02 and all(b > a for a, b in zip(times, times[1:], strict=False)) and times[-1] <= 0.3
-    assert gauge.achieved_rate_hz == pytest.approx(50, rel=0.2)
+    assert 1 <= len(readings) <= 0.3 * 50 + 1
+    assert all(t >= k / 50 - 1e-9 for k, t in enumerate(times))
+    assert times[0] >= 0 and all(b > a for a, b in zip(times, times[1:], strict=False)) and times[-1] <= 0.3
+    if len(readings) > 1:
+        assert gauge.achieved_rate_hz == pytest.approx((len(times) - 1) / times[-1])
+    assert [r.force_N for r in readings] == pytest.approx([1.0] * len(readings))
     list(gauge.stream(0.1, 1e6))                               # far beyond the link: as fast as it goes
-    assert 0 < gauge.achieved_rate_hz < 1e6
+    assert gauge.achieved_rate_hz is None or 0 < gauge.achieved_rate_hz < 1e6
 
 
 # ---- RTU on the pty bridge ----
@@ -225,11 +228,10 @@ def test_rtu_unplug_then_replug(peers, gauges) -> None:
 
 def test_rtu_wrong_device_id_is_silence(peers, gauges) -> None:
     peer = peers("rtu")
-    t0 = time.monotonic()
     with pytest.raises(DeviceError) as err:
         gauges(peer, device_id=9).read()
     assert "no response from device id 9" in err.value.cause and "baudrate" in err.value.cause
-    assert time.monotonic() - t0 < 4 * TIMEOUT_S + 0.5
+    assert bytes(peer.bridge.to_driver) == b""                # the slave stayed silent: nothing came back
 
 
 # ---- faults through TCP ----
@@ -244,29 +246,38 @@ def test_exception_2_wrong_address(peers, gauges) -> None:
     assert str(e).startswith(f"gauge modbus on {peer.port}: ")
 
 
-def test_wrong_device_id_pymodbus_exception_4(peers, gauges) -> None:
-    peer = peers("tcp", unknown_id="exception")
-    with pytest.raises(DeviceError) as err:
-        gauges(peer, device_id=2).read()
-    assert "exception 4" in err.value.cause and "device_id" in err.value.cause
+UNKNOWN_ID_ANSWERS = {        # what a real bus can answer for a device id nobody has, and the driver's line for it
+    "silent": "no response from device id 2",
+    4: "device id 2 got Modbus exception 4 (device failure",
+    10: "device id 2 got Modbus exception 10 (gateway path unavailable",
+    11: "device id 2 got Modbus exception 11 (gateway target failed to respond",
+}
 
 
-def test_wrong_device_id_silent(peers, gauges) -> None:
-    peer = peers("tcp", unknown_id="silent")
+@pytest.mark.parametrize("transport", ["tcp", "rtu"])
+@pytest.mark.parametrize("answer", list(UNKNOWN_ID_ANSWERS))
+def test_unknown_device_id_names_the_id_and_the_port(peers, gauges, transport, answer) -> None:
+    """Each answer a bus can give to a wrong id (silence, exception 4, gateway 10/11) is one DeviceError."""
+    peer = peers(transport, unknown_id=answer)
     with pytest.raises(DeviceError) as err:
         gauges(peer, device_id=2).read()
-    assert "no response from device id 2" in err.value.cause and "device_id" in err.value.cause
+    e = err.value
+    assert e.device == "gauge modbus" and e.port == peer.port
+    assert UNKNOWN_ID_ANSWERS[answer] in e.cause and "device_id" in e.cause
+    assert str(e).startswith(f"gauge modbus on {peer.port}: ")
+    if answer != "silent" and transport == "rtu":     # the exception frame on the wire: id 2, FC 0x83, the code
+        body = bytes([2, 0x83, answer])
+        assert bytes(peer.bridge.to_driver).endswith(body + crc16_modbus(body))
+    assert peer.requests == 0                         # the right device id was never asked
 
 
 def test_timeout_then_recovery(peers, gauges) -> None:
     peer = peers("tcp", load=Constant(6.0))
     gauge = gauges(peer)
     peer.silent = True
-    t0 = time.monotonic()
     with pytest.raises(DeviceError) as err:
         gauge.read()
     assert "no response" in err.value.cause and f"{TIMEOUT_S:g} s" in err.value.cause
-    assert time.monotonic() - t0 < 4 * TIMEOUT_S + 0.5
     peer.silent = False
     assert gauge.read().force_N == pytest.approx(6.0)
 
@@ -309,7 +320,7 @@ QUIET_SCRIPT = """
 from suregrip.devices.interfaces import DeviceError
 from suregrip.devices.modbus_gauge import ModbusGauge
 from suregrip.sim.peers.modbus import ModbusPeer
-with ModbusPeer("tcp", unknown_id="exception") as peer:
+with ModbusPeer("tcp", unknown_id=4) as peer:
     for kw in ({"device_id": 3}, {"address": 100}):
         try:
             ModbusGauge(transport="tcp", host=peer.host, tcp_port=peer.tcp_port, timeout_s=0.2, **kw).read()

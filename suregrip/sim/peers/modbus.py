@@ -20,7 +20,7 @@ from typing import Any, Literal, Protocol, TypeVar
 from pymodbus import FramerType
 from pymodbus.client.mixin import ModbusClientMixin
 from pymodbus.constants import ExcCodes
-from pymodbus.pdu import ModbusPDU
+from pymodbus.pdu import ExceptionResponse, ModbusPDU
 from pymodbus.server import ModbusSerialServer, ModbusTcpServer
 from pymodbus.simulator import DataType, SimData, SimDevice
 
@@ -162,8 +162,12 @@ class ModbusPeer:
     load (a new pull). Fault switches: `silent` (stop answering → client timeout),
     `shut_down()` / `bring_up()` (server off and back on the same port), `shut_down_after(n)`
     (mid-stream), and for RTU `unplug()` / `replug()` (cable pulled).
-    `unknown_id`: "silent" is what an RS-485 slave does with a request for another id; "exception"
-    keeps pymodbus 3.16.1's own answer (exception 4, hardware.md D2 quirk).
+    `unknown_id` says how the peer treats a request for a device id it is not, whatever the
+    pymodbus server's own version would do (3.16.1 answers exception 4, 3.16.3 exception 11):
+    "silent" is an RS-485 slave ignoring a frame not addressed to it (Modbus over Serial Line
+    V1.02 §2.2); 4 is a pymodbus-based device's "device failure"; 10 and 11 are a TCP gateway's
+    "path unavailable" and "target device failed to respond" (Modbus Application Protocol
+    V1.1b3 §7). The peer answers these itself, so the driver's contract is tested, not pymodbus's.
     """
 
     def __init__(
@@ -173,7 +177,7 @@ class ModbusPeer:
         layout: Layout | None = None,
         load: Load | None = None,
         *,
-        unknown_id: Literal["silent", "exception"] = "silent",
+        unknown_id: Literal["silent", 4, 10, 11] = "silent",
         baudrate: int = 9600,
         tcp_port: int = 0,
         directory: str | Path | None = None,
@@ -197,6 +201,7 @@ class ModbusPeer:
         self._thread: threading.Thread | None = None
         self._server: ModbusTcpServer | ModbusSerialServer | None = None
         self._down_after: int | None = None
+        self._foreign: dict[int, int] = {}                # transaction id -> device id asked for, to refuse
 
     # ---- where the driver connects ----
     @property
@@ -312,15 +317,22 @@ class ModbusPeer:
     def _trace_pdu(self, sending: bool, pdu: ModbusPDU) -> ModbusPDU | None:
         """Drop requests the device would not answer; returning None means no response."""
         if sending:
+            if pdu.transaction_id in self._foreign:
+                asked = self._foreign.pop(pdu.transaction_id)
+                return ExceptionResponse(pdu.function_code & 0x7F, int(self.unknown_id), asked, pdu.transaction_id)
             return pdu
-        if pdu.dev_id != self.device_id and self.unknown_id == "silent":
-            return None
-        if pdu.dev_id == self.device_id:
-            self.requests += 1
-            if self._down_after is not None and self.requests > self._down_after:
-                self._down_after = None
-                asyncio.get_running_loop().call_soon(lambda: asyncio.ensure_future(self._async_shut_down()))
+        if pdu.dev_id != self.device_id:
+            if self.unknown_id == "silent" or self.silent:
                 return None
+            # served as our own request so that the server surely answers; the answer becomes the exception
+            self._foreign[pdu.transaction_id] = pdu.dev_id
+            pdu.dev_id = self.device_id
+            return pdu
+        self.requests += 1
+        if self._down_after is not None and self.requests > self._down_after:
+            self._down_after = None
+            asyncio.get_running_loop().call_soon(lambda: asyncio.ensure_future(self._async_shut_down()))
+            return None
         return None if self.silent else pdu
 
     async def _async_shut_down(self) -> None:
