@@ -130,6 +130,23 @@ def test_recording_round_trip_gives_the_same_poses(tmp_path):
     assert np.abs(positions(al) - positions(mem)).max() < 0.2
 
 
+def test_rgbd_recording_with_frames_playback_cannot_deliver_is_refused(tmp_path):
+    """Never a shorter sequence in silence: the reader names the depth frames that did not come out."""
+    pytest.importorskip("pyrealsense2")
+    from suregrip.devices.rgbd_recording import read_rgbd_recording
+    from suregrip.sim.rgbd_recording import write_rgbd_recording
+    from tests.test_realsense_recording import cut_depth_frames
+
+    seq = make_vo_sequence("holds", fps=2)
+    path = write_rgbd_recording(tmp_path / "vo.db3", seq.bgr, seq.depth, seq.intr, seq.fps)
+    cut_depth_frames(path, {0, 7})
+    with pytest.raises(InputError) as err:
+        read_rgbd_recording(path, align=False)
+    message = str(err.value)
+    assert str(path) in message and f"of the {len(seq)} depth frames" in message
+    assert "missing frame numbers: 0, 7." in message
+
+
 def test_recording_without_colour_is_refused(tmp_path):
     pytest.importorskip("pyrealsense2")
     from suregrip.devices.rgbd_recording import read_rgbd_recording

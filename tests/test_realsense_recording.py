@@ -251,3 +251,45 @@ def test_stopping_mid_file_again_and_again_does_not_crash(tmp_path):
     done = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == "ok", (done.returncode, done.stderr[-2000:])
+
+
+def cut_depth_frames(path, numbers: set[int]) -> None:
+    """Delete the depth image messages of these frame numbers from a rosbag2 file, keeping their metadata.
+
+    rosbag2 is SQLite (topics, messages); a frame's image and metadata messages share its timestamp.
+    The file's index still lists the frames; playback can no longer deliver them.
+    """
+    import re
+    import sqlite3
+
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    with sqlite3.connect(path) as db:
+        topics = dict(db.execute("SELECT name, id FROM topics"))
+        meta_id = next(i for name, i in topics.items() if name.endswith("Depth_0/image/metadata"))
+        data_id = next(i for name, i in topics.items() if re.search(r"Depth_0/image/data", name))
+        doomed = [stamp for stamp, raw in db.execute("SELECT timestamp, data FROM messages WHERE topic_id = ?",
+                                                      (meta_id,))
+                  if int(re.search(r"Frame number=(\d+)", store.deserialize_cdr(raw, "std_msgs/msg/String").data)
+                         .group(1)) in numbers]
+        assert len(doomed) == len(numbers)
+        for stamp in doomed:
+            assert db.execute("DELETE FROM messages WHERE topic_id = ? AND timestamp = ?",
+                              (data_id, stamp)).rowcount == 1
+
+
+def test_frames_missing_from_playback_are_named_not_skipped(tmp_path):
+    """A frame the index lists but playback cannot deliver is an InputError naming it, never a neighbour."""
+    frames = synthetic_frames(6)
+    path = write_recording(tmp_path / "cut.db3", frames, INTR, fps=30, compress=False)
+    cut_depth_frames(path, {2, 4})
+    assert count_depth_frames(path) == 6                       # what the file says it holds
+    for index in (0, 3, 5):                                    # the frames still there are themselves
+        np.testing.assert_array_equal(read_recording(path, index)[0], frames[index])
+    for index, missing in ((2, "2"), (4, "2, 4")):
+        with pytest.raises(InputError) as err:
+            read_recording(path, index)
+        message = str(err.value)
+        assert str(path) in message and "of the 6 depth frames" in message and "\n" not in message
+        assert f"missing frame numbers: {missing}." in message

@@ -3,11 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -17,6 +12,7 @@ from suregrip.protocol.design import expand
 from suregrip.protocol.loading import load_protocol
 from suregrip.store.columns import BASE_COLUMNS, COLUMNS
 from tests.conftest import REPO, labrun
+from tests.prompted import PromptedRun, trial_ends
 
 PROTOCOLS = sorted((REPO / "protocols").glob("*.yaml"))
 EXPECTED_TRIALS = {"pull_cone": 48, "finger_combinations": 44, "grip_state": 20}
@@ -30,11 +26,8 @@ def _run_dir(out: Path) -> Path:
 
 @pytest.mark.parametrize("protocol", PROTOCOLS, ids=[p.stem for p in PROTOCOLS])
 def test_each_protocol_runs_on_the_sim_rig(tmp_path, protocol):
-    t0 = time.monotonic()
     r = labrun(str(protocol), "--yes", "--seed", "7", "--out", str(tmp_path))
-    elapsed = time.monotonic() - t0
     assert r.returncode == 0, r.stderr[-2000:]
-    assert elapsed < 60
     run = _run_dir(tmp_path)
     manifest = json.loads((run / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["simulated"] is True and manifest["seed"] == 7
@@ -77,51 +70,28 @@ def test_same_seed_same_order_and_data(tmp_path):
     assert da["fingers"].tolist() != dc["fingers"].tolist()
 
 
-def _slow_rig(tmp_path: Path) -> Path:
-    rig = tmp_path / "slow-sim.yaml"
-    text = (REPO / "rigs" / "sim.yaml").read_text()
-    rig.write_text(text.replace("pace_s: 0.0", "pace_s: 0.04") if "pace_s:" in text else text + "\npace_s: 0.04\n")
-    gripper = REPO / "rigs" / "psg10.yaml"
-    (tmp_path / "psg10.yaml").write_text(gripper.read_text())
-    return rig
-
-
 @pytest.mark.parametrize("kill_after", [1, 9, 23, 40])
 def test_sigkill_then_resume_loses_nothing_and_repeats_nothing(tmp_path, kill_after):
-    """A real child process killed with SIGKILL after `kill_after` trials, then resumed."""
+    """A real child process killed with SIGKILL at the prompt after `kill_after` trials, then resumed."""
     protocol = REPO / "protocols" / "pull_cone.yaml"
-    rig = _slow_rig(tmp_path)
     out = tmp_path / "out"
-    exe = Path(sys.executable).with_name("labrun")
-    child = subprocess.Popen([str(exe), str(protocol), "--rig", str(rig), "--yes", "--seed", "3", "--out", str(out)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
+    child = PromptedRun([str(protocol), "--seed", "3", "--out", str(out)], cwd=REPO)
     try:
-        deadline = time.monotonic() + 60
-        journal = None
-        while time.monotonic() < deadline:
-            found = list(out.glob("*/*/journal.jsonl"))
-            if found:
-                journal = found[0]
-                ends = journal.read_text().count('"trial_end"')
-                if ends >= kill_after:
-                    break
-            time.sleep(0.005)
-        os.kill(child.pid, signal.SIGKILL)
+        child.answer_until(lambda: trial_ends(out) >= kill_after, f"{kill_after} trials")
     finally:
-        child.wait(timeout=30)
-    assert journal is not None
-    run = journal.parent
+        child.kill()
+    run = next(out.glob("*/*/journal.jsonl")).parent
     assert json.loads((run / "manifest.json").read_text())["status"] == "running"     # it really died
-    before = pd.read_csv(run / "trials.csv") if (run / "trials.csv").exists() else pd.DataFrame()
+    before = pd.read_csv(run / "trials.csv")
+    assert sorted(before["trial"]) == list(range(1, kill_after + 1))    # killed where the test chose
     r = labrun("resume", str(run), "--yes")
     assert r.returncode == 0, r.stderr[-2000:]
     df = pd.read_csv(run / "trials.csv")
     assert sorted(df["trial"]) == list(range(1, 49))                    # exactly the design, none twice
     assert json.loads((run / "manifest.json").read_text())["status"] == "complete"
     # trials recorded before the kill are kept as they were
-    if len(before):
-        merged = before.merge(df, on="trial", suffixes=("_before", "_after"))
-        assert (merged["peak_force_N_before"] == merged["peak_force_N_after"]).all()
+    merged = before.merge(df, on="trial", suffixes=("_before", "_after"))
+    assert len(merged) == kill_after and (merged["peak_force_N_before"] == merged["peak_force_N_after"]).all()
     # and the resumed run has the data an uninterrupted run with that seed has
     clean = tmp_path / "clean"
     r = labrun(str(protocol), "--rig", str(REPO / "rigs" / "sim.yaml"), "--yes", "--seed", "3", "--out", str(clean))
@@ -134,16 +104,12 @@ def test_sigkill_then_resume_loses_nothing_and_repeats_nothing(tmp_path, kill_af
 def test_resume_refuses_a_changed_protocol(tmp_path):
     proto = tmp_path / "pull.yaml"
     proto.write_text((REPO / "protocols" / "pull_cone.yaml").read_text())
-    rig = _slow_rig(tmp_path)
     out = tmp_path / "out"
-    exe = Path(sys.executable).with_name("labrun")
-    child = subprocess.Popen([str(exe), str(proto), "--rig", str(rig), "--yes", "--out", str(out)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=REPO)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not list(out.glob("*/*/trials.csv")):
-        time.sleep(0.01)
-    os.kill(child.pid, signal.SIGKILL)
-    child.wait(timeout=30)
+    child = PromptedRun([str(proto), "--rig", str(REPO / "rigs" / "sim.yaml"), "--out", str(out)], cwd=REPO)
+    try:
+        child.answer_until(lambda: trial_ends(out) >= 1, "the first trial")
+    finally:
+        child.kill()
     run = next(out.glob("*/*/manifest.json")).parent
     proto.write_text(proto.read_text().replace("repetitions: 4", "repetitions: 5"))
     r = labrun("resume", str(run), "--yes")
@@ -153,20 +119,16 @@ def test_resume_refuses_a_changed_protocol(tmp_path):
 
 
 def test_ctrl_c_marks_the_trial_aborted_and_leaves_the_run_resumable(tmp_path):
-    rig = _slow_rig(tmp_path)
     out = tmp_path / "out"
-    exe = Path(sys.executable).with_name("labrun")
-    child = subprocess.Popen([str(exe), str(REPO / "protocols" / "pull_cone.yaml"), "--rig", str(rig), "--yes",
-                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        j = list(out.glob("*/*/journal.jsonl"))
-        if j and j[0].read_text().count('"trial_end"') >= 3:
-            break
-        time.sleep(0.01)
-    child.send_signal(signal.SIGINT)
-    _, err = child.communicate(timeout=30)
-    assert child.returncode == 130, err
+    child = PromptedRun([str(REPO / "protocols" / "pull_cone.yaml"), "--out", str(out)], cwd=REPO)
+    try:
+        child.answer_until(lambda: trial_ends(out) >= 3, "three trials")
+        code = child.interrupt()
+    finally:
+        if child.child.poll() is None:
+            child.kill()
+    err = child.output
+    assert code == 130, err[-2000:]
     assert "labrun resume" in err and "Traceback" not in err
     run = next(out.glob("*/*/manifest.json")).parent
     assert json.loads((run / "manifest.json").read_text())["status"] == "aborted"

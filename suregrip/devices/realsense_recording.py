@@ -15,6 +15,7 @@ from types import ModuleType
 
 import numpy as np
 
+from suregrip.devices.recording_index import depth_frame_numbers, missing_frames_error
 from suregrip.errors import InputError
 from suregrip.geometry import Intrinsics
 
@@ -197,67 +198,85 @@ def framesets(rs: ModuleType, path: Path, pipe, playback) -> Iterator:
         del frameset
 
 
-def _play(rs: ModuleType, path: Path, pipe, profile, playback, frame_index: int | None):
-    """Play the depth frames in order; return (frames seen, image, intrinsics) of frame_index.
+#: playback is started this many times before missing frames are reported (librealsense can drop the
+#: first frames of a file at start; a second start has always delivered them in our tests)
+PLAY_ATTEMPTS = 3
 
-    Frame objects are dropped as soon as they are read, so none outlives the pipeline and device.
+
+def _play_to(rs: ModuleType, path: Path, pipe, profile, playback, target: int, after: set[int]):
+    """Play depth frames until frame number `target`; return (image, intrinsics, numbers seen).
+
+    Stops early, with no image, once a frame of `after` (those the file holds after the target)
+    arrives without the target: playback dropped it. Frame objects never outlive the pipeline.
     """
-    count = 0
+    seen: set[int] = set()
     with closing(framesets(rs, path, pipe, playback)) as stream:
         for frameset in stream:
             depth = frameset.get_depth_frame()
             del frameset
             if not depth:
                 continue
-            if count == frame_index:
+            number = int(depth.get_frame_number())
+            seen.add(number)
+            if number == target:
                 image = np.array(np.asanyarray(depth.get_data()), dtype=np.uint16, copy=True)
                 intr = _intrinsics(rs, profile, depth)
                 del depth
-                return count, image, intr
+                return image, intr, seen
             del depth
-            count += 1
-    return count, None, None
+            if number in after:
+                break
+    return None, None, seen
 
 
 def read_recording(path: str | Path, frame_index: int = 0) -> tuple[np.ndarray, Intrinsics]:
-    """Depth image number frame_index (0-based, in playback order) of a recording, with its intrinsics.
+    """Depth image number frame_index (0-based, in file order) of a recording, with its intrinsics.
 
-    The image is a copy (2-D uint16, raw z16 counts): librealsense recycles frame memory once
-    the pipeline stops.
+    The frame is found by its frame number from the file's index, so a frame that playback drops
+    is read again (up to PLAY_ATTEMPTS starts) or reported, never replaced by its neighbour. The
+    image is a copy (2-D uint16, raw z16 counts): librealsense recycles frame memory once the
+    pipeline stops.
     """
     path = Path(path)
     if isinstance(frame_index, bool) or not isinstance(frame_index, int | np.integer) or frame_index < 0:
         raise InputError(f"{path}: frame index must be a whole number >= 0, got {frame_index!r}")
     _check_file(path)
     rs = import_pyrealsense2()
-    pipe, profile, playback = _open_depth(rs, path)
+    opened = _open_depth(rs, path)                     # librealsense says first why a file gives no depth
     try:
-        count, image, intr = _play(rs, path, pipe, profile, playback, int(frame_index))
-    except RuntimeError as exc:
-        raise _unreadable(path, exc) from None
-    finally:
-        _stop(rs, pipe, playback)
-    if image is not None:
-        if image.ndim != 2:
-            raise InputError(f"{path}: depth frame {frame_index} is not a 2-D z16 image")
-        return image, intr
-    if count == 0:
-        raise InputError(f"{path}: the recording has a depth stream but no depth frames; record again")
-    raise InputError(
-        f"{path}: frame {frame_index} does not exist: the recording has {count} depth "
-        f"frame{'s' if count != 1 else ''}, numbered 0..{count - 1}"
-    )
+        expected = depth_frame_numbers(path)
+        count = len(expected)
+        if count == 0:
+            raise InputError(f"{path}: the recording has a depth stream but no depth frames; record again")
+        if frame_index >= count:
+            raise InputError(
+                f"{path}: frame {frame_index} does not exist: the recording has {count} depth "
+                f"frame{'s' if count != 1 else ''}, numbered 0..{count - 1}"
+            )
+    except InputError:
+        _stop(rs, opened[0], opened[2])
+        raise
+    target, after = expected[frame_index], set(expected[frame_index + 1:])
+    seen: set[int] = set()
+    for attempt in range(PLAY_ATTEMPTS):
+        pipe, profile, playback = opened if attempt == 0 else _open_depth(rs, path)
+        try:
+            image, intr, got = _play_to(rs, path, pipe, profile, playback, target, after)
+        except RuntimeError as exc:
+            raise _unreadable(path, exc) from None
+        finally:
+            _stop(rs, pipe, playback)
+        seen |= got
+        if image is not None:
+            if image.ndim != 2:
+                raise InputError(f"{path}: depth frame {frame_index} is not a 2-D z16 image")
+            return image, intr
+    missing = [n for n in expected[:frame_index + 1] if n not in seen]
+    raise missing_frames_error(path, missing, len(expected), PLAY_ATTEMPTS)
 
 
 def count_depth_frames(path: str | Path) -> int:
-    """Number of depth frames the recording plays (reads the whole file)."""
+    """Number of depth frames the recording holds, from its index (rosbags; no playback)."""
     path = Path(path)
     _check_file(path)
-    rs = import_pyrealsense2()
-    pipe, profile, playback = _open_depth(rs, path)
-    try:
-        return _play(rs, path, pipe, profile, playback, None)[0]
-    except RuntimeError as exc:
-        raise _unreadable(path, exc) from None
-    finally:
-        _stop(rs, pipe, playback)
+    return len(depth_frame_numbers(path))
