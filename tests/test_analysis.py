@@ -291,7 +291,7 @@ def sim_runs(tmp_path_factory) -> Path:
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
              for p in PROTOCOLS]
     for p, proc in zip(PROTOCOLS, procs, strict=True):
-        _, err = proc.communicate(timeout=180)
+        _, err = proc.communicate(timeout=900)   # a hang bound, not a speed goal
         assert proc.returncode == 0, f"{p}: {err[-2000:]}"
     return out
 
@@ -303,13 +303,15 @@ def test_simulated_runs(sim_runs: Path):
     assert set(res.tables) == {"table_i", "table_ii", "table_iii", "table_iv", "samples", "grip_state"}
     assert res.simulated and not res.published
     d = derive_json(res)
-    assert d["theta_s_min_deg"] in (50, 60, 70)
+    # the simulated bench is calibrated on the papers' means, so it re-derives the papers' thresholds
+    assert d["theta_s_min_deg"] == 60
     assert d["theta_s_min_theory_deg"] == pytest.approx(18 + math.degrees(math.atan(1 / 1.15)), abs=1e-4)
-    assert 0 < d["GR_min"] <= 1 and d["f_u_min"] in range(0, 6)
+    assert d["GR_min"] == pytest.approx(0.4) and d["f_u_min"] == 2
+    assert d["target_force_N"] == pytest.approx(2.5 * 5.5 * 1.62 / 3, abs=0.01)
     lo, hi = d["W_th_grasp_interval"]
-    assert lo < d["W_th_grasp"] < hi
+    assert lo < d["W_th_grasp"] < hi and lo < 0.735 < hi       # the paper's W_th^grasp separates them too
     lo, hi = d["W_th_release_interval"]
-    assert lo < d["W_th_release"] < hi
+    assert lo < d["W_th_release"] < hi and lo < 0.835 < hi     # and its W_th^release
     assert (res.tables["table_i"].frame["n"] == 4).all()
     assert res.tables["table_iii"].summary["error_3d_max_mm"] < 20
     assert res.tables["table_iv"].summary["slope_error_mean_deg"] < 10
@@ -330,16 +332,19 @@ def test_failed_trials_left_out_and_counted(sim_runs: Path, tmp_path: Path):
     assert any("2 of 48 trial(s) failed" in m for m in res.messages)
 
 
-def test_ten_thousand_pulls_are_fast(tmp_path: Path):
-    import time
-
+def test_ten_thousand_pulls_give_each_cell_its_own_mean(tmp_path: Path):
+    """A large run: every pull lands in its Table I cell (n, mean, SD as defined); the time is in benchmarks/."""
     rng = np.random.default_rng(0)
     n = 10_000
     rows = pd.DataFrame({"fingers": "1-10", "n_f": 10, "n_u": 5, "peak_force_N": rng.uniform(3, 40, n),
                          "surface_incline_deg": rng.choice([50, 60, 70], n),
-                         "pull_angle_deg": rng.choice([0, 30, 60, 90], n)}).to_dict("records")
-    run = pull_run(tmp_path, rows)
-    t0 = time.perf_counter()
-    res = analyse([run])
-    assert time.perf_counter() - t0 < 1.0
-    assert res.tables["table_i"].frame["n"].sum() == n
+                         "pull_angle_deg": rng.choice([0, 30, 60, 90], n)})
+    run = pull_run(tmp_path, rows.to_dict("records"))
+    table = analyse([run]).tables["table_i"].frame
+    assert table["n"].sum() == n and len(table) == 12
+    for _, cell in table.iterrows():
+        got = rows[(rows.surface_incline_deg == cell["θ_s [°]"])
+                   & (rows.pull_angle_deg == cell["θ_p [°]"])]["peak_force_N"].to_numpy()
+        assert cell["n"] == len(got)
+        assert cell["F_p mean [N]"] == pytest.approx(got.mean())
+        assert cell["F_p SD [N]"] == pytest.approx(got.std(ddof=1))

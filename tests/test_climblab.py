@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from suregrip.gripper.evaluate import detect
+from suregrip.gripper.metrics import Thresholds
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.truth import hold_cells, on_holds
 from tests.conftest import climblab
@@ -38,10 +39,19 @@ def test_handholds_found_lie_on_holds(gripper, which, at_least):
     else:
         proud = true_relief - _local_wall(grid).relief(found[:, 0], found[:, 1])
         assert np.all(proud[~clipped] >= 4.0), proud
-    # every handhold has a full finger fit
+    # each verdict is the paper's rule applied to that handhold's own fingers (DESIGN §5): a finger
+    # qualifies with an observed contact at least theta_s,min steep; GR >= 0.4 and f_u >= 2
+    rule = Thresholds()
     for h in det.handholds:
-        assert h.fit.contact.sum() + (~h.fit.contact).sum() == gripper.finger_count
-        assert 0.0 <= h.metrics.GR <= 1.0
+        fit, m = h.fit, h.metrics
+        assert fit.contact.shape == fit.slope_deg.shape == (gripper.finger_count,)
+        assert np.isnan(fit.slope_deg[~fit.contact]).all() and np.isnan(fit.u_mm[~fit.contact]).all()
+        seen = fit.slope_deg[fit.contact & fit.observed]      # NaN where too few points fit (never qualifies)
+        assert (np.abs(seen[np.isfinite(seen)]) <= 90).all()
+        qualifies = fit.contact & fit.observed & (np.nan_to_num(fit.slope_deg) >= rule.theta_s_min_deg)
+        assert np.array_equal(m.qualifies, qualifies)
+        assert m.GR == pytest.approx(qualifies.mean()) and m.f_u == int((qualifies & gripper.is_upper).sum())
+        assert m.suitable == (m.GR >= rule.GR_min - 1e-9 and m.f_u >= rule.f_u_min)
 
 
 def _local_wall(grid, opening_mm: float = 160.0):
