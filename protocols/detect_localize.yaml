@@ -1,7 +1,7 @@
 # Handhold detection and localisation (paper 000, Sec. IV-B and V-B, Fig. 5 and 7, Table III): the
 # depth camera looks at a wall with four climbing holds whose positions were measured by hand; each
 # trial finds the holds in the depth image and compares their world positions with those.
-# Table III's printed distances are not recomputed from its printed coordinates (DESIGN.md §5): the
+# Table III's printed distances are not recomputed from its printed coordinates (docs/contracts.md §5): the
 # report computes errors from the data, as 3-D distances and as differences of ranges.
 name: detect_localize
 title: Detection and localisation of four handholds on a wall (Table III)
@@ -11,7 +11,7 @@ procedure:
   kind: detect
   frames: 5                  # depth frames captured per trial
   match_within_mm: 40.0      # a detection is paired with a measured hold only within this distance
-  # Ground truth of Table III, world frame (DESIGN.md §3: x right along the wall, y up, z out of it).
+  # Ground truth of Table III, world frame (docs/contracts.md §3: x right along the wall, y up, z out of it).
   handholds:
     - {id: 1, position_mm: [220, 480, 61]}
     - {id: 2, position_mm: [400, 480, 61]}

@@ -2,7 +2,7 @@
 # the terrain from several poses; the depth frames are overlaid into one map by the end-effector
 # pose from forward kinematics, and handholds are detected on the map (paper 000's pipeline). One
 # view of a steep hold cannot see its far flank, so those fingers' contacts would be guesses; views
-# from the left, the right and below see every flank (DESIGN.md §4.7, tests/test_terrain_map.py).
+# from the left, the right and below see every flank (docs/contracts.md §4.7, tests/test_terrain_map.py).
 # Each trial stores the view frames (with intrinsics and pose sidecars), a poses file and the map;
 # `labrun detect samples/trialNNNN_map.npy` re-runs the detection on a stored map.
 name: map_wall
@@ -11,7 +11,7 @@ citation: "Uno et al.: Terrain Sensing and Gripping State Determination by a Han
 
 procedure:
   kind: map
-  # Camera poses, world frame (DESIGN.md §3: x right along the wall, y up, z out of the wall towards
+  # Camera poses, world frame (docs/contracts.md §3: x right along the wall, y up, z out of the wall towards
   # the robot): where the camera is (eye_mm) and the point its optical axis goes through (target_mm).
   # Here: 420 mm out from the wall, 200 mm to the left, to the right and below the hold at the origin.
   views:

@@ -1,6 +1,6 @@
 # Slope detection on the 60° truncated cone (paper 000, Sec. V-C, Table IV): the contacts and slopes
 # that the depth image gives on each section plane of the gripper, against the cone's CAD values.
-# The planes follow from the gripper (ten fingers 36° apart give five planes, DESIGN.md §5), not
+# The planes follow from the gripper (ten fingers 36° apart give five planes, docs/contracts.md §5), not
 # from the 45° the text mentions.
 name: slope_cone60
 title: Contact positions and slopes on the five section planes of the 60° cone (Table IV)

@@ -13,7 +13,7 @@ camera:
   fps: 30
   color: false
 
-# Measured camera-to-world pose (DESIGN.md §3): 450 mm from the wall, square to it.
+# Measured camera-to-world pose (docs/contracts.md §3): 450 mm from the wall, square to it.
 camera_pose:
   position_mm: [310, 400, 450]
   rotation: [[1, 0, 0], [0, -1, 0], [0, 0, -1]]

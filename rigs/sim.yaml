@@ -22,7 +22,7 @@ camera:
   noise: true          # D435i depth noise, stereo shadows and speckle; false gives the clean render
 
 # No camera_pose: simulated scenes know where their camera is. A real bench measures it (world frame
-# of DESIGN.md §3: x right along the wall, y up, z out of the wall) so detect trials report world mm.
+# of docs/contracts.md §3: x right along the wall, y up, z out of the wall) so detect trials report world mm.
 
 gauge:
   driver: sim

@@ -20,7 +20,8 @@ from suregrip.errors import SureGripError
 
 app = typer.Typer(
     name="labrun", add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-    help="SureGrip Lab: run gripper experiments, detect handholds, regenerate the papers' tables.",
+    help="SureGrip Lab: run gripper experiments, detect handholds, regenerate the papers' tables. "
+         "Commands, JSON outputs, run folders and columns: docs/contracts.md.",
 )
 
 
@@ -109,7 +110,8 @@ def map_cmd(
                                                              "sidecars; default: the frames the poses file lists.")]
     = None,
     poses: Annotated[Path | None, typer.Option(help="Poses JSON [{file, position_mm, rotation}] (camera-to-world, "
-                                                    "DESIGN.md §4.7); default: each frame's sidecar camera_pose.")]
+                                                    "docs/contracts.md §4.7); default: each frame's sidecar "
+                                                    "camera_pose.")]
     = None,
     out: Annotated[Path, typer.Option(help="Terrain map to write (MAP.npy, with MAP.npy.json and MAP.views.npy).")]
     = Path("map.npy"),
@@ -288,7 +290,7 @@ def report(
 @app.command()
 def derive(
     results: Annotated[list[Path], typer.Argument(help="Run folders, or folders of them.")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print the thresholds as JSON (DESIGN.md §4.5).")]
+    as_json: Annotated[bool, typer.Option("--json", help="Print the thresholds as JSON (docs/contracts.md §4.5).")]
     = False,
     safety_factor: Annotated[float | None, typer.Option(help="Override the protocols' safety factor.")] = None,
 ) -> None:
@@ -318,7 +320,7 @@ app.add_typer(rig_app, name="rig")
 @rig_app.command("check")
 def rig_check(
     rig: Annotated[Path, typer.Argument(help="Rig file (rigs/*.yaml).")],
-    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON (DESIGN.md §4.6).")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON (docs/contracts.md §4.6).")] = False,
 ) -> None:
     """Connect every device of a rig, print who it is and one reading; exit 1 if any does not answer."""
     from suregrip.protocol.loading import load_rig

@@ -8,7 +8,7 @@ import numpy as np
 
 from suregrip.errors import InputError
 
-#: camera-to-world rotation of a camera square to the wall, upright (DESIGN.md §3)
+#: camera-to-world rotation of a camera square to the wall, upright (docs/contracts.md §3)
 SQUARE_TO_WALL = np.diag([1.0, -1.0, -1.0])
 
 

@@ -39,7 +39,7 @@ def test_handholds_found_lie_on_holds(gripper, which, at_least):
     else:
         proud = true_relief - _local_wall(grid).relief(found[:, 0], found[:, 1])
         assert np.all(proud[~clipped] >= 4.0), proud
-    # each verdict is the paper's rule applied to that handhold's own fingers (DESIGN §5): a finger
+    # each verdict is the paper's rule applied to that handhold's own fingers (docs/contracts.md §5): a finger
     # qualifies with an observed contact at least theta_s,min steep; GR >= 0.4 and f_u >= 2
     rule = Thresholds()
     for h in det.handholds:

@@ -1,4 +1,4 @@
-"""protocols/map_wall.yaml end to end on the sim rig: views -> frames, fused map (DESIGN.md §4.7) -> handholds.
+"""protocols/map_wall.yaml end to end on the sim rig: views -> frames, fused map (docs/contracts.md §4.7) -> handholds.
 
 The simulated camera is moved to each view (SimCamera.move_to) and renders the 75° cone of
 tests/test_terrain_map.py from there; the three views see every flank, so every finger is observed.

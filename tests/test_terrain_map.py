@@ -1,4 +1,4 @@
-"""Hand-eye terrain map (DESIGN.md §4.7): views fused into a world relief grid, handholds detected on it.
+"""Hand-eye terrain map (docs/contracts.md §4.7): views fused into a world relief grid, handholds detected on it.
 
 A steep cone seen off-axis hides its far flank, so those contacts are unobserved guesses; three views
 from the left, the right and below, fused into one map, see every flank.

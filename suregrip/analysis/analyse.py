@@ -20,7 +20,7 @@ from suregrip.errors import InputError
 from suregrip.gripper.model import GripperModel
 from suregrip.store.columns import COLUMNS
 
-REQUIRED = COLUMNS   # DESIGN.md §4.4, shared with the runner that writes them
+REQUIRED = COLUMNS   # docs/contracts.md §4.4, shared with the runner that writes them
 BASE = ["trial", "status"]
 TEXT = {"surface", "fingers", "side", "sample", "case", "gripper", "suitable"}
 STATUSES = ("ok", "failed", "aborted")
@@ -319,7 +319,8 @@ def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages:
 
 
 def _gripper_theory(runs: list[RunData], th: dict, messages: list[str]) -> None:
-    rule = "θ_s,min(theory) = α + atan(1/μ_s): eqs. (2)–(4) of paper 000 solved for the slope that holds (DESIGN §5)"
+    rule = ("θ_s,min(theory) = α + atan(1/μ_s): eqs. (2)–(4) of paper 000 solved for the slope that holds "
+            "(docs/contracts.md §5)")
     model, where, seen = None, None, set()
     for r in sorted(runs, key=lambda r: str(r.path)):
         g = _gripper(r)
@@ -374,7 +375,7 @@ def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages
         messages.append(f"finger set {f}: runs disagree on n_f or n_t; the first is used")
     frame = T.table_ii_frame(sets, extra, target)
     notes = ["GR = n_f / n_t is the share of fingers fitted (Table II); in perception GR is the share of fingers "
-             "whose contact meets θ_s,min (DESIGN §5)"]
+             "whose contact meets θ_s,min (docs/contracts.md §5)"]
     if extra:
         notes.append(f"the runs differ in {', '.join(extra)}: one row per combination, and the rule is derived over "
                      f"all of them")
@@ -528,7 +529,7 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
         return
     frame = T.grip_state_frame(df, {k: th[k].value for k in ("W_th_grasp", "W_th_release")})
     notes = ["W near 1: the commanded and observed limb velocities disagree, i.e. the gripper holds the limb "
-             "(the thresholds of paper 001 mean this, whatever its text says; DESIGN §5)"]
+             "(the thresholds of paper 001 mean this, whatever its text says; docs/contracts.md §5)"]
     for name, label in (("W_th_grasp", "W_th^grasp"), ("W_th_release", "W_th^release")):
         t = th[name]
         if t.value is not None:
@@ -552,7 +553,7 @@ def _num(x: float | None, integral: bool = False) -> float | int | None:
 
 
 def derive_json(result: AnalysisResult) -> dict:
-    """DESIGN.md §4.5: the re-derived thresholds, null where the data is absent."""
+    """docs/contracts.md §4.5: the re-derived thresholds, null where the data is absent."""
     t = result.thresholds
 
     def val(name: str, integral: bool = False):

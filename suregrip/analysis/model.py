@@ -32,7 +32,7 @@ class RunData:
 class Threshold:
     """A re-derived threshold and how it was obtained, for the report to print beside the value."""
 
-    name: str                    # key of DESIGN.md §4.5, e.g. "theta_s_min_deg"
+    name: str                    # key of docs/contracts.md §4.5, e.g. "theta_s_min_deg"
     value: float | None          # None: the data it needs is absent
     rule: str                    # the rule in words, e.g. "smallest inclination whose weakest pull angle ..."
     inputs: dict = field(default_factory=dict)

@@ -1,6 +1,6 @@
 """Tables I–IV, the sample evaluation and the grip-state summary (pure: tidy DataFrames in, tables out).
 
-Inputs are the ok rows of trials.csv (DESIGN.md §4.4), concatenated over runs. Outputs have column names
+Inputs are the ok rows of trials.csv (docs/contracts.md §4.4), concatenated over runs. Outputs have column names
 for people, with units, in the papers' order; every derived column (distances, errors, GR) is computed
 here from the recorded coordinates and counts, never taken from a printed table.
 """

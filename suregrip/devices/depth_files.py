@@ -2,7 +2,7 @@
 
 Intrinsics come from the recording, from a sidecar `PATH.json`
 {"width", "height", "fx", "fy", "ppx", "ppy", "depth_units", "camera_pose"?}, or from flags; flags win.
-A terrain map (sidecar {"kind": "heightmap", ...}, DESIGN.md §4.7) loads as the depth frame of its
+A terrain map (sidecar {"kind": "heightmap", ...}, docs/contracts.md §4.7) loads as the depth frame of its
 virtual camera square to the wall (suregrip.devices.terrain_files).
 """
 
@@ -107,7 +107,7 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
         raise InputError(f"{p}: is a folder; give a depth image (.npy, .png) or a recording (.bag, .db3)")
     side = _read_sidecar(p)
     if side.get("kind") == "heightmap":
-        # a terrain map (DESIGN.md §4.7): seen by its virtual camera square to the wall
+        # a terrain map (docs/contracts.md §4.7): seen by its virtual camera square to the wall
         from suregrip.devices.terrain_files import map_as_depth_image
 
         given = [name for name, value in (("--intrinsics", intrinsics), ("--depth-units", depth_units),

@@ -53,7 +53,7 @@ class DynamixelLimb:
     the goal held at the end of the line, for that long after the move. `plan_tolerance_mm`: a
     planned line whose joints miss it by more than this (workspace edge, joint limit, singularity)
     is refused before anything moves. `base_rotation` turns the DH base frame into world axes
-    (DESIGN.md §3), in which moves are given. `bus` shares one DynamixelBus with other drivers of the
+    (docs/contracts.md §3), in which moves are given. `bus` shares one DynamixelBus with other drivers of the
     same thread (the gripper); such a bus is not closed by `close()`.
     """
 

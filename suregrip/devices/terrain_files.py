@@ -1,4 +1,4 @@
-"""Terrain maps and poses files on disk (DESIGN.md §4.7).
+"""Terrain maps and poses files on disk (docs/contracts.md §4.7).
 
 A poses file is a JSON list [{"file": "f1.npy", "position_mm": [x, y, z], "rotation": 3x3}] of
 camera-to-world poses; "file" is relative to the poses file's folder. A map is MAP.npy (float32

@@ -97,7 +97,7 @@ class GripperModel(BaseModel):
 
     @property
     def theta_s_min_theory_deg(self) -> float:
-        """Eqs. (2)-(4) solved for the minimum slope that holds: alpha + atan(1/mu_s) (DESIGN.md §5)."""
+        """Eqs. (2)-(4) solved for the minimum slope that holds: alpha + atan(1/mu_s) (docs/contracts.md §5)."""
         return self.spine_angle_deg + math.degrees(math.atan(1.0 / self.friction_coefficient))
 
     def tip_path(self, step_deg: float = 0.1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,6 +1,6 @@
 """Grip-state decision of paper 001 (Fig. 4): W_n against W_th^grasp (gripper closed) or W_th^release (open).
 
-W near 1 means the limb was held (DESIGN.md §5): closed, W ≥ W_th^grasp is a successful grasp; open,
+W near 1 means the limb was held (docs/contracts.md §5): closed, W ≥ W_th^grasp is a successful grasp; open,
 W ≤ W_th^release is a successful release. Batch `classify` for a stored trial, `DecisionStream` for live use.
 
 Definitions (the paper decides "by eye" on Figs. 7-8):

@@ -1,7 +1,7 @@
 """Grip-state evaluation of paper 001: R_n (eq. 1) and its inverse-variance moving average W_n (eq. 2).
 
 W near 1 means the end effector did not follow the command (the spines are hooked); near 0 that it
-moved freely (DESIGN.md §5: follow the thresholds, not the paper's sentence). Batch functions for stored
+moved freely (docs/contracts.md §5: follow the thresholds, not the paper's sentence). Batch functions for stored
 trials and per-sample streaming classes (`WStream`, `GripStateMonitor`) for live use give the same numbers.
 
 Rules made explicit here (the paper leaves them open):
@@ -179,7 +179,7 @@ def w_n(r: np.ndarray, sigma2: np.ndarray, window: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TrialSeries:
-    """One grip-state trial, sample by sample: what DESIGN.md §4.4 stores, and W's steady extremes."""
+    """One grip-state trial, sample by sample: what docs/contracts.md §4.4 stores, and W's steady extremes."""
 
     t_s: np.ndarray
     v_des_mm_s: np.ndarray        # |V_des| per sample

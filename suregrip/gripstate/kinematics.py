@@ -1,6 +1,6 @@
 """Kinematics of the robot limb from a standard DH table: what the grip-state trials command and measure.
 
-Pure numpy (DESIGN.md §1): forward kinematics, the geometric Jacobian, damped least-squares IK with
+Pure numpy: forward kinematics, the geometric Jacobian, damped least-squares IK with
 joint limits and straight-line plans, so a move can be planned and checked without a bus.
 """
 
@@ -76,7 +76,7 @@ class DHChain:
     """A serial chain of revolute joints; joint angles in degrees, positions in mm.
 
     `limits_deg` is (n, 2) [lo, hi] (None: unlimited). `base_rotation` is the 3×3 rotation from the
-    chain's base frame (DH frame 0) to the world frame of DESIGN.md §3, so positions and moves are in
+    chain's base frame (DH frame 0) to the world frame of docs/contracts.md §3, so positions and moves are in
     world axes; the origin stays at the base.
     """
 

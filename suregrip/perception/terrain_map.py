@@ -1,8 +1,8 @@
 """Hand-eye terrain map: many depth frames with their camera poses fused into one world relief grid.
 
 A single view cannot see the far flank of a steep hold; views from several poses can. Every valid
-pixel of every frame is deprojected, moved to the world frame (DESIGN.md §3: l = position + R h)
-and binned into square cells of the wall plane (DESIGN.md §4.7): row 0 is the top of the wall
+pixel of every frame is deprojected, moved to the world frame (docs/contracts.md §3: l = position + R h)
+and binned into square cells of the wall plane (docs/contracts.md §4.7): row 0 is the top of the wall
 (largest y), column 0 the left (smallest x), `origin_mm` is the world (x, y) of the centre of cell
 [0, 0], relief is world z in mm (NaN where no view saw the cell).
 
@@ -54,7 +54,7 @@ class DepthView:
 
 @dataclass(frozen=True)
 class TerrainMap:
-    """World relief grid (DESIGN.md §4.7)."""
+    """World relief grid (docs/contracts.md §4.7)."""
 
     relief_mm: np.ndarray          # (rows, cols) float32, NaN = unseen
     views: np.ndarray              # (rows, cols) uint16, frames that saw the cell (0 = unseen or gap-filled)

@@ -208,7 +208,7 @@ MAX_VIEW_OBLIQUITY_DEG = 80.0
 
 
 class MapView(Strict):
-    """One pose of the hand-eye camera: where it is and which point it looks at, world mm (DESIGN.md §3).
+    """One pose of the hand-eye camera: where it is and which point it looks at, world mm (docs/contracts.md §3).
 
     World frame: x right along the wall, y up along it, z out of the wall towards the robot, so a camera
     450 mm in front of the wall origin is eye_mm [0, 0, 450]. Image up is world +y (the camera is not rolled).
@@ -241,7 +241,7 @@ class MapView(Strict):
 
 
 class MapProcedure(Strict):
-    """Move the hand-eye camera through views, fuse a terrain map (DESIGN.md §4.7), detect handholds on it."""
+    """Move the hand-eye camera through views, fuse a terrain map (docs/contracts.md §4.7), detect handholds on it."""
 
     kind: Literal["map"]
     views: list[MapView] = Field(min_length=1, max_length=100, description="Camera poses, one depth frame each. "

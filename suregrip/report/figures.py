@@ -1,6 +1,6 @@
 """Report figures drawn with matplotlib (no pyplot state) and returned as SVG text to inline in the HTML.
 
-Each figure is built from the runs' tidy trials (DESIGN.md §4.4) and raw samples, so it shows the
+Each figure is built from the runs' tidy trials (docs/contracts.md §4.4) and raw samples, so it shows the
 data behind a table rather than the table's formatted cells. A figure whose data is absent comes
 back with `svg=None` and a note saying why, and a figure that fails to draw never stops the report.
 """
@@ -372,7 +372,7 @@ def fig_grip_state(result: AnalysisResult) -> Figure:
     n = sum(len(v) for v in traces.values())
     return Figure("grip_state", title, _svg_text(fig, "fig-grip-state"),
                   f"{n} trials from {len(runs)} run(s); a hooked gripper stops the limb, so W_n stays near 1 "
-                  f"(DESIGN.md §5). At most {MAX_TRACES_PER_CASE} traces per case are drawn.")
+                  f"(docs/contracts.md §5). At most {MAX_TRACES_PER_CASE} traces per case are drawn.")
 
 
 # -- detection overlay ---------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""`labrun rig check`: connect every device of a rig, ask who it is and take one reading (DESIGN.md §4.6).
+"""`labrun rig check`: connect every device of a rig, ask who it is and take one reading (docs/contracts.md §4.6).
 
 Each role is checked on its own, so one unplugged gauge does not hide whether the camera answers.
 """

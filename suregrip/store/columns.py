@@ -1,4 +1,4 @@
-"""The tidy columns of trials.csv (DESIGN.md §4.4): what the runner writes and the analysis reads."""
+"""The tidy columns of trials.csv (docs/contracts.md §4.4): what the runner writes and the analysis reads."""
 
 from __future__ import annotations
 

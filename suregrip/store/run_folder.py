@@ -1,4 +1,4 @@
-"""Run folders (DESIGN.md §4.3): manifest, an fsynced journal, a tidy trials.csv, raw samples.
+"""Run folders (docs/contracts.md §4.3): manifest, an fsynced journal, a tidy trials.csv, raw samples.
 
 Everything a trial records is on disk before the next one starts: the journal line is flushed and
 fsynced, and trials.csv is replaced atomically, so a crash loses at most the trial in progress.
