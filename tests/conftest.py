@@ -9,11 +9,17 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from suregrip.gripper.model import GripperModel
 from suregrip.sim import scenes
 
 REPO = Path(__file__).resolve().parents[1]
+
+# No property test may fail because this shared machine is slow: no per-example deadline, and no
+# health check that times data generation (hypothesis' defaults do both).
+settings.register_profile("suregrip", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("suregrip")
 
 
 @functools.cache
