@@ -224,13 +224,12 @@ def validate(
     rig: Annotated[str | None, typer.Option(help="Rig file to check it against.")] = None,
 ) -> None:
     """Check a protocol and its rig; run nothing."""
-    from suregrip.protocol.design import expand
     from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
 
     loaded = load_protocol(protocol)
     loaded_rig = load_rig(resolve_rig_path(rig, loaded))
     check_protocol_against_rig(loaded, loaded_rig)
-    n = len(expand(loaded.model))
+    n = loaded.model.n_trials()
     kind = loaded.model.procedure.kind
     sim_roles = loaded_rig.model.simulated_roles(kind, loaded.model.procedure)
     typer.echo(f"{protocol}: ok, {kind}, {n} trials on rig {loaded_rig.model.name} "

@@ -276,6 +276,20 @@ MISTAKES = [
             "expected 3 values, got 2"),
     Mistake("level_not_scalar", "protocol", _sub(MINI, "[0, 30]", "[0, [30]]"), "7:23",
             "factors.pull_angle_deg[1]", "expected a number or text, got a list of 1"),
+    Mistake("equal_levels", "protocol", _sub(MINI, "[0, 30]", "[0, 30, 30.0]"), "7:27",
+            "factors.pull_angle_deg[2]", "repeats the level 30.0 (each level once; 50 and 50.0 are the same level"),
+    Mistake("design_too_large", "protocol", MINI + "max_trials: 3\n", "6:1", "factors",
+            "the design has 4 trials (2 pull_angle_deg x 2 repetitions), more than max_trials 3"),
+    Mistake("placeholder_attribute", "protocol", _sub(MINI, "{pull_angle_deg}", "{pull_angle_deg.real}"), "17:10",
+            "instructions.trial", "name the value alone, {pull_angle_deg} (no attributes, indexes or conversions)"),
+    Mistake("placeholder_index", "protocol", _sub(MINI, "{pull_angle_deg}", "{surface[0]}"), "17:10",
+            "instructions.trial", "name the value alone, {surface}"),
+    Mistake("placeholder_huge_width", "protocol", _sub(MINI, "{pull_angle_deg}", "{surface:>2000000000}"),
+            "17:10", "instructions.trial", "a format may give a width and a precision only"),
+    Mistake("placeholder_wrong_type", "protocol", _sub(MINI, "{pull_angle_deg}", "{surface:.1f}"), "17:10",
+            "instructions.trial", "cannot show the level 'cone' of surface"),
+    Mistake("negative_seed", "protocol", _sub(MINI, "  by: pull_angle_deg\n", "  by: pull_angle_deg\n  seed: -5\n"),
+            "16:9", "order.seed", "got -5"),
     Mistake("unknown_driver", "rig", "", "4:11", "camera.driver",
             "unknown camera driver 'kinect' (expected one of: sim, playback, realsense",
             rig_text=_sub(MINI_RIG, "driver: sim", "driver: kinect")),
@@ -465,3 +479,40 @@ def test_mutated_protocol_never_gives_a_traceback(fuzz_dir: Path, mutations):
         assert msg.startswith(f"{target}:"), msg
         line_col = msg.removeprefix(f"{target}:").split(":")[:2]
         assert all(x.isdigit() and int(x) >= 1 for x in line_col), msg
+
+
+# ---------------------------------------------------------------------------------------------- bounds
+
+def test_a_ten_billion_trial_design_is_counted_not_built(tmp_path: Path):
+    """validate refuses 10^10 trials with one line, inside a 100 MB data limit (the design is never listed).
+
+    OPENBLAS_NUM_THREADS=1: OpenBLAS reserves a buffer per thread when numpy is imported, which is not ours.
+    """
+    import os
+    import subprocess
+    import sys
+
+    factors = "".join(f"  f{i}: [{', '.join(str(v) for v in range(10))}]\n" for i in range(10))
+    text = _sub(MINI, "factors:\n  pull_angle_deg: [0, 30]\n", "factors:\n" + factors)
+    text = _sub(text, "  by: pull_angle_deg", "  by: f0").replace("{pull_angle_deg}", "0").replace(
+        "repetitions: 2", "repetitions: 1")
+    text = _sub(text, "  fingers: \"1-10\"", "  fingers: \"1-10\"\n  pull_angle_deg: 0")
+    path = tmp_path / "huge.yaml"
+    path.write_text(text)
+    labrun = Path(sys.executable).with_name("labrun")
+    done = subprocess.run(["prlimit", f"--data={100 * 2**20}", "--cpu=120", str(labrun), "validate", str(path),
+                           "--rig", str(SIM_RIG)], capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    assert done.returncode == 2, done.stderr[-2000:]
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "the design has 10,000,000,000 trials" in lines[0] and "max_trials" in lines[0]
+
+
+def test_a_negative_seed_is_one_line_and_leaves_no_folder(tmp_path: Path):
+    from tests.conftest import labrun
+
+    out = tmp_path / "out"
+    r = labrun(str(PROTOCOLS / "pull_cone.yaml"), "--yes", "--seed", "-1", "--out", str(out))
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == [
+        "labrun: error: --seed must be a whole number from 0 to 9223372036854775807, got -1"]
+    assert not out.exists()

@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from suregrip.protocol.schema import Protocol
+from suregrip.errors import InputError
+from suregrip.protocol.schema import MAX_SEED, Protocol
 
 
 @dataclass(frozen=True)
@@ -23,7 +24,17 @@ class Trial:
         return {**protocol.fixed, **self.factors}
 
 
+def check_seed(seed: object, where: str = "--seed") -> int | None:
+    """A seed is a whole number from 0 to 2**63 - 1 (what numpy's generators take), or None."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise InputError(f"{where} must be a whole number from 0 to {MAX_SEED}, got {seed!r}")
+    return seed
+
+
 def expand(protocol: Protocol, seed: int | None = None) -> list[Trial]:
+    """The trials in run order; a protocol's model has already bounded their number (max_trials)."""
     names = list(protocol.factors)
     combos = [dict(zip(names, levels, strict=True)) for levels in itertools.product(*protocol.factors.values())]
     if not combos:

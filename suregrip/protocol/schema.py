@@ -28,6 +28,23 @@ class FieldError(ValueError):
         self.at_key = at_key
 
 
+#: seeds are what numpy's generators take: whole numbers from 0 (recorded in the manifest)
+MAX_SEED = 2**63 - 1
+#: a design larger than this is refused unless the protocol raises max_trials (at 1 s a trial, ~3 hours)
+DEFAULT_MAX_TRIALS = 10_000
+#: the most max_trials may say: the runner keeps the trial list (and the journal's index) in memory
+MAX_TRIALS_CAP = 1_000_000
+#: an operator text's {field:spec}: at most a width and a number's precision, e.g. {x:.1f}, {n:3d}, {p:.0%}
+FORMAT_SPEC = re.compile(r"^(\d{1,2})?(\.\d)?[dfgeE%]?$")
+
+
+def _level_key(level: object) -> tuple[str, object]:
+    """Levels compare by value: 50 and 50.0 are one level, "50" is another."""
+    if isinstance(level, int | float) and not isinstance(level, bool):
+        return ("number", float(level))
+    return (type(level).__name__, level)
+
+
 class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -37,7 +54,7 @@ class Order(Strict):
 
     kind: Literal["sequential", "randomised", "blocked"] = "sequential"
     by: str | None = Field(None, description="Factor whose level changes only between blocks (blocked order).")
-    seed: int | None = Field(None, description="Shuffle seed; --seed overrides it.")
+    seed: int | None = Field(None, ge=0, le=MAX_SEED, description="Shuffle seed; --seed overrides it.")
 
     @model_validator(mode="after")
     def _by_needed(self) -> Order:
@@ -294,6 +311,9 @@ class Protocol(Strict):
                                                    description="Factor name -> levels; full factorial.")
     fixed: dict[str, ScalarLevel] = Field(default_factory=dict, description="Constant columns of every trial.")
     repetitions: int = Field(1, ge=1, le=10000)
+    max_trials: int = Field(DEFAULT_MAX_TRIALS, ge=1, le=MAX_TRIALS_CAP,
+                            description="Refuse a design of more trials than this (a typo in the levels, "
+                                        "a forgotten factor).")
     order: Order = Order()
     instructions: Instructions = Instructions()
     analysis: Analysis = Analysis()
@@ -307,13 +327,18 @@ class Protocol(Strict):
         for name, levels in v.items():
             if not levels:
                 raise FieldError((name,), f"factor {name!r} has no levels (list at least one)")
-            seen: set[str] = set()
+            seen: set[tuple[str, object]] = set()
             for i, x in enumerate(levels):
-                if repr(x) in seen:
+                key = _level_key(x)
+                if key in seen:
                     raise FieldError((name, i), f"factor {name!r} repeats the level {x!r} (each level once; "
-                                     "use repetitions to run it more often)")
-                seen.add(repr(x))
+                                     "50 and 50.0 are the same level; use repetitions to run it more often)")
+                seen.add(key)
         return v
+
+    def n_trials(self) -> int:
+        """Trials of the design (levels multiplied, times repetitions), counted without expanding it."""
+        return math.prod(len(levels) for levels in self.factors.values()) * self.repetitions
 
     def levels_of(self, name: str) -> list[tuple[tuple[str | int, ...], Any]]:
         """Every (loc, value) a trial column takes: each factor level, or the fixed value."""
@@ -363,6 +388,12 @@ class Protocol(Strict):
                 if n in ids[:i]:
                     raise FieldError(("procedure", "handholds", i, "id"), f"handhold id {n} is used twice "
                                      "(number the handholds 1, 2, 3, ...)")
+        n = self.n_trials()
+        if n > self.max_trials:
+            sizes = " x ".join(f"{len(v)} {k}" for k, v in self.factors.items())
+            raise FieldError(("factors",), f"the design has {n:,} trials ({sizes} x {self.repetitions} "
+                             f"repetitions), more than max_trials {self.max_trials:,}; drop levels or factors, or "
+                             f"set max_trials (up to {MAX_TRIALS_CAP:,}) if you mean it", at_key=True)
         self._check_pull_levels()
         self._check_placeholders()
         return self
@@ -394,11 +425,11 @@ class Protocol(Strict):
             texts.append((("instructions", "on_change", factor), text, trial_names))
         for loc, text, known in texts:
             try:
-                fields = [f for _, f, _, _ in string.Formatter().parse(text) if f is not None]
+                parsed = [(f, spec, conv) for _, f, spec, conv in string.Formatter().parse(text) if f is not None]
             except ValueError:
                 raise FieldError(loc, "unbalanced '{' or '}' in the text "
                                  "(write {{ or }} for a literal brace)") from None
-            for field in fields:
+            for field, spec, conversion in parsed:
                 root = field.split(".")[0].split("[")[0]
                 if not root:
                     raise FieldError(loc, "an empty placeholder {} (name the factor, e.g. {pull_angle_deg})")
@@ -409,3 +440,15 @@ class Protocol(Strict):
                     close = difflib.get_close_matches(root, sorted(known), n=1)
                     hint = f"did you mean {{{close[0]}}}?" if close else f"known: {', '.join(sorted(known))}"
                     raise FieldError(loc, f"placeholder {{{root}}} names no factor or fixed value here ({hint})")
+                if field != root or conversion:
+                    raise FieldError(loc, f"placeholder {{{field}{'!' + conversion if conversion else ''}}}: "
+                                     f"name the value alone, {{{root}}} (no attributes, indexes or conversions)")
+                if not FORMAT_SPEC.match(spec or ""):
+                    raise FieldError(loc, f"placeholder {{{root}:{spec}}}: a format may give a width and a "
+                                     "precision only, e.g. {" + root + ":.1f} or {" + root + ":3d}")
+                for _, level in self.levels_of(root):
+                    try:
+                        format(level, spec or "")
+                    except (ValueError, TypeError):
+                        raise FieldError(loc, f"placeholder {{{root}:{spec}}} cannot show the level {level!r} "
+                                         f"of {root} (use {{{root}}}, or a format for its type)") from None

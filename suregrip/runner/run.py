@@ -16,7 +16,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from suregrip.devices.interfaces import DeviceError
 from suregrip.errors import InputError, SureGripError
-from suregrip.protocol.design import Trial, expand
+from suregrip.protocol.design import Trial, check_seed, expand
 from suregrip.runner import provenance
 from suregrip.runner.bench import build_bench
 from suregrip.runner.procedures import PROCEDURES, Context, TrialFailed
@@ -48,7 +48,7 @@ def _fill(text: str | None, condition: dict) -> str | None:
 
 def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bool,
               operator_name: str | None = None, console: Console | None = None) -> RunResult:
-    seed = seed if seed is not None else (protocol.model.order.seed or 0)
+    seed = check_seed(seed) if seed is not None else (protocol.model.order.seed or 0)
     folder = RunFolder.create(results_dir, protocol.model.name)
     sim_roles = rig.model.simulated_roles(protocol.model.procedure.kind, protocol.model.procedure)
     manifest = {
@@ -71,7 +71,7 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         if sim_roles else None,
         "source": "measured",
         "procedure": protocol.model.procedure.kind,
-        "n_trials": len(expand(protocol.model, seed)),
+        "n_trials": protocol.model.n_trials(),
     }
     folder.write_manifest(manifest)
     folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
