@@ -65,6 +65,17 @@ class PromptedRun:
             os.write(self._master, b"\n")
             self.answered += 1
 
+    def finish(self) -> int:
+        """Answer every prompt until the child ends; its exit code."""
+        while self.child.poll() is None:
+            wait_until(lambda: self.waiting() or self.child.poll() is not None, "a prompt or the end of the run")
+            if self.child.poll() is None:
+                os.write(self._master, b"\n")
+                self.answered += 1
+        self._reader.join(timeout=10)
+        self.close()
+        return self.child.returncode
+
     def kill(self) -> None:
         self.child.send_signal(signal.SIGKILL)
         self.child.wait(timeout=60)

@@ -137,3 +137,29 @@ def test_ctrl_c_marks_the_trial_aborted_and_leaves_the_run_resumable(tmp_path):
     r = labrun("resume", str(run), "--yes")
     assert r.returncode == 0, r.stderr[-2000:]
     assert sorted(pd.read_csv(run / "trials.csv")["trial"]) == list(range(1, 49))
+
+
+def test_a_second_writer_is_refused_while_the_run_goes_on(tmp_path):
+    """A resume of a run that is still going refuses with one line naming the pid; the run ends exactly once."""
+    out = tmp_path / "out"
+    child = PromptedRun([str(REPO / "protocols" / "pull_cone.yaml"), "--seed", "2", "--out", str(out)], cwd=REPO)
+    try:
+        child.answer_until(lambda: trial_ends(out) >= 2, "two trials")
+        run = next(out.glob("*/*/manifest.json")).parent
+        writer = json.loads((run / "manifest.json").read_text())["writer"]
+        assert writer["pid"] == child.child.pid and writer["heartbeat"]
+        for _ in range(2):
+            r = labrun("resume", str(run), "--yes")
+            assert r.returncode == 2, r.stderr[-2000:]
+            assert r.stderr.strip().splitlines() == [
+                f"labrun: error: {run}: another labrun (pid {child.child.pid} on {writer['host']}, since "
+                f"{writer['since']}) is writing this run; wait for it to end or stop it, then labrun resume it"]
+        assert child.finish() == 0, child.output[-2000:]
+    finally:
+        if child.child.poll() is None:
+            child.kill()
+    events = [json.loads(x) for x in (run / "journal.jsonl").read_text().splitlines()]
+    ends = [e["trial"] for e in events if e["event"] == "trial_end"]
+    assert sorted(ends) == list(range(1, 49))                           # every trial once, none twice
+    assert not any(e["event"] == "resume" for e in events)
+    assert json.loads((run / "manifest.json").read_text())["status"] == "complete"

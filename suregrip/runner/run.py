@@ -22,6 +22,7 @@ from suregrip.runner.bench import build_bench
 from suregrip.runner.procedures import PROCEDURES, Context, TrialFailed
 from suregrip.store.columns import BASE_COLUMNS, COLUMNS
 from suregrip.store.run_folder import RunFolder
+from suregrip.store.run_lock import RunLock, writer
 
 
 class RunInterrupted(SureGripError):
@@ -73,9 +74,10 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         "procedure": protocol.model.procedure.kind,
         "n_trials": protocol.model.n_trials(),
     }
-    folder.write_manifest(manifest)
-    folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
-    return continue_run(folder, protocol, rig, seed, assume_yes, console)
+    with RunLock(folder.path):
+        folder.write_manifest(manifest)
+        folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
+        return continue_run(folder, protocol, rig, seed, assume_yes, console)
 
 
 def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
@@ -89,7 +91,8 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
     done = folder.finished_rows_all()
     bench = build_bench(rig, seed, assume_yes)
     op = bench.operator
-    folder.update_manifest(status="running", devices=bench.identities())
+    me = writer()                         # pid and host of this process; the heartbeat is its last trial
+    folder.update_manifest(status="running", devices=bench.identities(), writer={**me, "heartbeat": None})
     todo = [t for t in trials if t.trial not in done]
     if not todo:
         return _finish(folder, done, columns, len(trials))
@@ -112,6 +115,7 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
                 folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
                 done[trial.trial] = rows
                 _write_table(folder, columns)
+                folder.update_manifest(writer={**me, "heartbeat": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             except KeyboardInterrupt:
                 # whatever this trial had reached, it counts as not done; resume runs it again
                 folder.append("trial_end", trial=trial.trial, row={"trial": trial.trial, "status": "aborted"})
@@ -186,9 +190,15 @@ def _finish(folder: RunFolder, done: dict, columns: list[str], n_total: int) -> 
 
 
 def resume_run(path: str | Path, assume_yes: bool, force: bool, console: Console | None = None) -> RunResult:
+    """Continue a run as its only writer (RunLock): a run still going, or a second resume, is refused."""
+    folder = RunFolder.open(path)
+    with RunLock(folder.path):
+        return _resume_locked(folder, assume_yes, force, console)
+
+
+def _resume_locked(folder: RunFolder, assume_yes: bool, force: bool, console: Console | None) -> RunResult:
     from suregrip.protocol.loading import load_protocol, load_rig
 
-    folder = RunFolder.open(path)
     m = folder.read_manifest()
     if m.get("imported_from") is not None:
         raise InputError(f"{folder.path}: an imported run (labrun import) cannot be resumed; run labrun import again")
