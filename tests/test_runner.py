@@ -163,3 +163,26 @@ def test_a_second_writer_is_refused_while_the_run_goes_on(tmp_path):
     assert sorted(ends) == list(range(1, 49))                           # every trial once, none twice
     assert not any(e["event"] == "resume" for e in events)
     assert json.loads((run / "manifest.json").read_text())["status"] == "complete"
+
+
+def test_resume_from_another_directory_and_an_edited_seed_is_refused(tmp_path):
+    """The manifest holds absolute paths, so a run started with relative ones resumes from anywhere."""
+    out = tmp_path / "out"
+    child = PromptedRun(["protocols/finger_combinations.yaml", "--rig", "rigs/sim.yaml", "--seed", "4",
+                         "--out", str(out)], cwd=REPO)
+    try:
+        child.answer_until(lambda: trial_ends(out) >= 5, "five trials")
+    finally:
+        child.kill()
+    run = next(out.glob("*/*/manifest.json")).parent
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    manifest = json.loads((run / "manifest.json").read_text())
+    (run / "manifest.json").write_text(json.dumps({**manifest, "seed": 5}))
+    r = labrun("resume", str(run), "--yes", cwd=elsewhere)
+    assert r.returncode == 2 and "seed 5 is not the seed 4 the run started with" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    r = labrun("resume", str(run), "--yes", cwd=elsewhere)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert sorted(pd.read_csv(run / "trials.csv")["trial"]) == list(range(1, 45))

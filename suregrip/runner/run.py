@@ -53,9 +53,9 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
     folder = RunFolder.create(results_dir, protocol.model.name)
     sim_roles = rig.model.simulated_roles(protocol.model.procedure.kind, protocol.model.procedure)
     manifest = {
-        "protocol": {"name": protocol.model.name, "title": protocol.model.title, "path": str(protocol.path),
-                     "sha256": protocol.sha256, "text": protocol.text},
-        "rig": {"name": rig.model.name, "path": str(rig.path), "text": rig.text},
+        "protocol": {"name": protocol.model.name, "title": protocol.model.title,
+                     "path": str(Path(protocol.path).resolve()), "sha256": protocol.sha256, "text": protocol.text},
+        "rig": {"name": rig.model.name, "path": str(Path(rig.path).resolve()), "text": rig.text},
         "gripper": rig.gripper.model_dump(mode="json"),
         "software": provenance.software(),
         **provenance.host(),
@@ -204,6 +204,14 @@ def _resume_locked(folder: RunFolder, assume_yes: bool, force: bool, console: Co
         raise InputError(f"{folder.path}: an imported run (labrun import) cannot be resumed; run labrun import again")
     if m.get("status") == "complete":
         raise InputError(f"{folder.path}: this run is already complete; start a new one with labrun PROTOCOL.yaml")
+    for key in ("protocol", "rig", "seed"):
+        if key not in m or (key != "seed" and not isinstance(m[key], dict)):
+            raise InputError(f"{folder.path / 'manifest.json'}: damaged manifest (no {key}); the run cannot be "
+                             "resumed: start a new one")
+    started = next((e for e in folder.events() if e.get("event") == "run_start"), None)
+    if started is not None and started.get("seed") != m["seed"]:
+        raise InputError(f"{folder.path / 'manifest.json'}: seed {m['seed']!r} is not the seed {started.get('seed')!r} "
+                         "the run started with (journal.jsonl); put it back, or start a new run")
     protocol = load_protocol(m["protocol"]["path"])
     if protocol.sha256 != m["protocol"]["sha256"] and not force:
         raise InputError(f"{protocol.path}: the protocol changed since the run started; "
