@@ -16,12 +16,13 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from suregrip.devices.interfaces import DeviceError
 from suregrip.errors import InputError, SureGripError
-from suregrip.protocol.design import Trial, expand
+from suregrip.protocol.design import Trial, check_seed, expand
 from suregrip.runner import provenance
 from suregrip.runner.bench import build_bench
 from suregrip.runner.procedures import PROCEDURES, Context, TrialFailed
 from suregrip.store.columns import BASE_COLUMNS, COLUMNS
 from suregrip.store.run_folder import RunFolder
+from suregrip.store.run_lock import RunLock, writer
 
 
 class RunInterrupted(SureGripError):
@@ -48,13 +49,13 @@ def _fill(text: str | None, condition: dict) -> str | None:
 
 def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bool,
               operator_name: str | None = None, console: Console | None = None) -> RunResult:
-    seed = seed if seed is not None else (protocol.model.order.seed or 0)
+    seed = check_seed(seed) if seed is not None else (protocol.model.order.seed or 0)
     folder = RunFolder.create(results_dir, protocol.model.name)
     sim_roles = rig.model.simulated_roles(protocol.model.procedure.kind, protocol.model.procedure)
     manifest = {
-        "protocol": {"name": protocol.model.name, "title": protocol.model.title, "path": str(protocol.path),
-                     "sha256": protocol.sha256, "text": protocol.text},
-        "rig": {"name": rig.model.name, "path": str(rig.path), "text": rig.text},
+        "protocol": {"name": protocol.model.name, "title": protocol.model.title,
+                     "path": str(Path(protocol.path).resolve()), "sha256": protocol.sha256, "text": protocol.text},
+        "rig": {"name": rig.model.name, "path": str(Path(rig.path).resolve()), "text": rig.text},
         "gripper": rig.gripper.model_dump(mode="json"),
         "software": provenance.software(),
         **provenance.host(),
@@ -71,11 +72,12 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         if sim_roles else None,
         "source": "measured",
         "procedure": protocol.model.procedure.kind,
-        "n_trials": len(expand(protocol.model, seed)),
+        "n_trials": protocol.model.n_trials(),
     }
-    folder.write_manifest(manifest)
-    folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
-    return continue_run(folder, protocol, rig, seed, assume_yes, console)
+    with RunLock(folder.path):
+        folder.write_manifest(manifest)
+        folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
+        return continue_run(folder, protocol, rig, seed, assume_yes, console)
 
 
 def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
@@ -89,7 +91,8 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
     done = folder.finished_rows_all()
     bench = build_bench(rig, seed, assume_yes)
     op = bench.operator
-    folder.update_manifest(status="running", devices=bench.identities())
+    me = writer()                         # pid and host of this process; the heartbeat is its last trial
+    folder.update_manifest(status="running", devices=bench.identities(), writer={**me, "heartbeat": None})
     todo = [t for t in trials if t.trial not in done]
     if not todo:
         return _finish(folder, done, columns, len(trials))
@@ -112,6 +115,7 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
                 folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
                 done[trial.trial] = rows
                 _write_table(folder, columns)
+                folder.update_manifest(writer={**me, "heartbeat": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             except KeyboardInterrupt:
                 # whatever this trial had reached, it counts as not done; resume runs it again
                 folder.append("trial_end", trial=trial.trial, row={"trial": trial.trial, "status": "aborted"})
@@ -186,14 +190,28 @@ def _finish(folder: RunFolder, done: dict, columns: list[str], n_total: int) -> 
 
 
 def resume_run(path: str | Path, assume_yes: bool, force: bool, console: Console | None = None) -> RunResult:
+    """Continue a run as its only writer (RunLock): a run still going, or a second resume, is refused."""
+    folder = RunFolder.open(path)
+    with RunLock(folder.path):
+        return _resume_locked(folder, assume_yes, force, console)
+
+
+def _resume_locked(folder: RunFolder, assume_yes: bool, force: bool, console: Console | None) -> RunResult:
     from suregrip.protocol.loading import load_protocol, load_rig
 
-    folder = RunFolder.open(path)
     m = folder.read_manifest()
     if m.get("imported_from") is not None:
         raise InputError(f"{folder.path}: an imported run (labrun import) cannot be resumed; run labrun import again")
     if m.get("status") == "complete":
         raise InputError(f"{folder.path}: this run is already complete; start a new one with labrun PROTOCOL.yaml")
+    for key in ("protocol", "rig", "seed"):
+        if key not in m or (key != "seed" and not isinstance(m[key], dict)):
+            raise InputError(f"{folder.path / 'manifest.json'}: damaged manifest (no {key}); the run cannot be "
+                             "resumed: start a new one")
+    started = next((e for e in folder.events() if e.get("event") == "run_start"), None)
+    if started is not None and started.get("seed") != m["seed"]:
+        raise InputError(f"{folder.path / 'manifest.json'}: seed {m['seed']!r} is not the seed {started.get('seed')!r} "
+                         "the run started with (journal.jsonl); put it back, or start a new run")
     protocol = load_protocol(m["protocol"]["path"])
     if protocol.sha256 != m["protocol"]["sha256"] and not force:
         raise InputError(f"{protocol.path}: the protocol changed since the run started; "
