@@ -94,6 +94,19 @@ def bench_scene(name: str, rs: RenderedScene, frames: int, pool_size: int, param
     }
 
 
+def oblique_scene(tilt_deg: float, yaw_deg: float) -> RenderedScene:
+    """Four truncated cones (55-75°) seen from 0.45 m, tilted up the wall and turned sideways."""
+    from suregrip.perception.terrain_map import look_at
+    from suregrip.sim.scene import Scene, TruncatedCone
+    from suregrip.sim.scenes import render_scene
+
+    cones = tuple(TruncatedCone(sx * 90.0, sy * 78.0, 135.0, 61.0, a)
+                  for (sx, sy), a in zip(((-1, 1), (1, 1), (-1, -1), (1, -1)), (55.0, 60.0, 70.0, 75.0), strict=True))
+    t, y = np.radians(tilt_deg), np.radians(yaw_deg)
+    eye = 450.0 * np.array([np.sin(y) * np.cos(t), -np.sin(t), np.cos(y) * np.cos(t)])
+    return render_scene(Scene(cones, name="four-cones"), look_at(eye, (0.0, 0.0, 0.0)))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=300, help="timed frames per scene (default 300)")
@@ -111,18 +124,22 @@ def main() -> None:
     # the default 'auto' wall picks the local wall on the test field (natural terrain, holds split)
     scenes += [(f"testfield {d / 1000:.2f} m, auto=local", climblab_scene("testfield", d), DetectParams())
                for d in (450.0, 800.0)]
+    # the hand-eye case: four cones seen 35° off the wall's normal, 15° sideways, pose known (wall map path)
+    scenes += [("4 cones, 35° oblique, pose", oblique_scene(35.0, 15.0), DetectParams())]
     rows = [bench_scene(name, rs, args.frames, args.pool, params) for name, rs, params in scenes]
 
     print(f"detect + evaluate, {args.frames} frames per scene from {args.pool} noisy frames, "
           f"1 thread (cv2 {cv2.__version__}, numpy {np.__version__}{pinned})")
     head = (f"{'scene':<30} {'image':>7} {'holds':>5} {'median':>8} {'p95':>8} "
-            f"{'floor med':>9} {'floor p95':>9} {'fps':>6} {'x30fps':>6} {'faults':>6}")
+            f"{'floor med':>9} {'floor p95':>9} {'x floor':>7} {'fps':>6} {'x30fps':>6} {'faults':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['scene']:<30} {r['size']:>7} {r['holds']:>5} {r['median_ms']:>6.2f}ms "
               f"{r['p95_ms']:>6.2f}ms {r['floor_median_ms']:>7.2f}ms {r['floor_p95_ms']:>7.2f}ms "
+              f"{r['median_ms'] / r['floor_median_ms']:>6.1f}x "
               f"{r['fps']:>6.0f} {r['x_camera']:>5.1f}x {r['faults']:>6.1f}")
+    print("x floor = median / floor median, measured in this run (the speed goals are these ratios);")
     print("floor = mode histogram + threshold + medianBlur 5 + closing 9x9 + findContours (OpenCV alone);")
     print("faults = minor page faults per detect call (memory the allocator handed back and had to re-map)")
 

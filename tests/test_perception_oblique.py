@@ -138,3 +138,28 @@ def test_uint16_and_float32_frames_of_the_same_data_agree(gripper, units, which)
         assert (ha.metrics.GR, ha.metrics.f_u, ha.metrics.suitable) == (hb.metrics.GR, hb.metrics.f_u,
                                                                        hb.metrics.suitable)
         np.testing.assert_allclose(ha.fit.slope_deg, hb.fit.slope_deg, atol=0.1)
+
+
+@pytest.mark.parametrize("tilt_deg, yaw_deg", [(20, -15), (35, 15), (50, -15)])
+def test_tilted_board_without_a_pose_finds_its_own_plane(gripper, tilt_deg, yaw_deg):
+    """No pose: the board's plane is found by itself (RANSAC) and the frame takes the wall-map path;
+    positions are checked in the camera's frame (no world is known), within 1.5x the posed targets."""
+    rs = rendered(tilt_deg, yaw_deg)
+    det = detect(rs.frame(D435iNoise(), 0), rs.intr, gripper)
+    assert det.map is not None and len(det.handholds) == 4
+    cams = np.array([h.centroid_camera_mm for h in det.handholds])
+    errors, slope_err = [], []
+    for cone in rs.scene.holds:
+        top = rs.pose.to_camera(np.array([cone.x_mm, cone.y_mm, cone.height_mm]))
+        d = np.linalg.norm(cams - top, axis=1)
+        assert np.count_nonzero(d < 30.0) == 1
+        h = det.handholds[int(np.argmin(d))]
+        assert h.centroid_world_mm is None
+        errors.append(d.min())
+        truth = np.array([c.slope_deg if c else np.nan for c in cone_contacts(cone, gripper)])
+        ok = h.fit.observed & np.isfinite(truth)
+        slope_err.extend(np.abs(h.fit.slope_deg[ok] - truth[ok]))
+    print(f"\nno pose, tilt {tilt_deg}° yaw {yaw_deg:+}°: centroid error {np.mean(errors):.2f} mm, slope error "
+          f"{np.mean(slope_err):.2f}° over {len(slope_err)} contacts")
+    assert np.mean(errors) <= 4.5
+    assert np.mean(slope_err) <= 2.25

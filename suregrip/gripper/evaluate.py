@@ -10,8 +10,9 @@ from suregrip.geometry import CameraPose, Intrinsics, project
 from suregrip.gripper.fit import FingerFit, fit_fingers_arrays, split_fits
 from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics_stacked
 from suregrip.gripper.model import GripperModel
+from suregrip.perception.board_plane import tilted_board_pose
 from suregrip.perception.cloud_map import CloudWall, cloud_wall, cloud_wall_map
-from suregrip.perception.handholds import DetectParams, FrameGeometry, analyse_frame, uses_wall_map
+from suregrip.perception.handholds import DetectParams, FrameGeometry, analyse_frame, depth_to_mm, uses_wall_map
 from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
 from suregrip.perception.terrain_map import DepthView, TerrainMap, single_view_map
 
@@ -108,6 +109,14 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
     if uses_wall_map(params, pose):
         return detect_posed_frame(DepthView(depth_raw, intr, pose), gripper, params, thresholds)
     geom = analyse_frame(depth_raw, intr, params, gripper.reach_mm, pose)
+    if pose is None and params.wall == "auto" and geom.wall == "local":
+        # no flat board square to the camera: perhaps a flat board seen obliquely (its own plane)
+        board = tilted_board_pose(*depth_to_mm(depth_raw, intr), intr)
+        if board is not None:
+            out = detect_posed_frame(DepthView(depth_raw, intr, board), gripper, params, thresholds)
+            for h in out.handholds:
+                h.centroid_world_mm = None       # the board's frame is found, the world's is not known
+            return out
     out = Detection(geom.wall_depth_mm, geometry=geom)
     cands = geom.candidates
     if not cands:
