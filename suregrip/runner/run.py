@@ -81,14 +81,14 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
 
 
 def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
-                 console: Console | None = None) -> RunResult:
+                 console: Console | None = None, lenient: bool = False) -> RunResult:
     console = console or Console(stderr=True, width=max(Console(stderr=True).width, 120))
     model = protocol.model
     trials = expand(model, seed)
     kind = model.procedure.kind
     columns = BASE_COLUMNS + [c for c in COLUMNS[kind]]
     columns += [f for f in list(model.factors) + list(model.fixed) if f not in columns]
-    done = folder.finished_rows_all()
+    done = folder.finished_rows_all(lenient)
     bench = build_bench(rig, seed, assume_yes)
     op = bench.operator
     me = writer()                         # pid and host of this process; the heartbeat is its last trial
@@ -114,14 +114,14 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
                 rows = _run_trial(folder, bench, rig, model, trial, cond, progress, task)
                 folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
                 done[trial.trial] = rows
-                _write_table(folder, columns)
+                _write_table(folder, done, columns)
                 folder.update_manifest(writer={**me, "heartbeat": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             except KeyboardInterrupt:
                 # whatever this trial had reached, it counts as not done; resume runs it again
                 folder.append("trial_end", trial=trial.trial, row={"trial": trial.trial, "status": "aborted"})
                 done.pop(trial.trial, None)
                 folder.update_manifest(status="aborted", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
-                _write_table(folder, columns)
+                _write_table(folder, done, columns)
                 bench.close()
                 raise RunInterrupted(f"interrupted at trial {trial.trial}; nothing recorded is lost. "
                                      f"Continue with: labrun resume {folder.path}") from None
@@ -172,9 +172,9 @@ def _run_trial(folder, bench, rig, model, trial: Trial, cond: dict, progress, ta
             return [{**base, "status": "failed", "error": str(exc)}]
 
 
-def _write_table(folder: RunFolder, columns: list[str]) -> None:
-    rows = [r for rs in folder.finished_rows_all().values() for r in rs]
-    folder.write_trials(rows, columns)
+def _write_table(folder: RunFolder, done: dict[int, list[dict]], columns: list[str]) -> None:
+    """trials.csv from the finished trials held in memory (the journal is read once, at the start)."""
+    folder.write_trials([r for rs in done.values() for r in rs], columns)
 
 
 def _summary(folder: RunFolder, done: dict, n_total: int, status: str) -> RunResult:
@@ -183,7 +183,7 @@ def _summary(folder: RunFolder, done: dict, n_total: int, status: str) -> RunRes
 
 
 def _finish(folder: RunFolder, done: dict, columns: list[str], n_total: int) -> RunResult:
-    _write_table(folder, columns)
+    _write_table(folder, done, columns)
     folder.update_manifest(status="complete", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
     folder.append("run_end", status="complete")
     return _summary(folder, done, n_total, "complete")
@@ -202,10 +202,14 @@ def _resume_locked(folder: RunFolder, assume_yes: bool, force: bool, console: Co
     m = folder.read_manifest()
     if m.get("imported_from") is not None:
         raise InputError(f"{folder.path}: an imported run (labrun import) cannot be resumed; run labrun import again")
+    if not folder.has_journal() and (folder.path / "trials.csv").is_file():
+        raise InputError(f"{folder.path / 'journal.jsonl'}: missing while trials.csv holds trials; resuming would "
+                         "run them again: restore the journal, or start a new run")
     if m.get("status") == "complete":
         raise InputError(f"{folder.path}: this run is already complete; start a new one with labrun PROTOCOL.yaml")
-    for key in ("protocol", "rig", "seed"):
-        if key not in m or (key != "seed" and not isinstance(m[key], dict)):
+    for key, kind in (("protocol", dict), ("rig", dict), ("seed", int)):
+        if not isinstance(m.get(key), kind) or isinstance(m.get(key), bool) or \
+                (kind is dict and not isinstance(m[key].get("path"), str)):
             raise InputError(f"{folder.path / 'manifest.json'}: damaged manifest (no {key}); the run cannot be "
                              "resumed: start a new one")
     started = next((e for e in folder.events() if e.get("event") == "run_start"), None)
@@ -220,4 +224,4 @@ def _resume_locked(folder: RunFolder, assume_yes: bool, force: bool, console: Co
     if not force and rig.text != m["rig"]["text"]:
         raise InputError(f"{rig.path}: the rig file changed since the run started; resume with --force to accept it")
     folder.append("resume", pid=os.getpid())
-    return continue_run(folder, protocol, rig, int(m["seed"]), assume_yes, console)
+    return continue_run(folder, protocol, rig, int(m["seed"]), assume_yes, console, lenient=force)

@@ -72,9 +72,14 @@ class RunFolder:
     # manifest ---------------------------------------------------------------
     def read_manifest(self) -> dict:
         try:
-            return json.loads((self.path / MANIFEST).read_text())
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{self.path / MANIFEST}: damaged manifest ({exc})") from None
+            manifest = json.loads((self.path / MANIFEST).read_bytes().decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise InputError(f"{self.path / MANIFEST}: damaged manifest ({type(exc).__name__}: {exc}); "
+                             "restore it from a backup, or start a new run") from None
+        if not isinstance(manifest, dict):
+            raise InputError(f"{self.path / MANIFEST}: damaged manifest (not a JSON object); restore it from a "
+                             "backup, or start a new run")
+        return manifest
 
     def write_manifest(self, manifest: dict) -> None:
         write_atomic(self.path / MANIFEST, json.dumps(manifest, indent=1, default=str).encode())
@@ -87,42 +92,63 @@ class RunFolder:
 
     # journal ----------------------------------------------------------------
     def append(self, event: str, **fields) -> None:
-        """One JSON line per event, on disk before this returns."""
+        """One JSON line per event, on disk before this returns (after a torn last line, on a line of its own)."""
         line = json.dumps({"event": event, "time": time.time(), **fields}, default=str)
-        with open(self.path / JOURNAL, "a", encoding="utf-8") as fh:
-            fh.write(line + "\n")
+        with open(self.path / JOURNAL, "a+b") as fh:
+            size, torn = fh.seek(0, os.SEEK_END), False
+            if size:
+                fh.seek(size - 1)
+                torn = fh.read(1) != b"\n"
+            fh.write((b"\n" if torn else b"") + line.encode() + b"\n")
             fh.flush()
             os.fsync(fh.fileno())
 
-    def events(self) -> Iterator[dict]:
-        """Journal events; a torn last line (a crash mid-write) is skipped."""
+    def has_journal(self) -> bool:
+        return (self.path / JOURNAL).is_file()
+
+    def events(self, lenient: bool = False) -> Iterator[dict]:
+        """Journal events in order. A torn last line (a crash mid-write) is skipped; any other line that is
+        not a JSON object is an InputError naming it, unless lenient (then it is skipped too)."""
         p = self.path / JOURNAL
         if not p.exists():
             return
-        with open(p, encoding="utf-8") as fh:
-            for line in fh:
-                line = line.strip()
-                if not line:
+        raw = p.read_bytes()
+        lines = raw.split(b"\n")
+        for number, line in enumerate(lines, start=1):
+            if not line.strip():
+                continue
+            try:
+                event = json.loads(line.decode("utf-8"))
+                if not isinstance(event, dict) or not isinstance(event.get("event"), str):
+                    raise ValueError("not an event object")
+            except (UnicodeDecodeError, ValueError) as exc:
+                if number == len(lines) or lenient:      # the last line has no newline: torn by a crash
                     continue
-                try:
-                    yield json.loads(line)
-                except json.JSONDecodeError:
-                    continue
+                raise InputError(f"{p}:{number}: damaged journal line ({type(exc).__name__}: {exc}); "
+                                 "labrun resume --force continues from the readable lines") from None
+            yield event
 
-    def finished_rows_all(self) -> dict[int, list[dict]]:
+    def finished_rows_all(self, lenient: bool = False) -> dict[int, list[dict]]:
         """Rows of every trial that ended (ok or failed), keyed by trial number; the last word wins.
 
         An aborted trial, or one cut off by a crash (a trial_start with no trial_end), is not finished.
+        A trial_end without a trial number or a row is damage (InputError, or skipped when lenient).
         """
         rows: dict[int, list[dict]] = {}
-        for ev in self.events():
+        for ev in self.events(lenient):
             if ev.get("event") != "trial_end":
                 continue
-            status = ev.get("row", {}).get("status")
-            if status in ("ok", "failed"):
-                rows[int(ev["trial"])] = ev.get("rows") or [ev["row"]]
+            trial, row, more = ev.get("trial"), ev.get("row"), ev.get("rows")
+            if isinstance(trial, bool) or not isinstance(trial, int) or not isinstance(row, dict) or \
+                    not (more is None or (isinstance(more, list) and all(isinstance(r, dict) for r in more))):
+                if lenient:
+                    continue
+                raise InputError(f"{self.path / JOURNAL}: a trial_end event without a trial number and its row "
+                                 f"(trial {trial!r}); labrun resume --force continues from the readable events")
+            if row.get("status") in ("ok", "failed"):
+                rows[trial] = more or [row]
             else:
-                rows.pop(int(ev["trial"]), None)
+                rows.pop(trial, None)
         return rows
 
     # tables -----------------------------------------------------------------

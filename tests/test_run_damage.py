@@ -1,0 +1,142 @@
+"""Damaged run files: resume either refuses with one line naming the file, or continues without
+running a finished trial again. Mutations: truncation, corrupt bytes, wrong types, deleted keys, deleted files."""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from hypothesis import event, given, settings
+from hypothesis import strategies as st
+from rich.console import Console
+
+from suregrip.errors import SureGripError
+from suregrip.protocol.loading import load_protocol, load_rig
+from suregrip.runner.run import resume_run, start_run
+from suregrip.store.run_folder import RunFolder
+from tests.conftest import REPO
+
+TINY = """\
+name: tiny
+title: Four pulls
+procedure:
+  kind: pull
+fixed:
+  surface: cone
+  surface_incline_deg: 60
+  fingers: "1-10"
+factors:
+  pull_angle_deg: [0, 30]
+repetitions: 2
+"""
+
+
+def quiet() -> Console:
+    return Console(file=io.StringIO(), width=120)
+
+
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory) -> Path:
+    """A four-trial run on the simulated rig whose journal ends after trial 2, as a crash leaves it."""
+    folder = tmp_path_factory.mktemp("template")
+    (folder / "tiny.yaml").write_text(TINY)
+    result = start_run(load_protocol(folder / "tiny.yaml"), load_rig(REPO / "rigs" / "sim.yaml"), folder / "out",
+                       seed=1, assume_yes=True, console=quiet())
+    run = result.folder.path
+    lines = (run / "journal.jsonl").read_text().splitlines(keepends=True)
+    third = next(i for i, line in enumerate(lines) if '"trial_start"' in line and '"trial": 3' in line)
+    (run / "journal.jsonl").write_text("".join(lines[:third]))
+    m = json.loads((run / "manifest.json").read_text())
+    (run / "manifest.json").write_text(json.dumps({**m, "status": "running", "end": None}, indent=1))
+    return run
+
+
+def _finished(journal: Path) -> set[int]:
+    """Trials whose ok/failed trial_end is still readable in a (possibly damaged) journal."""
+    try:
+        return set(RunFolder(journal.parent).finished_rows_all(lenient=True))
+    except SureGripError:
+        return set()
+
+
+_files = st.sampled_from(["journal.jsonl", "manifest.json"])
+_edits = st.one_of(
+    st.tuples(st.just("truncate"), _files, st.floats(0.0, 1.0)),
+    st.tuples(st.just("bytes"), _files, st.floats(0.0, 1.0), st.binary(min_size=1, max_size=8)),
+    st.tuples(st.just("delete_file"), _files),
+    st.tuples(st.just("line_type"), st.integers(0, 12), st.sampled_from(["[]", "7", "null", '"x"', "{}"])),
+    st.tuples(st.just("field"), st.integers(0, 12), st.sampled_from(["trial", "row", "rows", "event"]),
+              st.sampled_from([None, "3", [], {}, 1.5, True, -1])),
+    st.tuples(st.just("manifest_key"), st.sampled_from(["protocol", "rig", "seed", "status"]),
+              st.sampled_from([None, "x", 7, [], {}, "DELETE"])),
+)
+
+
+def _apply(run: Path, edit: tuple) -> None:
+    kind = edit[0]
+    if kind in ("truncate", "bytes", "delete_file"):
+        p = run / edit[1]
+        if not p.exists():
+            return
+        if kind == "delete_file":
+            p.unlink()
+            return
+        data = p.read_bytes()
+        at = int(edit[2] * len(data))
+        p.write_bytes(data[:at] if kind == "truncate" else data[:at] + edit[3] + data[at + len(edit[3]):])
+    elif kind in ("line_type", "field"):
+        p = run / "journal.jsonl"
+        if not p.exists():
+            return
+        lines = p.read_bytes().split(b"\n")
+        i = edit[1] % max(len(lines), 1)
+        if kind == "line_type":
+            lines[i] = edit[2].encode()
+        else:
+            try:
+                event = json.loads(lines[i])
+            except ValueError:
+                return
+            if isinstance(event, dict):
+                event[edit[2]] = edit[3]
+                lines[i] = json.dumps(event).encode()
+        p.write_bytes(b"\n".join(lines))
+    elif kind == "manifest_key":
+        p = run / "manifest.json"
+        try:
+            m = json.loads(p.read_text())
+        except (ValueError, UnicodeDecodeError, FileNotFoundError):
+            return
+        if not isinstance(m, dict):
+            return
+        if edit[2] == "DELETE":
+            m.pop(edit[1], None)
+        else:
+            m[edit[1]] = edit[2]
+        p.write_text(json.dumps(m))
+
+
+@settings(max_examples=60, derandomize=True)
+@given(edits=st.lists(_edits, min_size=1, max_size=3), force=st.booleans())
+def test_damaged_run_files_never_give_a_traceback_nor_a_trial_twice(interrupted, tmp_path_factory, edits, force):
+    run = tmp_path_factory.mktemp("damaged") / interrupted.name
+    shutil.copytree(interrupted, run)
+    for edit in edits:
+        _apply(run, edit)
+    before = _finished(run / "journal.jsonl")
+    try:
+        resume_run(run, assume_yes=True, force=force, console=quiet())
+    except SureGripError as exc:
+        assert "\n" not in str(exc) and str(exc)
+        event("refused with one line")
+        return
+    event("resumed")
+    events = list(RunFolder(run).events(lenient=True))
+    resumed = [e for e in events if e.get("event") == "resume"]
+    assert resumed, "a resume that ran must say so in the journal"
+    after_resume = events[events.index(resumed[-1]):]
+    again = {e["trial"] for e in after_resume if e.get("event") == "trial_start"} & before
+    assert not again, f"finished trials {sorted(again)} ran again after {edits}"
