@@ -1,12 +1,15 @@
 """Throughput of the gauge drivers: long streams through the real driver over a pty, and the line parser alone.
 
-    python benchmarks/bench_gauge.py [--seconds 60] [--parse-lines 300000]
+    python benchmarks/bench_gauge.py [--seconds 60] [--parse-lines 300000] [--pace-seconds 2]
 
 Each streaming peer (Mark-10 AOUT250, IMADA ZT XAG at 2000 lines/s) reads an IndexRamp load, whose
 value is the sample's index times one display step (modulo a range), so a lost line shows as a jump
 in the sequence and a mangled one as a value off the sequence. The parse rate is measured twice: the
 driver's own split-and-parse over a large buffer in memory, and through the pty with a thread
-writing pre-formatted lines as fast as the pty takes them. This prints figures; it asserts nothing.
+writing pre-formatted lines as fast as the pty takes them. The peers' own pacing (lines per second of
+each output command as they arrive through pyserial: AOUT250, AOUT1 = 50/s, XAG = 2000/s, XAg = 10/s)
+is measured here too: the tests assert only what holds at any machine speed (every line arrives, whole,
+in order, sampled 1/n s apart on the peer's schedule). This prints figures; it asserts nothing.
 """
 
 from __future__ import annotations
@@ -18,9 +21,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import serial
+
 from suregrip.devices.imada import ImadaGauge
 from suregrip.devices.mark10 import Mark10Gauge, split_lines
 from suregrip.sim.peers.imada import ImadaPeer
+from suregrip.sim.peers.load import Constant
 from suregrip.sim.peers.mark10 import Mark10Peer
 from suregrip.sim.peers.pty_link import PtyPeer
 
@@ -149,6 +155,23 @@ def parse_rate_pty(peer: PtyPeer, gauge, lines: list[bytes], rate_hz: float) -> 
     return got, (got - 1) / elapsed
 
 
+def peer_pace(port_path: str, baudrate: int, start: bytes, stop: bytes, end: bytes,
+              seconds: float) -> tuple[int, float]:
+    """(lines, lines per second) of a peer's auto output through pyserial, for `seconds` after `start`."""
+
+    with serial.Serial(port_path, baudrate, timeout=0.05) as port:
+        port.reset_input_buffer()
+        port.write(start)
+        t0 = time.perf_counter()
+        data = bytearray()
+        while time.perf_counter() - t0 < seconds:
+            data += port.read(max(1, port.in_waiting))
+        elapsed = time.perf_counter() - t0
+        port.write(stop)                    # the next count starts with reset_input_buffer()
+    lines = data.count(end)
+    return lines, lines / elapsed
+
+
 def mark10_lines(n: int) -> list[bytes]:
     return [f"{-(k % 1000) * 0.1:.1f} N\r\n".encode() if k % 7 else f"{(k % 50) * 0.1:.1f} N\r\n".encode()
             for k in range(n)]
@@ -162,10 +185,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="length of each stream (default 60)")
     ap.add_argument("--parse-lines", type=int, default=300_000, help="lines in the parse-rate buffers")
+    ap.add_argument("--pace-seconds", type=float, default=2.0, help="length of each peer pacing count (default 2)")
     args = ap.parse_args()
 
     load1, _, _ = os.getloadavg()
     print(f"host: {os.cpu_count()} cpus, load average {load1:.1f} at start\n")
+
+    pace_rows: list[tuple[str, float, int, float]] = []
+    with Mark10Peer(load=Constant(12.3)) as peer:
+        for n, nominal in ((250, 250.0), (50, 50.0), (1, 50.0), (10, 10.0)):
+            lines, rate = peer_pace(peer.port, 115200, f"AOUT{n}\r".encode(), b"AOUT0\r", b"\r\n", args.pace_seconds)
+            pace_rows.append((f"Mark-10 peer AOUT{n}", nominal, lines, rate))
+    with ImadaPeer("zt", load=Constant(12.34)) as peer:
+        for cmd, nominal in (("XAG", 2000.0), ("XAg", 10.0)):
+            lines, rate = peer_pace(peer.port, 19200, f"{cmd}\r".encode(), b"XAS\r", b"\r", args.pace_seconds)
+            pace_rows.append((f"IMADA ZT peer {cmd}", nominal, lines, rate))
 
     results: list[StreamResult] = []
     parse_rows: list[tuple[str, int, float]] = []
@@ -200,6 +234,12 @@ def main() -> None:
         print(f"{r.name:<26}{r.rate_hz:>8.0f}{r.seconds:>6.0f}{r.expected:>10}{r.received:>10}{r.lost:>6}"
               f"{r.misparsed:>11}{'yes' if r.monotonic else 'no':>11}{r.achieved_hz:>12.1f}{r.peer_skipped:>11}"
               f"{r.pty_dropped_bytes:>12}")
+    print()
+    head = f"{'peer pacing (pyserial)':<26}{'nominal/s':>10}{'s':>6}{'lines':>8}{'lines/s':>10}{'ratio':>8}"
+    print(head)
+    print("-" * len(head))
+    for name, nominal, lines, rate in pace_rows:
+        print(f"{name:<26}{nominal:>10.0f}{args.pace_seconds:>6.1f}{lines:>8}{rate:>10.1f}{rate / nominal:>8.3f}")
     print()
     head = f"{'parse rate':<30}{'lines':>10}{'lines/s':>12}"
     print(head)

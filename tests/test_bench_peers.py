@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import threading
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -22,6 +21,7 @@ from suregrip.sim.peers.load import PullCycle
 from suregrip.sim.peers.mark10 import Mark10Peer
 from suregrip.sim.peers.modbus import ModbusPeer
 from tests.conftest import REPO, labrun
+from tests.waiting import wait_until
 
 RECORDING = REPO / "rigs" / "recordings" / "cone60.db3"
 
@@ -86,7 +86,9 @@ def _same_results_as_sim(run: Path, sim_run: Path) -> pd.DataFrame:
 
 
 def test_pull_protocol_on_a_mark10_and_dynamixel_rig(tmp_path, servo, sim_run):
-    load = PullCycle(peak_N=12.0, scatter=0.1, rise_s=0.3, seed=5)
+    # no scatter: the peaks a seeded PullCycle draws depend on how many noise samples the peer took before
+    # (its thread's timing), so a scattered peak is not reproducible; every pull here peaks at 12 N
+    load = PullCycle(peak_N=12.0, scatter=0.0, rise_s=0.3, seed=5)
     with Mark10Peer(load=load, unit="lbF") as gauge:
         rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}, unit: null}}", servo.port)
         check = labrun("rig", "check", str(rig), "--json")
@@ -102,8 +104,9 @@ def test_pull_protocol_on_a_mark10_and_dynamixel_rig(tmp_path, servo, sim_run):
     assert "Mark-10" in manifest["devices"]["gauge"] and "Dynamixel" in manifest["devices"]["servo"]
     df = _same_results_as_sim(run, sim_run)
     assert (df["status"] == "ok").all(), df[["trial", "error"]]
-    # the gauge spoke lbF with tension negative; the run holds positive newtons near the peer's peaks
-    assert df["peak_force_N"].between(8.0, 16.0).all(), df["peak_force_N"]
+    # the gauge spoke lbF with tension negative; the run holds positive newtons at the peer's 12 N peak: at
+    # most one AOUT125 line (8 ms of a 0.3 s rise, 3.5 %) short of it, give or take noise and 0.01 lbF
+    assert df["peak_force_N"].between(11.4, 12.1).all(), df["peak_force_N"]
     assert b"AOUT" in gauge.received and b"Z\r" in gauge.received
     assert servo.value(1, 116, 4) == 2048                    # goal position: let go after the last pull
 
@@ -122,19 +125,30 @@ def test_pull_protocol_on_a_modbus_rig(tmp_path, servo, sim_run):
     assert tares >= len(df)                                   # zeroed before every pull
 
 
-def _unplug_during_pull(peer: Mark10Peer, nth_zero: int, after_s: float, down_s: float | None) -> threading.Thread:
-    """Pull the gauge's cable `after_s` into the pull that the nth zero starts; plug it back after down_s
-    (None: the test plugs it back itself)."""
+#: AOUT lines into the pull when the cable comes out: the runner streams at 100 Hz (AOUT125), so 25 lines
+#: are 0.2 s into a pull whose load rises for 0.6 s, whatever the machine's speed
+UNPLUG_AFTER_LINES = 25
+
+
+def _unplug_during_pull(peer: Mark10Peer, nth_zero: int, out: Path | None) -> threading.Thread | None:
+    """Pull the gauge's cable UNPLUG_AFTER_LINES stream lines into the pull that the nth zero starts (the peer
+    does it itself, counting its lines); with `out`, plug it back once the run's journal records that trial's
+    error (None: the test plugs it back itself)."""
+    peer.unplug_mid_pull = (nth_zero, UNPLUG_AFTER_LINES)
+    if out is None:
+        return None
+
+    def trial_failed() -> bool:
+        for journal in out.glob("*/*/journal.jsonl"):
+            for line in journal.read_text().splitlines():
+                event = json.loads(line)
+                if event["event"] == "trial_error" and event["trial"] == nth_zero:
+                    return True
+        return False
 
     def act() -> None:
-        deadline = time.monotonic() + 60
-        while peer.received.count(b"Z\r") < nth_zero and time.monotonic() < deadline:
-            time.sleep(0.005)
-        time.sleep(after_s)
-        peer.link.unplug()
-        if down_s is not None:
-            time.sleep(down_s)
-            peer.link.replug()
+        wait_until(trial_failed, f"trial {nth_zero} to fail with the cable out")
+        peer.link.replug()
 
     t = threading.Thread(target=act, daemon=True)
     t.start()
@@ -145,15 +159,16 @@ def _unplug_during_pull(peer: Mark10Peer, nth_zero: int, after_s: float, down_s:
 def test_gauge_unplugged_mid_pull(tmp_path, servo, on_error):
     with Mark10Peer(load=PullCycle(peak_N=12.0, rise_s=0.6, seed=7)) as gauge:
         rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}}}", servo.port)
-        watcher = _unplug_during_pull(gauge, nth_zero=3, after_s=0.2, down_s=0.5)
+        watcher = _unplug_during_pull(gauge, nth_zero=3, out=tmp_path / "out")
         r = labrun("run", str(_protocol(tmp_path, on_error)), "--rig", str(rig), "--yes", "--seed", "3",
                    "--out", str(tmp_path / "out"))
-        watcher.join(5)
+        watcher.join(60)
+        assert gauge.unplug_mid_pull is None and gauge.zeros >= 3      # the cable did come out, in trial 3
     run = _run_dir(tmp_path / "out")
     df = pd.read_csv(run / "trials.csv")
     manifest = json.loads((run / "manifest.json").read_text())
     failed = df[df["status"] == "failed"]
-    # trial 3 lost its gauge mid-pull; a trial that starts while the cable is still out fails too
+    # trial 3 lost its gauge mid-pull; the trial after it may start before the cable is back: it fails too
     assert list(failed["trial"]) in ([3], [3, 4]), df[["trial", "status", "error"]]
     for error in failed["error"]:
         assert "mark-10" in error.lower() and gauge.port in error and "disconnect" in error.lower()
@@ -184,7 +199,7 @@ def test_on_error_pause_asks_the_operator_and_retries(tmp_path, servo):
     proto.write_text(text)
     with Mark10Peer(load=PullCycle(peak_N=12.0, rise_s=0.6, seed=8)) as gauge:
         rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}}}", servo.port)
-        watcher = _unplug_during_pull(gauge, nth_zero=2, after_s=0.2, down_s=None)   # stays out until fixed
+        _unplug_during_pull(gauge, nth_zero=2, out=None)     # stays out until the operator fixes it
         master, slave = os.openpty()                 # the operator's terminal
         exe = Path(sys.executable).with_name("labrun")
         proc = subprocess.Popen([str(exe), "run", str(proto), "--rig", str(rig), "--seed", "3",
@@ -203,16 +218,15 @@ def test_on_error_pause_asks_the_operator_and_retries(tmp_path, servo):
         def said() -> str:
             return " ".join("".join(err).split())
 
-        deadline = time.monotonic() + 60
-        while "press Enter to retry" not in said() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert "press Enter to retry" in said(), said()[-2000:]
+        try:
+            wait_until(lambda: "press Enter to retry" in said(), "the operator prompt")
+        except AssertionError:
+            raise AssertionError(said()[-2000:]) from None
         gauge.link.replug()                          # the operator plugs the cable back in
         os.write(master, b"\n")
         out, _ = proc.communicate(timeout=90)
         reader.join(5)
         os.close(master)
-        watcher.join(5)
     assert proc.returncode == 0, "".join(err)[-2000:]
     run = _run_dir(tmp_path / "out")
     df = pd.read_csv(run / "trials.csv")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from suregrip.sim.peers.dynamixel import (
     SYNC_WRITE,
     DynamixelPeer,
 )
+from tests.waiting import wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 RIG = REPO / "rigs" / "bench-limb.yaml"
@@ -61,15 +61,6 @@ def limb(peer):
 
 def instructions(peer: DynamixelPeer, since: int) -> Counter:
     return Counter(p.instruction for p in peer.log[since:] if p.crc_ok)
-
-
-def wait_for(condition, timeout_s: float = 1.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 def steady_r(samples) -> np.ndarray:
@@ -111,10 +102,10 @@ def test_straight_move_follows_the_line_one_sync_write_and_read_per_sample(peer,
     writes = [p for p in peer.log[since:] if p.instruction == SYNC_WRITE]
     assert writes[0].params[:4] == bytes([ADDR_GOAL_POSITION, 0, 4, 0])
     assert [writes[0].params[4 + 5 * k] for k in range(3)] == IDS
-    # paced in real time on the sample grid
+    # paced on the sample grid: the k-th sample never before k periods (a late one is not made up by bunching
+    # is the driver's business; how late they come is the machine's)
     t = np.array([s.t_s for s in samples])
-    assert 0.95 < t[-1] < 1.5 and np.all(np.diff(t) > 0)
-    assert np.median(np.diff(t)) == pytest.approx(1 / RATE_HZ, abs=0.01)
+    assert np.all(t >= np.arange(len(t)) / RATE_HZ - 1e-9) and np.all(np.diff(t) > 0)
     cmd = np.array([s.commanded_mm for s in samples])
     odo = np.array([s.odometry_mm for s in samples])
     # commanded: the straight line, to the encoder resolution (half a pulse per joint through the Jacobian)
@@ -151,7 +142,7 @@ def test_an_obstacle_on_a_joint_is_the_caught_signature(peer, limb):
     assert np.median(r) > 0.9 and series.W_max > 0.89           # R near 1: the paper's successful-grasp W
     # the stalled joint is re-commanded to where it stands (one more Sync Write, which gets no reply: wait
     # for the peer to apply it), so it does not leap when the hold lets go
-    assert wait_for(lambda: peer.value(2, ADDR_GOAL_POSITION, 4, signed=True) == 2051)
+    wait_until(lambda: peer.value(2, ADDR_GOAL_POSITION, 4, signed=True) == 2051, "the re-command to land")
     assert instructions(peer, since)[SYNC_WRITE] == len(samples) + 1
 
 

@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import threading
-import time
+from collections.abc import Callable
 
 import pytest
 import serial
@@ -11,10 +10,83 @@ import serial
 from suregrip.devices.imada import ImadaGauge, parse_d, parse_xfc, parse_zt
 from suregrip.devices.interfaces import DeviceError, Gauge
 from suregrip.sim.peers.imada import ImadaPeer
-from suregrip.sim.peers.load import Constant, PullCycle
+from suregrip.sim.peers.load import Constant
+from tests.waiting import wait_until
 
 TIMEOUT_S = 0.5
 LBF_N = 4.4482216152605
+REPLY_S = 10.0          # pyserial's wait for a reply that must come: only a hang takes this long
+
+
+class Counting:
+    """A load that numbers its samples: the k-th is (k mod modulo) x step_N, so each streamed line says which
+    one it is, and a lost, doubled or mangled line is a break in the sequence."""
+
+    def __init__(self, step_N: float, modulo: int) -> None:
+        self.step_N, self.modulo, self.k = step_N, modulo, 0
+
+    def restart(self, now_s: float | None = None) -> None:
+        pass
+
+    def force_N(self, now_s: float | None = None) -> float:
+        value = (self.k % self.modulo) * self.step_N
+        self.k += 1
+        return value
+
+
+class Ramp:
+    """Tension rising at slope_N_s from the last zero (or the first sample): a streamed line carries the time
+    on the peer's schedule at which it was sampled, so the line period shows in the values at any speed."""
+
+    def __init__(self, slope_N_s: float) -> None:
+        self.slope_N_s = slope_N_s
+        self.t0: float | None = None
+
+    def restart(self, now_s: float | None = None) -> None:
+        self.t0 = now_s
+
+    def force_N(self, now_s: float | None = None) -> float:
+        assert now_s is not None                # the peers sample at a time they give
+        if self.t0 is None:
+            self.t0 = now_s
+        return self.slope_N_s * (now_s - self.t0)
+
+
+class Scripted:
+    """A pull given reading by reading: each sample the gauge takes is the next value (the last one held);
+    a zero starts the pull again."""
+
+    def __init__(self, values: list[float]) -> None:
+        self.values, self.i = list(values), 0
+
+    def restart(self, now_s: float | None = None) -> None:
+        self.i = 0
+
+    def force_N(self, now_s: float | None = None) -> float:
+        value = self.values[min(self.i, len(self.values) - 1)]
+        self.i += 1
+        return value
+
+
+def assert_every_line(forces: list[float], load: Counting, first: int, skipped: int = 0) -> None:
+    """The readings are the peer's samples first, first + 1, ... in order: none lost, doubled or mangled. A gap
+    is allowed only for lines the peer itself skipped (its thread stalled past its output buffer), counted."""
+    ks = [f / load.step_N for f in forces]
+    off_grid = [(i, f) for i, (f, k) in enumerate(zip(forces, ks, strict=True)) if abs(k - round(k)) > 1e-6]
+    assert not off_grid, off_grid[:5]
+    ks = [round(k) for k in ks]
+    gaps = [(b - a - 1) % load.modulo for a, b in zip([first - 1, *ks], ks, strict=False)]
+    assert sum(gaps) <= skipped, [(i, g) for i, g in enumerate(gaps) if g][:5]
+
+
+def collect(port: serial.Serial, data: bytearray, enough: Callable[[bytearray], bool], what: str) -> bytearray:
+    """Read from port into data until enough(data) holds (an event, with a generous timeout)."""
+    def arrived() -> bool:
+        data.extend(port.read(max(1, port.in_waiting)))
+        return enough(data)
+
+    wait_until(arrived, what)
+    return data
 
 
 @pytest.fixture
@@ -30,6 +102,7 @@ def zt():
 
 
 def ask(port: serial.Serial, command: bytes) -> bytes:
+    """Send a command and return its reply, up to the first CR (every command asked this way has one)."""
     port.reset_input_buffer()
     port.write(command)
     return port.read_until(b"\r")
@@ -39,7 +112,7 @@ def ask(port: serial.Serial, command: bytes) -> bytes:
 
 
 def test_dst_and_ds2_peers_byte_exact(dst):
-    with serial.Serial(dst.port, 19200, timeout=0.5) as port:
+    with serial.Serial(dst.port, 19200, timeout=REPLY_S) as port:
         port.write(b"D\r")
         assert port.read_until(b"\r") == b"Gauge Started.\r"         # first reply after connecting
         assert port.read_until(b"\r") == b"-12.34NTO\r"
@@ -51,26 +124,49 @@ def test_dst_and_ds2_peers_byte_exact(dst):
         assert ask(port, b"N\rE\r") == b"R\r"
         assert port.read_until(b"\r") == b"E99990000\r"
         assert ask(port, b"XYZ\r") == b"E\r"
-    with ImadaPeer("ds2", load=Constant(-3.5)) as ds2, serial.Serial(ds2.port, 19200, timeout=0.5) as port:
+    with ImadaPeer("ds2", load=Constant(-3.5)) as ds2, serial.Serial(ds2.port, 19200, timeout=REPLY_S) as port:
         assert ask(port, b"D\r") == b"+3.50NT\r"                       # compression positive, no judgement
 
 
 def test_zt_peer_byte_exact(zt):
-    with serial.Serial(zt.port, 19200, timeout=0.5) as port:
+    """XAG streams whole value lines until XAS: every line the peer streamed arrives, none after the stop."""
+    with serial.Serial(zt.port, 19200, timeout=REPLY_S) as port:
         assert ask(port, b"XAR\r") == b"r-12.34,T,O,0000\r"
         assert ask(port, b"XFC\r") == b"XFC020811010710\r"
         assert ask(port, b"D\r") == b"E\r"
         zt.unit = "lbf"
         assert ask(port, b"XAR\r") == b"r-02.77,T,O,0002\r"
+        before = zt.lines_streamed
         port.write(b"XAG\r")
-        t0 = time.monotonic()
-        data = bytearray()
-        while time.monotonic() - t0 < 0.3:
-            data += port.read(max(1, port.in_waiting))
+        data = collect(port, bytearray(), lambda d: d.count(b"\r") >= 200, "200 lines of XAG")
         port.write(b"XAS\r")
-        time.sleep(0.05)
-        assert data.count(b"\r") == pytest.approx(600, rel=0.2)
-        assert set(bytes(data).split(b"\r")[:-1]) == {b"r-02.77,T,O,0002"}
+        wait_until(lambda: zt.stream_cmd is None, "the peer to take XAS")
+        zt.unit = "N"                           # from here on a reply tells itself apart from the stream
+        port.write(b"XAR\r")
+        collect(port, data, lambda d: d.endswith(b"r-12.34,T,O,0000\r"), "the reply to XAR after XAS")
+        *stream, reply, rest = bytes(data).split(b"\r")
+        assert (reply, rest) == (b"r-12.34,T,O,0000", b"")
+        assert set(stream) == {b"r-02.77,T,O,0002"}
+        assert len(stream) == zt.lines_streamed - before and zt.link.dropped_bytes == 0
+
+
+def test_zt_peer_line_period_is_1_2000_s_on_xag_and_1_10_s_on_xag_lowercase():
+    """Each streamed line is the load sampled on the peer's schedule, so its line period shows in the values
+    whatever the machine's speed: under a load rising 20 N/s, XAG lines step 0.01 N (2000 lines/s) and XAg
+    lines 2.00 N (10 lines/s). The wall-clock rate is measured in benchmarks/bench_gauge.py."""
+    with ImadaPeer("zt", load=Ramp(20.0), sample_hz=0) as zt, serial.Serial(zt.port, 19200, timeout=REPLY_S) as port:
+        for cmd, lines_hz, n in ((b"XAG", 2000.0, 400), (b"XAg", 10.0, 4)):
+            port.write(b"XFZ\r" + cmd + b"\r")          # zero (restarts the ramp), then stream
+            data = collect(port, bytearray(), lambda d, n=n: d.count(b"\r") >= n, f"{n} lines of {cmd!r}")
+            port.write(b"XAS\rXFC\r")
+            collect(port, data, lambda d: b"XFC020811010710\r" in d, "the reply to XFC after XAS")
+            lines = bytes(data).split(b"\r")[:n]
+            whole = [len(line) == 16 and line[:1] == b"r" and line.endswith(b",T,O,0000") for line in lines]
+            assert all(whole), lines[:3]
+            values = [float(line[1:7]) for line in lines]
+            steps = [a - b for a, b in zip(values, values[1:], strict=False)]   # tension is shown negative
+            assert steps == pytest.approx([20.0 / lines_hz] * (n - 1), abs=0.0101)   # each to the display's 0.01
+            assert (values[0] - values[-1]) / (n - 1) == pytest.approx(20.0 / lines_hz, abs=0.0101 / (n - 1))
 
 
 # --- DS2 / DST driver ----------------------------------------------------------------------------------
@@ -113,18 +209,23 @@ def test_ds2_without_judgement_and_tension_sign_plus():
         gauge.close()
 
 
+PULL_N = [0.5, 4.0, 9.5, 16.0, 20.0, 13.0, 2.0, 0.5]        # one value per reading the gauge takes
+
+
 def test_zero_and_peak_since_zero():
-    load = PullCycle(peak_N=20.0, scatter=0.0, rise_s=0.25, rest_N=0.5, noise_N=0.0)
-    with ImadaPeer("dst", load=load) as peer:
+    with ImadaPeer("dst", load=Scripted(PULL_N), sample_hz=0) as peer:
         gauge = ImadaGauge(peer.port, series="dst", timeout_s=TIMEOUT_S)
-        gauge.zero()
+        gauge.zero()                                           # Z: the pull starts
         assert bytes(peer.received).endswith(b"Z\r")
-        readings = list(gauge.stream(0.4, 100))                # polls D
-        top = max(r.force_N for r in readings)
-        assert top > 12.0
-        assert gauge.peak() == pytest.approx(top)               # the driver's own peak since zero()
+        readings = []
+        for reading in gauge.stream(60.0, 100):                # polls D, one reading per D
+            readings.append(reading)
+            if len(readings) == len(PULL_N):
+                break
+        assert [r.force_N for r in readings] == pytest.approx(PULL_N)
+        assert gauge.peak() == pytest.approx(20.0)              # the driver's own peak since zero(), not the 0.5 now
         gauge.zero()                                           # a new pull starts from zero
-        assert gauge.peak() < 5.0
+        assert gauge.peak() == pytest.approx(0.5)
         gauge.close()
 
 
@@ -190,28 +291,48 @@ def test_zt_connect_read_and_units(zt):
         gauge.close()
 
 
-def test_zt_stream_2000hz_and_stop_on_break(zt):
-    gauge = ImadaGauge(zt.port, series="zt", timeout_s=TIMEOUT_S)
-    readings = list(gauge.stream(0.3, 2000))
-    assert bytes(zt.received).endswith(b"XAG\rXAS\r") and zt.stream_cmd is None
-    assert len(readings) == pytest.approx(600, rel=0.2)
-    times = [r.t_s for r in readings]
-    assert all(b > a for a, b in zip(times, times[1:], strict=False))
-    assert {r.force_N for r in readings} == {12.34}
-    for i, _ in enumerate(gauge.stream(10.0, 100)):
-        if i == 50:
-            break
-    assert bytes(zt.received).endswith(b"XAG\rXAS\r") and zt.stream_cmd is None
-    assert gauge.read().force_N == pytest.approx(12.34)
-    gauge.close()
+def test_zt_stream_2000hz_every_line_in_order_and_stop_on_break():
+    """XAG's lines all reach the consumer, in order, with increasing t_s; XAS however the stream ends.
+    (How many arrive in a given time is the machine's business: benchmarks/bench_gauge.py.)"""
+    counting = Counting(0.01, 5000)                          # ZT in N, two decimals: 0 .. 49.99 N
+    with ImadaPeer("zt", load=counting, sample_hz=0) as zt:
+        gauge = ImadaGauge(zt.port, series="zt", timeout_s=TIMEOUT_S)
+        first, before = counting.k, zt.lines_streamed
+        readings = list(gauge.stream(0.3, 2000))               # ended by its duration
+        wait_until(lambda: bytes(zt.received).endswith(b"XAG\rXAS\r") and zt.stream_cmd is None,
+                   "the peer to take XAS")
+        assert 1 <= len(readings) <= zt.lines_streamed - before  # nothing the peer did not send
+        assert_every_line([r.force_N for r in readings], counting, first, zt.skipped_lines)
+        times = [r.t_s for r in readings]
+        assert times[0] >= 0 and all(b > a for a, b in zip(times, times[1:], strict=False))
+        first = counting.k
+        got = []
+        for reading in gauge.stream(60.0, 2000):               # broken off by the consumer
+            got.append(reading)
+            if len(got) == 600:
+                break
+        wait_until(lambda: bytes(zt.received).endswith(b"XAG\rXAS\r") and zt.stream_cmd is None,
+                   "the peer to take XAS after the break")
+        assert_every_line([r.force_N for r in got], counting, first, zt.skipped_lines)
+        zt.load = Constant(12.34)
+        assert gauge.read().force_N == pytest.approx(12.34)     # polls work again after the stream
+        gauge.close()
 
 
-def test_zt_slow_stream_uses_xag_lowercase(zt):
-    gauge = ImadaGauge(zt.port, series="zt", timeout_s=TIMEOUT_S)
-    readings = list(gauge.stream(0.25, 5))
-    assert bytes(zt.received).endswith(b"XAg\rXAS\r")
-    assert len(readings) == pytest.approx(3, abs=1)
-    gauge.close()
+def test_zt_slow_stream_uses_xag_lowercase():
+    """rate_hz <= 10 streams with XAg: its lines are 1/10 s apart on the peer's schedule (a 20 N/s ramp
+    rises 2.00 N a line), where XAG's would be 0.01 N apart."""
+    with ImadaPeer("zt", load=Ramp(20.0), sample_hz=0) as zt:
+        gauge = ImadaGauge(zt.port, series="zt", timeout_s=TIMEOUT_S)
+        readings = []
+        for reading in gauge.stream(60.0, 5):
+            readings.append(reading)
+            if len(readings) == 3:
+                break
+        wait_until(lambda: bytes(zt.received).endswith(b"XAg\rXAS\r"), "XAg then XAS")
+        forces = [r.force_N for r in readings]
+        assert [b - a for a, b in zip(forces, forces[1:], strict=False)] == pytest.approx([2.0, 2.0], abs=0.0101)
+        gauge.close()
 
 
 def test_zt_stream_garbage_and_overload():
@@ -223,22 +344,21 @@ def test_zt_stream_garbage_and_overload():
         peer.overload_above_N = 1.0
         with pytest.raises(DeviceError, match="overload"):
             list(gauge.stream(1.0, 2000))
-        assert bytes(peer.received).endswith(b"XAG\rXAS\r")
+        wait_until(lambda: bytes(peer.received).endswith(b"XAG\rXAS\r"), "XAS after the overload")
         gauge.close()
 
 
 def test_zt_unplug_mid_stream_then_replug(zt):
     gauge = ImadaGauge(zt.port, series="zt", timeout_s=TIMEOUT_S)
     got = []
-    timer = threading.Timer(0.2, zt.link.unplug)
-    timer.start()
     with pytest.raises(DeviceError) as err:
-        for reading in gauge.stream(5.0, 2000):
+        for reading in gauge.stream(60.0, 2000):
             got.append(reading)
-    timer.join()
+            if len(got) == 150:
+                zt.link.unplug()                               # the cable comes out mid-stream
     message = str(err.value)
     assert "IMADA ZT" in message and zt.port in message and "disconnected" in message
-    assert len(got) > 100
+    assert len(got) >= 150 and {r.force_N for r in got} == {12.34}
     zt.link.replug()
     mark = len(zt.received)
     assert gauge.read().force_N == pytest.approx(12.34)

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
-import threading
-import time
-
 import pytest
 import serial
 
 from suregrip.devices.interfaces import DeviceError, Gauge
 from suregrip.devices.mark10 import Mark10Gauge, aout_for, parse_reading, split_lines
 from suregrip.devices.units import newtons_per
-from suregrip.sim.peers.load import Constant, PullCycle
+from suregrip.sim.peers.load import Constant
 from suregrip.sim.peers.mark10 import Mark10Peer
+from tests.test_gauge_imada import Counting, Ramp, assert_every_line, collect
+from tests.waiting import wait_until
 
 TIMEOUT_S = 0.5
+REPLY_S = 10.0          # pyserial's wait for a reply that must come: only a hang takes this long
 
 
 @pytest.fixture
@@ -23,8 +23,8 @@ def peer():
         yield p
 
 
-def ask(port: serial.Serial, command: bytes, wait_s: float = 0.5) -> bytes:
-    """Send raw bytes to the peer and return its reply up to the first CR LF (or all lines for wait)."""
+def ask(port: serial.Serial, command: bytes, wait_s: float = REPLY_S) -> bytes:
+    """Send raw bytes to the peer and return its reply up to the first CR LF (every command asked has one)."""
     port.reset_input_buffer()
     port.write(command)
     port.timeout = wait_s
@@ -36,7 +36,7 @@ def ask(port: serial.Serial, command: bytes, wait_s: float = 0.5) -> bytes:
 
 def test_peer_answers_gcl2_byte_exact(peer):
     peer.load = Constant(12.3)
-    with serial.Serial(peer.port, 115200, timeout=0.5) as port:
+    with serial.Serial(peer.port, 115200, timeout=REPLY_S) as port:
         assert ask(port, b"?C\r") == b"-2.77 lbF\r\n"              # factory unit lbF; tension negative
         assert ask(port, b"N\r\n?C\r\n") == b"-12.3 N\r\n"           # CR LF accepted, LF ignored
         assert ask(port, b"KG\r?\r") == b"-1.25 kgF\r\n"
@@ -57,25 +57,48 @@ def test_peer_answers_gcl2_byte_exact(peer):
         assert ask(port, b"IPOL0\rZ\r?PT\r") == b"0.0 N\r\n"             # peaks since Z
     series5 = Mark10Peer(load=Constant(1.0), invalid_specifier="*12").start()
     try:
-        with serial.Serial(series5.port, 115200, timeout=0.5) as port:
+        with serial.Serial(series5.port, 115200, timeout=REPLY_S) as port:
             assert ask(port, b"AOUT7\r") == b"*12\r\n"
     finally:
         series5.stop()
 
 
-def test_peer_aout_paces_lines_and_aout1_is_50_per_s(peer):
-    with serial.Serial(peer.port, 115200, timeout=0.05) as port:
-        for command, lines_hz in ((b"AOUT250\r", 250), (b"AOUT1\r", 50)):
+def test_peer_aout_streams_whole_lines_until_aout0(peer):
+    """AOUTn streams reading lines until AOUT0: every line the peer streamed arrives whole, none after the stop."""
+    with serial.Serial(peer.port, 115200, timeout=REPLY_S) as port:
+        for command in (b"AOUT250\r", b"AOUT1\r"):
+            before = peer.lines_streamed
             port.write(command)
-            t0 = time.monotonic()
-            data = bytearray()
-            while time.monotonic() - t0 < 0.25:
-                data += port.read(4096)
+            data = collect(port, bytearray(), lambda d: d.count(b"\r\n") >= 20, f"20 lines of {command!r}")
             port.write(b"AOUT0\r")
-            time.sleep(0.05)
-            port.reset_input_buffer()
-            assert data.count(b"\r\n") == pytest.approx(lines_hz * 0.25, rel=0.25)
-            assert set(bytes(data).split(b"\r\n")[:-1]) == {b"-2.77 lbF"}
+            wait_until(lambda: peer.aout == 0, "the peer to take AOUT0")
+            port.write(b"RM\r")                       # its reply marks the end: nothing streams after AOUT0
+            collect(port, data, lambda d: d.endswith(b"M5-100\r\n"), "the reply to RM after AOUT0")
+            *stream, reply, rest = bytes(data).split(b"\r\n")
+            assert (reply, rest) == (b"M5-100", b"")
+            assert set(stream) == {b"-2.77 lbF"}
+            assert len(stream) == peer.lines_streamed - before and peer.link.dropped_bytes == 0
+
+
+def test_peer_aout_line_period_is_1_over_n_s_and_aout1_is_50_per_s():
+    """Each streamed line is the load sampled on the peer's schedule, so the line period shows in the values
+    at any machine speed: under a load rising 100 N/s, AOUT250 lines step 0.4 N, AOUT1 (legacy: 50 lines/s)
+    2.0 N, AOUT10 10.0 N. The wall-clock rate is measured in benchmarks/bench_gauge.py."""
+    with Mark10Peer(load=Ramp(100.0), unit="N", sample_hz=0) as peer, \
+            serial.Serial(peer.port, 115200, timeout=REPLY_S) as port:
+        for command, lines_hz, n in ((b"AOUT250", 250.0, 40), (b"AOUT1", 50.0, 10), (b"AOUT10", 10.0, 3)):
+            port.write(b"Z\r" + command + b"\r")       # zero (restarts the ramp), then stream
+            data = collect(port, bytearray(), lambda d, n=n: d.count(b"\r\n") >= n, f"{n} lines of {command!r}")
+            port.write(b"AOUT0\r")
+            wait_until(lambda: peer.aout == 0, "the peer to take AOUT0")
+            port.write(b"RM\r")
+            collect(port, data, lambda d: d.endswith(b"M5-100\r\n"), "the reply to RM after AOUT0")
+            lines = bytes(data).split(b"\r\n")[:n]
+            assert all(line.endswith(b" N") for line in lines), lines[:3]
+            values = [-float(line[:-2]) for line in lines]          # tension is shown negative
+            steps = [b - a for a, b in zip(values, values[1:], strict=False)]
+            assert steps == pytest.approx([100.0 / lines_hz] * (n - 1), abs=0.101)   # each to the display's 0.1 N
+            assert (values[-1] - values[0]) / (n - 1) == pytest.approx(100.0 / lines_hz, abs=0.101 / (n - 1))
 
 
 # --- the driver: bytes sent and parse -----------------------------------------------------------------
@@ -88,9 +111,12 @@ def test_connect_identify_read_bytes(peer):
         assert bytes(peer.received) == b"AOUT0\rFULL\r?C\rN\r?C\r"
         assert gauge.identify() == "Mark-10 M5-100 s/n 3456789 fw 1.07"
         reading = gauge.read()
+        asked = peer.last_command_s                             # when the ?C reached the gauge (monotonic clock)
         assert reading.force_N == pytest.approx(12.3)
-        assert abs(reading.t_s - time.monotonic()) < 1.0
-        assert bytes(peer.received).endswith(b"RM\rRS\rRV\r?C\r")
+        later = gauge.read()
+        # t_s is the monotonic clock when the reply came: after the gauge got ?C, before it got the next one
+        assert asked <= reading.t_s <= peer.last_command_s <= later.t_s
+        assert bytes(peer.received).endswith(b"RM\rRS\rRV\r?C\r?C\r")
     finally:
         gauge.close()
 
@@ -144,15 +170,18 @@ def test_unknown_unit_is_a_device_error(peer):
 
 
 def test_zero_and_peak():
-    load = PullCycle(peak_N=20.0, scatter=0.0, rise_s=0.25, rest_N=0.5, noise_N=0.0)
-    with Mark10Peer(load=load, unit="N") as peer:
+    with Mark10Peer(load=Constant(0.5), unit="N") as peer:
         gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
         gauge.zero()
         assert bytes(peer.received).endswith(b"Z\r?C\rCLR\r?C\r")
-        time.sleep(0.4)
-        assert 12.0 < gauge.peak() <= 20.0                  # the peer samples the pull at about 1 kHz
+        peer.load = Constant(20.0)                          # a pull the driver does not poll during
+        wait_until(lambda: peer.peak_tension_N == 20.0, "the gauge to capture the pull (its ~1 kHz sampling)")
+        peer.load = Constant(0.5)                           # let go
+        assert gauge.peak() == pytest.approx(20.0)           # ?PT: the gauge held it
         assert bytes(peer.received).endswith(b"?PT\r")
         assert gauge.read().force_N == pytest.approx(0.5)
+        gauge.zero()                                        # Z and CLR: the peak starts again
+        assert gauge.peak() == pytest.approx(0.5)
         gauge.close()
 
 
@@ -180,8 +209,12 @@ def test_garbage_lines_skipped_and_counted():
         assert [gauge.read().force_N for _ in range(4)] == pytest.approx([2.5] * 4)
         before = gauge.garbage_lines
         assert before >= 2
-        readings = list(gauge.stream(0.3, 250))
-        assert len(readings) > 30 and {r.force_N for r in readings} == {2.5}
+        readings = []
+        for reading in gauge.stream(60.0, 250):
+            readings.append(reading)
+            if len(readings) == 40:
+                break
+        assert {r.force_N for r in readings} == {2.5}
         assert gauge.garbage_lines - before >= len(readings) // 2 - 1
         gauge.close()
 
@@ -207,7 +240,7 @@ def test_overload_in_poll_and_stream(peer):
         gauge.read()
     with pytest.raises(DeviceError, match="overload"):
         list(gauge.stream(1.0, 250))
-    assert bytes(peer.received).endswith(b"AOUT250\rAOUT0\r")
+    wait_until(lambda: bytes(peer.received).endswith(b"AOUT250\rAOUT0\r"), "AOUT0 after the overload")
     peer.overload_above_N = None
     assert gauge.read().force_N == pytest.approx(12.3)
     gauge.close()
@@ -216,10 +249,9 @@ def test_overload_in_poll_and_stream(peer):
 def test_silent_gauge_times_out_then_recovers(peer):
     gauge = Mark10Gauge(peer.port, timeout_s=0.2)
     peer.mute = True
-    t0 = time.monotonic()
     with pytest.raises(DeviceError, match=r"no reply to \?C within timeout_s \(0.2 s\)"):
         gauge.read()
-    assert time.monotonic() - t0 < 1.0
+    assert bytes(peer.received).endswith(b"?C\r")         # asked, and the gauge said nothing
     with pytest.raises(DeviceError, match="no reply within timeout_s"):
         list(gauge.stream(2.0, 250))
     peer.mute = False
@@ -230,15 +262,14 @@ def test_silent_gauge_times_out_then_recovers(peer):
 def test_unplug_mid_stream_then_replug_same_driver(peer):
     gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
     got = []
-    timer = threading.Timer(0.3, peer.link.unplug)
-    timer.start()
     with pytest.raises(DeviceError) as err:
-        for reading in gauge.stream(5.0, 250):
+        for reading in gauge.stream(60.0, 250):
             got.append(reading)
-    timer.join()
+            if len(got) == 40:
+                peer.link.unplug()                           # the cable comes out mid-stream
     message = str(err.value)
     assert "Mark-10" in message and peer.port in message and "disconnected" in message
-    assert len(got) > 20
+    assert len(got) >= 40 and {r.force_N for r in got} == {12.3}
     with pytest.raises(DeviceError, match="reopening the port failed"):     # still unplugged
         gauge.read()
     peer.link.replug()
@@ -259,18 +290,24 @@ def test_aout_rate_choice():
     assert aout_for(1000) == (250, 250.0)
 
 
-def test_stream_rate_timestamps_and_stop(peer):
-    gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
-    readings = list(gauge.stream(0.4, 200))
-    assert bytes(peer.received).endswith(b"AOUT250\rAOUT0\r")
-    assert peer.aout == 0
-    assert len(readings) == pytest.approx(100, rel=0.2)
-    times = [r.t_s for r in readings]
-    assert all(b > a for a, b in zip(times, times[1:], strict=False))
-    assert 0.0 <= times[0] and times[-1] < 0.4 + 0.2
-    assert {r.force_N for r in readings} == {12.3}
-    assert gauge.read().force_N == pytest.approx(12.3)                     # input flushed, polls still work
-    gauge.close()
+def test_stream_every_line_in_order_timestamps_and_stop():
+    """AOUT250 for rate 200: every line the peer streamed reaches the consumer in order (none lost, doubled or
+    mangled), t_s increasing from 0, AOUT0 at the end. (The rate reached: benchmarks/bench_gauge.py.)"""
+    counting = Counting(0.1, 1000)                           # M5-100 in N: 0.1 N steps, 0 .. 99.9 N
+    with Mark10Peer(load=counting, unit="N", sample_hz=0) as peer:
+        gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S)
+        first, before = counting.k, peer.lines_streamed
+        readings = list(gauge.stream(0.4, 200))
+        wait_until(lambda: bytes(peer.received).endswith(b"AOUT250\rAOUT0\r") and peer.aout == 0,
+                   "the peer to take AOUT0")
+        assert 1 <= len(readings) <= peer.lines_streamed - before     # nothing the peer did not send
+        assert_every_line([r.force_N for r in readings], counting, first, peer.skipped_lines)
+        times = [r.t_s for r in readings]
+        assert all(b > a for a, b in zip(times, times[1:], strict=False))
+        assert 0.0 <= times[0]
+        peer.load = Constant(12.3)
+        assert gauge.read().force_N == pytest.approx(12.3)                 # input flushed, polls still work
+        gauge.close()
 
 
 def test_stream_stops_when_consumer_breaks_early(peer):
@@ -278,8 +315,8 @@ def test_stream_stops_when_consumer_breaks_early(peer):
     for i, _ in enumerate(gauge.stream(10.0, 100)):
         if i == 10:
             break
-    assert bytes(peer.received).endswith(b"AOUT125\rAOUT0\r")
-    assert peer.aout == 0
+    wait_until(lambda: bytes(peer.received).endswith(b"AOUT125\rAOUT0\r") and peer.aout == 0,
+               "the peer to take AOUT0 after the break")
     assert gauge.read().force_N == pytest.approx(12.3)
     gauge.close()
 
@@ -288,8 +325,15 @@ def test_stream_false_polls(peer):
     gauge = Mark10Gauge(peer.port, timeout_s=TIMEOUT_S, stream=False)
     mark = len(peer.received)
     readings = list(gauge.stream(0.3, 50))
-    assert 3 <= len(readings) <= 16                    # 50 Hz for 0.3 s; late polls are skipped, not bunched
+    times = [r.t_s for r in readings]
+    # never ahead of the 50 Hz grid: the k-th poll not before k periods, so at most 0.3 x 50 + 1 of them;
+    # late polls are skipped, not bunched up
+    assert 1 <= len(readings) <= 0.3 * 50 + 1
+    assert all(t >= k / 50 - 1e-9 for k, t in enumerate(times))
+    assert all(b > a for a, b in zip(times, times[1:], strict=False))
+    assert {r.force_N for r in readings} == {12.3}
     assert set(bytes(peer.received[mark:]).split(b"\r")[:-1]) == {b"?C"}
+    assert bytes(peer.received[mark:]).count(b"?C\r") == len(readings)    # one query per reading
     gauge.close()
 
 

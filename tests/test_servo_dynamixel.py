@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import random
 import threading
-import time
 
 import dynamixel_sdk as dxl
 import pytest
@@ -25,6 +24,7 @@ from suregrip.sim.peers.dynamixel import (
     stuff,
     unstuff,
 )
+from tests.waiting import GENEROUS_S, wait_until
 
 SDK = dxl.PacketHandler(2.0)
 #: reply window for exchanges that must succeed: a loaded two-core runner can stall the peer thread for
@@ -71,16 +71,6 @@ def servo(peer):
 
 def sent_tail(peer: DynamixelPeer, n: int) -> bytes:
     return bytes(peer.received[-n:])
-
-
-def wait_for(condition, timeout_s: float = 1.0) -> bool:
-    """For broadcast writes, which get no status packet to wait on."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 # ---------------------------------------------------------------------------------------------- (1) codec
@@ -176,7 +166,7 @@ def test_signed_values_and_sync_read_over_two_ids(peer, bus):
 def test_sync_write_and_bulk_read(peer, bus):
     bus.sync_write(116, 4, {1: 1000, 2: 3000})
     bus.sync_write(104, 4, {1: -5, 2: 7})       # goal velocity, signed
-    assert wait_for(lambda: peer.value(2, 104, 4, signed=True) == 7)
+    wait_until(lambda: peer.value(2, 104, 4, signed=True) == 7, "the broadcast sync write to land")   # no reply
     assert (peer.value(1, 116, 4), peer.value(2, 116, 4)) == (1000, 3000)
     assert peer.value(1, 104, 4, signed=True) == -5
     assert bus.bulk_read({1: (116, 4), 2: (0, 2)}) == {1: (1000).to_bytes(4, "little"), 2: (1020).to_bytes(2, "little")}
@@ -197,13 +187,33 @@ def test_gripper_setup_sequence(peer, servo):
     assert (peer.value(1, 11, 1), peer.value(1, 102, 2), peer.value(1, 64, 1)) == (5, 300, 1)
 
 
-def test_open_moves_at_a_finite_speed_and_waits(peer, servo):
-    peer.poke(1, 132, 4, 3072)                  # 1024 pulses from open: about 0.2 s
-    t0 = time.monotonic()
-    servo.open()
-    assert time.monotonic() - t0 > 0.1
-    assert servo.position_deg() == pytest.approx(2048 * DEG_PER_PULSE) == pytest.approx(180.0)
-    assert peer.value(1, 122, 1) == 0
+def test_open_moves_at_a_finite_speed_and_waits(peer):
+    """open() returns only once the servo has stopped at open_position: while it is on its way, it waits."""
+    servo = DynamixelServo(port=peer.port, reply_timeout_s=LENIENT_S, move_timeout_s=GENEROUS_S)
+    try:
+        peer.poke(1, 132, 4, 3072)              # 1024 pulses from open
+        peer.speed_pulses_s = 10.0              # ... 100 s at this speed: open() cannot be done before we say
+        since = len(peer.log)
+        failed: list[BaseException] = []
+
+        def do_open() -> None:
+            try:
+                servo.open()
+            except BaseException as exc:        # noqa: BLE001 - handed to the test thread
+                failed.append(exc)
+
+        opener = threading.Thread(target=do_open)
+        opener.start()
+        polls = lambda: sum(p.instruction == READ for p in peer.log[since:])  # noqa: E731
+        wait_until(lambda: peer.value(1, 132, 4) <= 3072 - 5 and polls() >= 3, "the servo to be on its way")
+        assert opener.is_alive() and peer.value(1, 122, 1) == 1      # moving, and open() still waits
+        peer.speed_pulses_s = 5120.0
+        opener.join(GENEROUS_S)
+        assert not opener.is_alive() and not failed, failed
+        assert servo.position_deg() == pytest.approx(2048 * DEG_PER_PULSE) == pytest.approx(180.0)
+        assert peer.value(1, 122, 1) == 0
+    finally:
+        servo.close()
 
 
 def test_close_grip_stalls_on_the_hold_and_detects_it_by_current(peer, servo):
@@ -212,7 +222,7 @@ def test_close_grip_stalls_on_the_hold_and_detects_it_by_current(peer, servo):
     assert servo.close_grip() is True
     assert servo.position_deg() == pytest.approx(2600 * DEG_PER_PULSE)
     assert servo.current_mA() >= 150 and servo.gripped()
-    assert wait_for(lambda: servo.current_mA() == 300.0)  # the stall current rises to the goal current
+    wait_until(lambda: servo.current_mA() == 300.0, "the stall current to rise to the goal current")
     assert peer.value(1, 122, 1) == 0
     servo.open()
     assert not servo.gripped()
@@ -231,7 +241,7 @@ def test_negative_position_and_current_closing_downwards(peer):
     try:
         servo.open()
         assert servo.close_grip() is True
-        assert wait_for(lambda: servo.current_mA() == -300.0)
+        wait_until(lambda: servo.current_mA() == -300.0, "the stall current to reach -300 mA")
         assert servo.position_deg() == pytest.approx(-200 * DEG_PER_PULSE)
         assert servo.bus.read(1, 126, 2) == 2**16 - 300 and servo.bus.read(1, 126, 2, signed=True) == -300
     finally:
@@ -244,7 +254,7 @@ def test_xm430_current_unit_is_2_69_mA_and_two_servos_share_a_bus(peer, servo):
     assert peer.value(2, 102, 2) == round(300 / 2.69) == 112
     peer.obstacle_position[2] = 2500
     assert xm.close_grip() is True
-    assert wait_for(lambda: xm.current_mA() == pytest.approx(112 * 2.69))
+    wait_until(lambda: xm.current_mA() == pytest.approx(112 * 2.69), "the XM430's stall current")
     assert xm.position_deg() == pytest.approx(2500 * DEG_PER_PULSE)
     xm.close()                                  # a shared bus stays open
     assert servo.position_deg() == pytest.approx(180.0)
@@ -305,23 +315,28 @@ def test_close_grip_that_never_gets_there_times_out(peer):
         servo.close()
 
 
-def test_unplug_mid_move_then_the_same_driver_works_after_replug(peer, servo):
-    servo.open()
-    peer.speed_pulses_s = 2000.0                # about half a second to close
+def test_unplug_mid_move_then_the_same_driver_works_after_replug(peer):
+    servo = DynamixelServo(port=peer.port, reply_timeout_s=LENIENT_S, move_timeout_s=GENEROUS_S)
+    try:
+        servo.open()
+        peer.speed_pulses_s = 10.0              # 100 s to close: still moving when the cable comes out
 
-    def pull_the_cable_once_moving() -> None:
-        if wait_for(lambda: peer.value(1, 122, 1) == 1, 2.0):
+        def pull_the_cable_once_moving() -> None:
+            wait_until(lambda: peer.value(1, 122, 1) == 1, "the servo to move")
             peer.link.unplug()
 
-    unplug = threading.Thread(target=pull_the_cable_once_moving)
-    unplug.start()
-    with pytest.raises(DeviceError, match="disconnected") as err:
-        servo.close_grip()
-    unplug.join()
-    assert "dynamixel id 1" in str(err.value) and peer.port in str(err.value)
-    with pytest.raises(DeviceError, match=peer.port):
-        servo.position_deg()                    # still unplugged
-    peer.link.replug()
-    assert servo.close_grip() is False          # the servo kept its power and its goal while the cable was out
-    assert servo.position_deg() == pytest.approx(270.0)
-    assert [w for w in peer.writes(1) if w[1] == 11] == [(1, 11, b"\x05")]     # no needless re-setup
+        unplug = threading.Thread(target=pull_the_cable_once_moving)
+        unplug.start()
+        with pytest.raises(DeviceError, match="disconnected") as err:
+            servo.close_grip()
+        unplug.join()
+        assert "dynamixel id 1" in str(err.value) and peer.port in str(err.value)
+        with pytest.raises(DeviceError, match=peer.port):
+            servo.position_deg()                # still unplugged
+        peer.speed_pulses_s = 5120.0
+        peer.link.replug()
+        assert servo.close_grip() is False      # the servo kept its power and its goal while the cable was out
+        assert servo.position_deg() == pytest.approx(270.0)
+        assert [w for w in peer.writes(1) if w[1] == 11] == [(1, 11, b"\x05")]     # no needless re-setup
+    finally:
+        servo.close()

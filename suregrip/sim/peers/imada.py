@@ -147,6 +147,7 @@ class ImadaPeer(LinePeer):
     def _zero(self, now: float) -> None:
         self.load.restart(now)
         self.peak_gauge_N = 0.0
+        self._zeroed()
 
     # --- readings -------------------------------------------------------------------------------------
 

@@ -24,6 +24,12 @@ class LinePeer(PtyPeer):
     split_gap_s = 0.02
 
     mute = False                 # answers nothing, streams nothing
+    #: (n, lines): the peer pulls its own cable once `lines` stream lines have gone out since the n-th zero,
+    #: so a test lands a fault mid-pull by the line count, at any machine speed; cleared when it fires
+    unplug_mid_pull: tuple[int, int] | None = None
+    zeros = 0                    # zero commands received (each starts a pull)
+    last_command_s: float | None = None      # time.monotonic() when the latest whole command came in
+    _lines_at_zero = 0
     _cmd: bytearray
 
     def on_bytes(self, data: bytes) -> None:
@@ -38,12 +44,18 @@ class LinePeer(PtyPeer):
                 cmd = self._cmd.decode("latin-1")
                 self._cmd.clear()
                 if cmd:
-                    self._command(cmd, time.monotonic())
+                    now = self.last_command_s = time.monotonic()
+                    self._command(cmd, now)
             else:
                 self._cmd.append(byte)
 
     def _command(self, cmd: str, now: float) -> None:  # pragma: no cover - every peer overrides it
         raise NotImplementedError
+
+    def _zeroed(self) -> None:
+        """Count a zero command (subclasses call it): the pull that unplug_mid_pull counts lines of starts here."""
+        self.zeros += 1
+        self._lines_at_zero = self.lines_streamed
 
     def _stream_due(self, now: float, lines_hz: float, line_at: Callable[[float], bytes]) -> None:
         """Write every line the schedule says is due by `now`; line_at(t) makes the line sampled at t."""
@@ -59,6 +71,10 @@ class LinePeer(PtyPeer):
         self.lines_streamed += due - self._k
         self._k = due
         self._write(b"".join(out))
+        fault = self.unplug_mid_pull
+        if fault and self.zeros == fault[0] and self.lines_streamed - self._lines_at_zero >= fault[1]:
+            self.unplug_mid_pull = None
+            self.link.unplug()
 
     def _with_garbage(self, line: bytes) -> bytes:
         self.lines_out += 1

@@ -111,6 +111,7 @@ class Mark10Peer(LinePeer):
         elif cmd == "Z":
             self.load.restart(now)
             self.peak_tension_N = self.peak_compression_N = 0.0
+            self._zeroed()
         elif cmd in ("FULL", "NUM"):
             self.fmt = cmd
         elif cmd == "SAVE":
