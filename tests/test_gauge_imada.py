@@ -13,7 +13,7 @@ from suregrip.sim.peers.imada import ImadaPeer
 from suregrip.sim.peers.load import Constant
 from tests.waiting import wait_until
 
-TIMEOUT_S = 0.5
+TIMEOUT_S = 5.0       # the driver's wait for a reply that must come: only a hang takes this long
 LBF_N = 4.4482216152605
 REPLY_S = 10.0          # pyserial's wait for a reply that must come: only a hang takes this long
 

@@ -13,7 +13,7 @@ from suregrip.sim.peers.mark10 import Mark10Peer
 from tests.test_gauge_imada import Counting, Ramp, assert_every_line, collect
 from tests.waiting import wait_until
 
-TIMEOUT_S = 0.5
+TIMEOUT_S = 5.0       # the driver's wait for a reply that must come: only a hang takes this long
 REPLY_S = 10.0          # pyserial's wait for a reply that must come: only a hang takes this long
 
 
