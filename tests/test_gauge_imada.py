@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import pytest
 import serial
 
@@ -11,82 +9,12 @@ from suregrip.devices.imada import ImadaGauge, parse_d, parse_xfc, parse_zt
 from suregrip.devices.interfaces import DeviceError, Gauge
 from suregrip.sim.peers.imada import ImadaPeer
 from suregrip.sim.peers.load import Constant
+from tests.gauge_loads import Counting, Ramp, Scripted, assert_every_line, collect
 from tests.waiting import wait_until
 
 TIMEOUT_S = 5.0       # the driver's wait for a reply that must come: only a hang takes this long
 LBF_N = 4.4482216152605
 REPLY_S = 10.0          # pyserial's wait for a reply that must come: only a hang takes this long
-
-
-class Counting:
-    """A load that numbers its samples: the k-th is (k mod modulo) x step_N, so each streamed line says which
-    one it is, and a lost, doubled or mangled line is a break in the sequence."""
-
-    def __init__(self, step_N: float, modulo: int) -> None:
-        self.step_N, self.modulo, self.k = step_N, modulo, 0
-
-    def restart(self, now_s: float | None = None) -> None:
-        pass
-
-    def force_N(self, now_s: float | None = None) -> float:
-        value = (self.k % self.modulo) * self.step_N
-        self.k += 1
-        return value
-
-
-class Ramp:
-    """Tension rising at slope_N_s from the last zero (or the first sample): a streamed line carries the time
-    on the peer's schedule at which it was sampled, so the line period shows in the values at any speed."""
-
-    def __init__(self, slope_N_s: float) -> None:
-        self.slope_N_s = slope_N_s
-        self.t0: float | None = None
-
-    def restart(self, now_s: float | None = None) -> None:
-        self.t0 = now_s
-
-    def force_N(self, now_s: float | None = None) -> float:
-        assert now_s is not None                # the peers sample at a time they give
-        if self.t0 is None:
-            self.t0 = now_s
-        return self.slope_N_s * (now_s - self.t0)
-
-
-class Scripted:
-    """A pull given reading by reading: each sample the gauge takes is the next value (the last one held);
-    a zero starts the pull again."""
-
-    def __init__(self, values: list[float]) -> None:
-        self.values, self.i = list(values), 0
-
-    def restart(self, now_s: float | None = None) -> None:
-        self.i = 0
-
-    def force_N(self, now_s: float | None = None) -> float:
-        value = self.values[min(self.i, len(self.values) - 1)]
-        self.i += 1
-        return value
-
-
-def assert_every_line(forces: list[float], load: Counting, first: int, skipped: int = 0) -> None:
-    """The readings are the peer's samples first, first + 1, ... in order: none lost, doubled or mangled. A gap
-    is allowed only for lines the peer itself skipped (its thread stalled past its output buffer), counted."""
-    ks = [f / load.step_N for f in forces]
-    off_grid = [(i, f) for i, (f, k) in enumerate(zip(forces, ks, strict=True)) if abs(k - round(k)) > 1e-6]
-    assert not off_grid, off_grid[:5]
-    ks = [round(k) for k in ks]
-    gaps = [(b - a - 1) % load.modulo for a, b in zip([first - 1, *ks], ks, strict=False)]
-    assert sum(gaps) <= skipped, [(i, g) for i, g in enumerate(gaps) if g][:5]
-
-
-def collect(port: serial.Serial, data: bytearray, enough: Callable[[bytearray], bool], what: str) -> bytearray:
-    """Read from port into data until enough(data) holds (an event, with a generous timeout)."""
-    def arrived() -> bool:
-        data.extend(port.read(max(1, port.in_waiting)))
-        return enough(data)
-
-    wait_until(arrived, what)
-    return data
 
 
 @pytest.fixture

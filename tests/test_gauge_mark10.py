@@ -10,7 +10,7 @@ from suregrip.devices.mark10 import Mark10Gauge, aout_for, parse_reading, split_
 from suregrip.devices.units import newtons_per
 from suregrip.sim.peers.load import Constant
 from suregrip.sim.peers.mark10 import Mark10Peer
-from tests.test_gauge_imada import Counting, Ramp, assert_every_line, collect
+from tests.gauge_loads import Counting, Ramp, assert_every_line, collect
 from tests.waiting import wait_until
 
 TIMEOUT_S = 5.0       # the driver's wait for a reply that must come: only a hang takes this long
