@@ -140,3 +140,58 @@ def test_damaged_run_files_never_give_a_traceback_nor_a_trial_twice(interrupted,
     after_resume = events[events.index(resumed[-1]):]
     again = {e["trial"] for e in after_resume if e.get("event") == "trial_start"} & before
     assert not again, f"finished trials {sorted(again)} ran again after {edits}"
+
+
+def test_an_append_after_a_torn_line_cuts_it_and_keeps_every_whole_event(tmp_path):
+    folder = RunFolder(tmp_path)
+    folder.append("run_start", seed=1)
+    with open(tmp_path / "journal.jsonl", "ab") as fh:
+        fh.write(b'{"event": "trial_end", "trial": 1, "ro')          # killed mid-line
+    folder.append("resume", pid=7)
+    events = list(folder.events())                                   # strict: no damaged line left
+    assert [e["event"] for e in events] == ["run_start", "resume"] and events[1]["pid"] == 7
+
+
+def test_a_file_for_out_is_one_line(tmp_path):
+    from tests.conftest import labrun
+
+    (tmp_path / "afile").write_text("")
+    r = labrun(str(REPO / "protocols" / "pull_cone.yaml"), "--yes", "--out", str(tmp_path / "afile"))
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "cannot make a run folder there (Not a directory" in r.stderr and "give --out a folder" in r.stderr
+
+
+def test_a_full_disk_stops_the_run_with_one_line_and_resume_finishes_it(tmp_path):
+    """RLIMIT_FSIZE (prlimit --fsize) makes a write past 10 kB fail as a full disk does (EFBIG; Python ignores
+    SIGXFSZ). The run stops with one line saying how to go on; resume then runs each missing trial once."""
+    import os
+    import stat
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).with_name("labrun")
+    out = tmp_path / "out"
+    done = subprocess.run(["prlimit", "--fsize=10000", str(exe), str(REPO / "protocols" / "pull_cone.yaml"), "--yes",
+                           "--seed", "3", "--out", str(out)], capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, COLUMNS="160"))
+    run = next(out.glob("*/*/manifest.json")).parent
+    last = done.stderr.strip().splitlines()[-1]
+    assert done.returncode == 2 and last == (f"labrun: error: {run}: cannot write the run (File too large); every "
+                                             f"trial recorded before this is kept: free space or fix permissions, "
+                                             f"then labrun resume {run}"), done.stderr[-2000:]
+    kept = set(RunFolder(run).finished_rows_all())
+    assert 0 < len(kept) < 48
+    (run / ".tmp-trials.csv.x1y2").write_text("left by a kill")
+    from tests.conftest import labrun
+
+    r = labrun("resume", str(run), "--yes")
+    assert r.returncode == 0, r.stderr[-2000:]
+    events = list(RunFolder(run).events())
+    resumed_at = next(i for i, e in enumerate(events) if e["event"] == "resume")
+    again = {e["trial"] for e in events[resumed_at:] if e["event"] == "trial_start"}
+    assert not kept & again and kept | again == set(range(1, 49))      # each missing trial once, no finished one
+    assert not list(run.glob(".tmp-*"))                                   # the kill's leftovers are gone
+    old = os.umask(0o022)
+    os.umask(old)
+    for name in ("manifest.json", "trials.csv", "journal.jsonl"):      # modes follow the umask, as any file's
+        assert stat.S_IMODE((run / name).stat().st_mode) == 0o666 & ~old, name

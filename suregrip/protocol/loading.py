@@ -627,7 +627,9 @@ def _mapping_root(label: str, root: yaml.Node | None, data: Any, what: str, need
     if root is None:
         raise _error(label, 1, 1, "(file)", "the file is empty", f"a {what} file needs at least {needs}")
     if not isinstance(root, yaml.MappingNode) or not isinstance(data, dict):
-        raise _at(label, root, "(top level)", f"expected a mapping of fields, got {_describe(root)}",
+        # not _describe: a path given by mistake (/etc/passwd) must not have its content echoed
+        got = _describe(root) if isinstance(root, yaml.SequenceNode) else "plain text"
+        raise _at(label, root, "(top level)", f"expected a mapping of fields, got {got}",
                   f"a {what} file starts with lines such as {needs}")
     return root
 

@@ -15,7 +15,7 @@ from suregrip.protocol.schema import FieldError
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)   # .inf and .nan are typos, never settings
 
 
 class SimCamera(Strict):

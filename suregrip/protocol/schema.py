@@ -46,7 +46,7 @@ def _level_key(level: object) -> tuple[str, object]:
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)   # .inf and .nan are typos, never settings
 
 
 class Order(Strict):

@@ -6,8 +6,10 @@ journal, skips every trial that ended, and runs the rest with the same seed and 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,7 +52,11 @@ def _fill(text: str | None, condition: dict) -> str | None:
 def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bool,
               operator_name: str | None = None, console: Console | None = None) -> RunResult:
     seed = check_seed(seed) if seed is not None else (protocol.model.order.seed or 0)
-    folder = RunFolder.create(results_dir, protocol.model.name)
+    try:
+        folder = RunFolder.create(results_dir, protocol.model.name)
+    except OSError as exc:
+        raise InputError(f"{results_dir}: cannot make a run folder there ({exc.strerror}: {exc.filename}); "
+                         "give --out a folder you can write to") from None
     sim_roles = rig.model.simulated_roles(protocol.model.procedure.kind, protocol.model.procedure)
     manifest = {
         "protocol": {"name": protocol.model.name, "title": protocol.model.title,
@@ -74,10 +80,21 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         "procedure": protocol.model.procedure.kind,
         "n_trials": protocol.model.n_trials(),
     }
-    with RunLock(folder.path):
+    with RunLock(folder.path), _storage_errors(folder):
         folder.write_manifest(manifest)
         folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
         return continue_run(folder, protocol, rig, seed, assume_yes, console)
+
+
+@contextlib.contextmanager
+def _storage_errors(folder: RunFolder) -> Iterator[None]:
+    """A full disk or a folder that cannot be written is one line: what failed, and that the run resumes."""
+    try:
+        yield
+    except OSError as exc:
+        where = exc.filename or folder.path
+        raise InputError(f"{where}: cannot write the run ({exc.strerror or exc}); every trial recorded before this "
+                         f"is kept: free space or fix permissions, then labrun resume {folder.path}") from None
 
 
 def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
@@ -192,7 +209,8 @@ def _finish(folder: RunFolder, done: dict, columns: list[str], n_total: int) -> 
 def resume_run(path: str | Path, assume_yes: bool, force: bool, console: Console | None = None) -> RunResult:
     """Continue a run as its only writer (RunLock): a run still going, or a second resume, is refused."""
     folder = RunFolder.open(path)
-    with RunLock(folder.path):
+    with RunLock(folder.path), _storage_errors(folder):
+        folder.remove_stale_temps()
         return _resume_locked(folder, assume_yes, force, console)
 
 

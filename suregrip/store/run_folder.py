@@ -23,6 +23,7 @@ MANIFEST = "manifest.json"
 JOURNAL = "journal.jsonl"
 TRIALS = "trials.csv"
 SAMPLES = "samples"
+TEMP_PREFIX = ".tmp-"         # write_atomic's temporary files; one left behind is a kill mid-write
 
 
 def _fsync_dir(path: Path) -> None:
@@ -36,10 +37,17 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: Path, data: bytes) -> None:
-    """Write to a temporary file beside `path`, fsync, then rename over it."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    """Write to a temporary file beside `path`, fsync, then rename over it (mode as the umask says)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f"{TEMP_PREFIX}{path.name}.")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())             # mkstemp makes 0600 whatever the umask
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -49,6 +57,22 @@ def write_atomic(path: Path, data: bytes) -> None:
         Path(tmp).unlink(missing_ok=True)
         raise
     _fsync_dir(path.parent)
+
+
+def _end_of_last_line(fh, size: int, chunk: int = 65536) -> int:
+    """Offset just past the file's last newline (0 if none): where its last whole line ends."""
+    end = size
+    while end > 0:
+        start = max(end - chunk, 0)
+        fh.seek(start)
+        block = fh.read(end - start)
+        if end == size and block.endswith(b"\n"):
+            return size
+        cut = block.rfind(b"\n")
+        if cut >= 0:
+            return start + cut + 1
+        end = start
+    return 0
 
 
 @dataclass
@@ -68,6 +92,13 @@ class RunFolder:
         if not (p / MANIFEST).is_file():
             raise InputError(f"{p}: not a run folder (no {MANIFEST}); give results/<protocol>/<run>/")
         return cls(p)
+
+    def remove_stale_temps(self) -> int:
+        """Delete temporary files a killed writer left (call only while holding the run's lock)."""
+        stale = [*self.path.glob(f"{TEMP_PREFIX}*"), *(self.path / SAMPLES).glob(f"{TEMP_PREFIX}*")]
+        for p in stale:
+            p.unlink(missing_ok=True)
+        return len(stale)
 
     # manifest ---------------------------------------------------------------
     def read_manifest(self) -> dict:
@@ -92,14 +123,18 @@ class RunFolder:
 
     # journal ----------------------------------------------------------------
     def append(self, event: str, **fields) -> None:
-        """One JSON line per event, on disk before this returns (after a torn last line, on a line of its own)."""
+        """One JSON line per event, on disk before this returns.
+
+        A torn last line (a writer killed mid-line: never completed, never fsynced) is cut off first, so the
+        new event starts on a line of its own and the journal stays a list of whole events.
+        """
         line = json.dumps({"event": event, "time": time.time(), **fields}, default=str)
         with open(self.path / JOURNAL, "a+b") as fh:
-            size, torn = fh.seek(0, os.SEEK_END), False
-            if size:
-                fh.seek(size - 1)
-                torn = fh.read(1) != b"\n"
-            fh.write((b"\n" if torn else b"") + line.encode() + b"\n")
+            size = fh.seek(0, os.SEEK_END)
+            whole = _end_of_last_line(fh, size)
+            if whole < size:
+                fh.truncate(whole)
+            fh.write(line.encode() + b"\n")
             fh.flush()
             os.fsync(fh.fileno())
 
