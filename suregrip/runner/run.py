@@ -113,6 +113,7 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
     todo = [t for t in trials if t.trial not in done]
     if not todo:
         return _finish(folder, done, columns, len(trials))
+    _write_table(folder, done, columns)   # the table as the journal has it (a crash can leave it a trial behind)
     if model.instructions.setup and not done:
         op.confirm(_fill(model.instructions.setup, {}) or "")
     previous: dict | None = None
@@ -131,7 +132,8 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
                 rows = _run_trial(folder, bench, rig, model, trial, cond, progress, task)
                 folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
                 done[trial.trial] = rows
-                _write_table(folder, done, columns)
+                if not folder.append_trials(rows):
+                    _write_table(folder, done, columns)
                 folder.update_manifest(writer={**me, "heartbeat": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             except KeyboardInterrupt:
                 # whatever this trial had reached, it counts as not done; resume runs it again

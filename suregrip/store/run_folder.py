@@ -6,6 +6,7 @@ fsynced, and trials.csv is replaced atomically, so a crash loses at most the tri
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import secrets
@@ -196,6 +197,28 @@ class RunFolder:
         if "trial" in df.columns and len(df):
             df = df.sort_values("trial", kind="stable")
         write_atomic(self.path / TRIALS, df.to_csv(index=False).encode())
+
+    def append_trials(self, rows: list[dict]) -> bool:
+        """Append one trial's rows to trials.csv as whole, fsynced lines, in its header's columns.
+
+        False (nothing written) when there is no trials.csv yet or a row has a column its header lacks:
+        then the caller rewrites the table whole. Appending keeps a trial's cost independent of the run's
+        length; a run that ends rewrites the table sorted by trial.
+        """
+        path = self.path / TRIALS
+        try:
+            with open(path, encoding="utf-8") as fh:
+                header = next(csv.reader([fh.readline()]), [])
+        except FileNotFoundError:
+            return False
+        if not header or any(key not in header for row in rows for key in row):
+            return False
+        frame = pd.DataFrame(rows).reindex(columns=header)
+        with open(path, "ab") as fh:
+            fh.write(frame.to_csv(index=False, header=False).encode())
+            fh.flush()
+            os.fsync(fh.fileno())
+        return True
 
     def read_trials(self) -> pd.DataFrame:
         return pd.read_csv(self.path / TRIALS)
