@@ -17,6 +17,7 @@ Assumptions beyond the manuals [unverified]:
 from __future__ import annotations
 
 import re
+import termios
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -91,6 +92,11 @@ def split_lines(buf: bytearray) -> list[str]:
     return [line for line in head.replace("\n", "\r").split("\r") if line]
 
 
+
+#: what a pulled cable can raise from pyserial: its own exception, OSError (EIO on read or write), and
+#: termios.error (EIO from tcflush in reset_input_buffer, which is not an OSError)
+PORT_ERRORS = (serial.SerialException, OSError, termios.error)
+
 class SerialLine:
     """A line-oriented serial port: faults become DeviceError, and a lost port is reopened once per call."""
 
@@ -139,7 +145,7 @@ class SerialLine:
         ser = self.ensure_open()
         try:
             ser.write(data)
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise self.lost(exc) from None
 
     def read_chunk(self) -> bytes:
@@ -151,7 +157,7 @@ class SerialLine:
                 waiting = ser.in_waiting
                 if waiting:
                     data += ser.read(waiting)
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise self.lost(exc) from None
         return data
 
@@ -184,7 +190,7 @@ class SerialLine:
         self._lines.clear()
         try:
             ser.reset_input_buffer()
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise self.lost(exc) from None
 
     def drain(self, limit_s: float | None = None) -> None:
@@ -199,7 +205,7 @@ class SerialLine:
         if ser is not None:
             try:
                 ser.close()
-            except (serial.SerialException, OSError):
+            except PORT_ERRORS:
                 pass
 
 
