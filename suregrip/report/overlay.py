@@ -8,14 +8,18 @@ green qualifies, yellow observed but too flat, red unobserved (a flank the camer
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 
 from suregrip.errors import InputError
-from suregrip.gripper.evaluate import Detection
 
 QUALIFIES, FLAT, UNOBSERVED = (60, 200, 60), (0, 220, 255), (40, 40, 230)     # BGR
+
+
+#: a gripper.evaluate.Detection, taken by its attributes: the report layer imports nothing from gripper
+Detected = Any
 
 
 def _false_colour(values: np.ndarray, nearer_is_higher: bool) -> np.ndarray:
@@ -35,7 +39,7 @@ def _false_colour(values: np.ndarray, nearer_is_higher: bool) -> np.ndarray:
     return out
 
 
-def base_image(det: Detection) -> np.ndarray:
+def base_image(det: Detected) -> np.ndarray:
     """The image detection ran on, false colour (BGR): the wall map's relief, else the frame's depth."""
     if det.map is not None:
         return _false_colour(det.map.relief_mm, False)
@@ -44,7 +48,7 @@ def base_image(det: Detection) -> np.ndarray:
     return _false_colour(det.geometry.raw.astype(np.float64), True)
 
 
-def overlay_bgr(det: Detection, scale: int | None = None) -> np.ndarray:
+def overlay_bgr(det: Detected, scale: int | None = None) -> np.ndarray:
     """Handholds, ids and finger contacts drawn on base_image, enlarged so small maps stay legible."""
     img = base_image(det)
     k = scale or max(1, int(np.ceil(640 / max(img.shape[1], 1))))
@@ -75,7 +79,7 @@ def write_png(path: str | Path, bgr: np.ndarray) -> Path:
     return p
 
 
-def write_stages(det: Detection, folder: str | Path) -> list[Path]:
+def write_stages(det: Detected, folder: str | Path) -> list[Path]:
     """--debug-dir: each stage's image as a PNG (the input, observed mask, local wall, labels, overlay)."""
     d = Path(folder)
     d.mkdir(parents=True, exist_ok=True)
