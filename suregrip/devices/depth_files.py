@@ -18,6 +18,15 @@ from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics
 
 RECORDING_SUFFIXES = (".bag", ".db3")
+#: the largest frame read from a file: 16.8 M pixels (a D4xx frame is 1280 x 720 at most)
+MAX_FRAME_PIXELS = 4096 * 4096
+#: a sidecar or pose file larger than this is not one (they hold a dozen numbers)
+MAX_JSON_BYTES = 1 << 20
+#: a camera's field of view lies in this range (degrees, each axis), and its pixels are not far from square
+FOV_RANGE_DEG = (1.0, 170.0)
+FX_FY_RATIO_MAX = 2.0
+#: the largest depth a z16 frame can say, in depth units
+MAX_DEPTH_UNITS = 65535
 
 
 @dataclass(frozen=True)
@@ -44,24 +53,67 @@ def parse_intrinsics_flag(text: str) -> tuple[float, float, float, float]:
     return values  # type: ignore[return-value]
 
 
+def read_json_file(path: Path, what: str) -> object:
+    """A small JSON file: regular, at most MAX_JSON_BYTES, nested no deeper than Python's parser goes."""
+    if not path.is_file():
+        raise InputError(f"{path}: {what} not found (or not a regular file)")
+    if path.stat().st_size > MAX_JSON_BYTES:
+        raise InputError(f"{path}: {path.stat().st_size} bytes is too large for a {what} (at most {MAX_JSON_BYTES})")
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{path}: JSON nested too deeply to be a {what}") from None
+
+
 def _read_sidecar(path: Path) -> dict:
     side = sidecar_path(path)
-    if not side.is_file():
+    if not side.exists():
         return {}
-    try:
-        data = json.loads(side.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{side}: not valid JSON ({exc})") from None
+    data = read_json_file(side, "sidecar")
     if not isinstance(data, dict):
         raise InputError(f"{side}: expected a JSON object with width, height, fx, fy, ppx, ppy, depth_units")
     return data
 
 
+def _npy_shape(path: Path) -> tuple[int, ...]:
+    """The shape a .npy header declares, read before any data is."""
+    try:
+        with open(path, "rb") as fh:
+            version = np.lib.format.read_magic(fh)
+            readers = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+            if version not in readers:
+                raise ValueError(f".npy format version {version[0]}.{version[1]} (1.0 and 2.0 are read)")
+            shape, _, _ = readers[version](fh)
+    except (ValueError, OSError, EOFError, SyntaxError) as exc:
+        raise InputError(f"{path}: not a readable .npy array ({exc})") from None
+    return tuple(int(n) for n in shape)
+
+
+def _png_shape(path: Path) -> tuple[int, int]:
+    """(height, width) from a PNG's IHDR chunk, read before the image is decoded."""
+    with open(path, "rb") as fh:
+        head = fh.read(24)
+    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        raise InputError(f"{path}: not a readable PNG image")
+    return int.from_bytes(head[20:24], "big"), int.from_bytes(head[16:20], "big")
+
+
+def _check_frame_size(path: Path, height: int, width: int) -> None:
+    if height * width > MAX_FRAME_PIXELS:
+        raise InputError(f"{path}: a {width}x{height} frame is larger than any depth camera's "
+                         f"({MAX_FRAME_PIXELS:,} pixels at most); give one depth frame")
+
+
 def _load_array(path: Path, frame: int | None) -> np.ndarray:
     suffix = path.suffix.lower()
     if suffix == ".npy":
+        shape = _npy_shape(path)
+        if len(shape) in (2, 3):
+            _check_frame_size(path, *shape[-2:])
         try:
-            arr = np.load(path, allow_pickle=False)
+            arr = np.load(path, allow_pickle=False, mmap_mode="r")   # a stack is read one frame at a time
         except (ValueError, OSError, EOFError) as exc:
             raise InputError(f"{path}: not a readable .npy array ({exc})") from None
         if arr.ndim == 3:
@@ -75,6 +127,7 @@ def _load_array(path: Path, frame: int | None) -> np.ndarray:
     elif suffix == ".png":
         import cv2
 
+        _check_frame_size(path, *_png_shape(path))
         arr = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if arr is None:
             raise InputError(f"{path}: not a readable PNG image")
@@ -91,8 +144,16 @@ def _load_array(path: Path, frame: int | None) -> np.ndarray:
         if arr.size and (arr.min() < 0 or arr.max() > 65535):
             raise InputError(f"{path}: depth values outside 0..65535; expected uint16 depth units")
         arr = arr.astype(np.uint16)
-    if np.issubdtype(arr.dtype, np.floating) and np.any(arr[np.isfinite(arr)] < 0):
-        raise InputError(f"{path}: negative depth values; expected depth units >= 0 (0 or NaN = no depth)")
+    arr = np.array(arr)                                    # off the memory map: one frame in memory
+    if np.issubdtype(arr.dtype, np.floating):
+        if np.isinf(arr).any():
+            raise InputError(f"{path}: infinite depth values; expected depth units (0 or NaN = no depth)")
+        seen = arr[np.isfinite(arr)]
+        if seen.size and seen.min() < 0:
+            raise InputError(f"{path}: negative depth values; expected depth units >= 0 (0 or NaN = no depth)")
+        if seen.size and seen.max() > MAX_DEPTH_UNITS:
+            raise InputError(f"{path}: depth values up to {seen.max():.3g} depth units; a depth camera's frame holds "
+                             f"at most {MAX_DEPTH_UNITS} (check --depth-units and the file)")
     return arr
 
 
@@ -105,6 +166,8 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
         raise InputError(f"{p}: file not found")
     if p.is_dir():
         raise InputError(f"{p}: is a folder; give a depth image (.npy, .png) or a recording (.bag, .db3)")
+    if not p.is_file():
+        raise InputError(f"{p}: not a regular file (a pipe or device?); give a depth image or recording on disk")
     side = _read_sidecar(p)
     if side.get("kind") == "heightmap":
         # a terrain map (docs/contracts.md §4.7): seen by its virtual camera square to the wall
@@ -134,6 +197,9 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
     if missing:
         raise InputError(f"{p}: no intrinsics ({', '.join(missing)} missing); give --intrinsics fx,fy,ppx,ppy "
                          f"or a sidecar {sidecar_path(p).name}")
+    for name in ("width", "height", "fx", "fy", "ppx", "ppy", "depth_units"):
+        if name in base and (isinstance(base[name], bool) or not isinstance(base[name], int | float)):
+            raise InputError(f"{sidecar_path(p)}: {name} must be a number, got {base[name]!r}")
     try:
         intr = Intrinsics(int(base["width"]), int(base["height"]), float(base["fx"]), float(base["fy"]),
                           float(base["ppx"]), float(base["ppy"]), float(base.get("depth_units", 0.001)))
@@ -144,6 +210,7 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
     if depth.shape != (intr.height, intr.width):
         raise InputError(f"{p}: image is {depth.shape[1]}x{depth.shape[0]} but the intrinsics say "
                          f"{intr.width}x{intr.height}")
+    _check_camera(p, intr)
     pose = None
     if pose_file is not None:
         pose = load_pose_file(pose_file)
@@ -152,16 +219,26 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
     return DepthImage(depth, intr, pose, p)
 
 
+def _check_camera(path: Path, intr: Intrinsics) -> None:
+    """Intrinsics a real camera can have: field of view and pixel shape (a typo in fx makes holds metres off)."""
+    import math
+
+    lo, hi = FOV_RANGE_DEG
+    for axis, f, size in (("horizontal", intr.fx, intr.width), ("vertical", intr.fy, intr.height)):
+        fov = math.degrees(2 * math.atan(size / (2 * f)))
+        if not lo <= fov <= hi:
+            raise InputError(f"{path}: fx={intr.fx:g}, fy={intr.fy:g} give a {axis} field of view of {fov:.1f}°, "
+                             f"outside {lo:g}-{hi:g}°; check the intrinsics (pixels, not mm)")
+    ratio = max(intr.fx, intr.fy) / min(intr.fx, intr.fy)
+    if ratio > FX_FY_RATIO_MAX:
+        raise InputError(f"{path}: fx={intr.fx:g} and fy={intr.fy:g} differ {ratio:.1f}-fold; a camera's pixels "
+                         f"are near square (at most {FX_FY_RATIO_MAX:g}x): check the intrinsics")
+
+
 def load_pose_file(path: str | Path) -> CameraPose:
     """A pose JSON {"position_mm": [x, y, z], "rotation": 3x3} (camera- or cloud-to-world)."""
     pf = Path(path)
-    if not pf.is_file():
-        raise InputError(f"{pf}: pose file not found")
-    try:
-        pose_data = json.loads(pf.read_text())
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{pf}: not valid JSON ({exc})") from None
-    return _pose(pose_data, pf)
+    return _pose(read_json_file(pf, "pose file"), pf)
 
 
 def _pose(data: object, where: Path) -> CameraPose:

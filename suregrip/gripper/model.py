@@ -12,7 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 class SpringModel(BaseModel):
     """Eq. (1): F_g = n k (l_s - l_o) l_h / l_r. The paper gives no values; these are placeholders."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     n_springs: int = Field(2, ge=1)
     stiffness_N_mm: float = Field(0.25, gt=0)
     stretched_mm: float = Field(22.0, gt=0)
@@ -29,16 +29,16 @@ class GripperModel(BaseModel):
     90° = pointing straight down at the wall).
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
     name: str = "PSG-10"
-    finger_count: int = Field(10, ge=2)
-    first_finger_deg: float = 18.0
+    finger_count: int = Field(10, ge=2, le=64)
+    first_finger_deg: float = Field(18.0, ge=-360, le=360)
     upper_fingers: tuple[int, ...] = (1, 2, 3, 4, 5)
     pivot_radius_mm: float = Field(30.0, gt=0)
     pivot_drop_mm: float = 0.0
     finger_length_mm: float = Field(47.41, gt=0)
-    open_deg: float = 0.0
-    closed_deg: float = 120.0
+    open_deg: float = Field(0.0, ge=-180, le=180)
+    closed_deg: float = Field(120.0, ge=-180, le=180)
     palm_clearance_mm: float = Field(3.5, ge=0)
     spine_angle_deg: float = Field(18.0, ge=0, lt=90)
     friction_coefficient: float = Field(1.15, gt=0)
