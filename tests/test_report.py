@@ -308,7 +308,7 @@ def test_compare_alignment_on_key_columns():
     rows = {r[0].new: r for r in ct.rows}
     assert rows["50"][1].flag == "new" and rows["50"][1].old is None
     assert rows["60"][1].old == "11.75" and rows["60"][1].delta == "+0.25 (+2.1 %)"
-    assert rows["70"][2].delta == "+3.00 (+300 %)" and rows["70"][2].flag == "big"
+    assert rows["70"][2].delta is None and rows["70"][2].flag == "count"    # n is shown, not compared
     long_a = pd.DataFrame({"Plane": [1, 1, 2], "Side": ["L", "R", "L"], "slope": [61.0, 59.0, 60.0]})
     long_b = pd.DataFrame({"Plane": [1, 1, 2], "Side": ["L", "R", "R"], "slope": [68.5, 53.0, 56.8]})
     ct = compare_table("iv", TableResult("iv", "IV", long_a), TableResult("iv", "IV", long_b))

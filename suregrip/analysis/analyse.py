@@ -35,6 +35,8 @@ UNITS = {
 N_T_DEFAULT = 10
 INPUT_KEYS = ("robot_mass_kg", "gravity_m_s2", "supporting_limbs", "safety_factor")
 PUBLISHED = {"F_p_min_N": 3.0, "theta_s_min_deg": 60.0, "GR_min": 0.4, "f_u_min": 2.0}
+#: paper 001 Sec. 4.4 prints the extremes of W_n per case, not a threshold: the published gap and its midpoint
+PUBLISHED_GAPS = {"W_th_grasp": (0.58, 0.89), "W_th_release": (0.76, 0.91)}
 DERIVE_KEYS = ("F_p_min_N", "target_force_N", "safety_factor", "theta_s_min_deg", "theta_s_min_theory_deg",
                "GR_min", "f_u_min", "W_th_grasp", "W_th_grasp_interval", "W_th_release", "W_th_release_interval")
 ALWAYS = (0.0, math.inf)
@@ -315,7 +317,9 @@ def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages:
     if (cells["n"] == 1).all() and any(r.source == "published" for r, _ in src):
         notes.append("published means only (one row per cell; the paper pulled each configuration four times)")
     tables["table_i"] = TableResult("table_i", "Pull-off force F_p by surface inclination θ_s and pull angle θ_p "
-                                    "(Table I)", frame, notes, runs, wide=wide)
+                                    "(Table I)", frame, notes, runs, wide=wide,
+                                    keys=[*(T.NAMES[k] for k in extra), "θ_s [°]", "θ_p [°]"],
+                                    measured=["F_p mean [N]", "F_p SD [N]"])
 
 
 def _gripper_theory(runs: list[RunData], th: dict, messages: list[str]) -> None:
@@ -413,7 +417,9 @@ def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages
         notes.append(f"rule: GR ≥ {rule.gr_min:g} and f_u ≥ {rule.f_u_min:g}" + ("" if rule.separates else
                                                                                  " (" + note + ")"))
     tables["table_ii"] = TableResult("table_ii", "Pull-off force F_p per finger combination (Table II)", frame, notes,
-                                     sorted({r.path for r, _ in src}))
+                                     sorted({r.path for r, _ in src}),
+                                     keys=[*(T.NAMES[k] for k in extra), "Fingers"],
+                                     measured=["F_p mean [N]", "F_p SD [N]"])
 
 
 def _printed(run: RunData, key: str):
@@ -441,7 +447,8 @@ def _table_iii(src, tables: dict, messages: list[str]) -> None:
             notes += T.table_iii_printed_notes(T.table_iii_positions(d), printed, "paper" if r.source == "published"
                                                else str(r.path))
     tables["table_iii"] = TableResult("table_iii", "Handhold positions: calculated vs ground truth (Table III)",
-                                      frame, notes, sorted({r.path for r, _ in src}), summary=summary)
+                                      frame, notes, sorted({r.path for r, _ in src}), summary=summary,
+                                      keys=["Handhold"], measured=T.TABLE_III_MEASURED)
 
 
 def _table_iv(src, tables: dict, messages: list[str]) -> None:
@@ -467,7 +474,8 @@ def _table_iv(src, tables: dict, messages: list[str]) -> None:
             _, s = T.table_iv_frame(c)
             notes += T.table_iv_printed_notes(c, s, printed, "paper" if r.source == "published" else str(r.path))
     tables["table_iv"] = TableResult("table_iv", "Contact positions and slopes per section plane (Table IV)", frame,
-                                     notes, sorted({r.path for r, _ in src}), summary=summary)
+                                     notes, sorted({r.path for r, _ in src}), summary=summary,
+                                     keys=["Plane"], measured=T.table_iv_measured(frame))
 
 
 def _samples(src, target: float, th: dict, tables: dict, messages: list[str]) -> None:
@@ -484,6 +492,7 @@ def _samples(src, target: float, th: dict, tables: dict, messages: list[str]) ->
         notes.append("verdict and force disagree for " + ", ".join(frame.loc[~frame["Agrees"], "Sample"].astype(str)))
     tables["samples"] = TableResult("samples", "Sample evaluation: predicted suitability vs pull-off force "
                                     "(paper 000, Sec. V-D)", frame, notes, sorted({r.path for r, _ in src}),
+                                    keys=["Sample"], measured=["GR", "f_u", "F_p mean [N]", "F_p SD [N]"],
                                     summary={"agree": int(frame["Agrees"].sum()) if "Agrees" in frame else 0,
                                              "samples": len(frame)})
 
@@ -506,7 +515,10 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
                             f"they take no part in W_th")
     for name, low_case, low_col, high_case, high_col, rule in specs:
         if df.empty:
-            th[name] = Threshold(name, None, rule, sf_range=ALWAYS, note="no grip-state data")
+            lo_p, hi_p = PUBLISHED_GAPS[name]
+            th[name] = Threshold(name, None, rule, sf_range=ALWAYS, note="no grip-state data",
+                                 published=(lo_p + hi_p) / 2,
+                                 published_note=f"midpoint of the paper's gap [{lo_p:g}, {hi_p:g}]")
             continue
         below = df.loc[df["case"] == low_case, low_col]
         above = df.loc[df["case"] == high_case, high_col]
@@ -520,7 +532,11 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
             note = (f"overlap: {low_case} reaches W = {gap.low:.3f} but {high_case} goes down to W = {gap.high:.3f}; "
                     f"no threshold separates them")
         interval = (gap.low, gap.high) if gap.low is not None and gap.high is not None else None
-        th[name] = Threshold(name, gap.value, rule,
+        lo_p, hi_p = PUBLISHED_GAPS[name]
+        published = {"published": (lo_p + hi_p) / 2,
+                     "published_note": f"midpoint of the paper's gap [{lo_p:g}, {hi_p:g}] (paper 001 Sec. 4.4 prints "
+                                       f"the extremes of W_n per case, no single threshold)"}
+        th[name] = Threshold(name, gap.value, rule, **published,
                              inputs={f"{low_case}_{low_col}": gap.low, f"{high_case}_{high_col}": gap.high,
                                      "n_" + low_case: int(below.size), "n_" + high_case: int(above.size)},
                              interval=interval, margin=gap.margin, overlap=gap.overlap, note=note, sf_range=ALWAYS)
@@ -540,7 +556,8 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
         notes.append("published: only the decisive extreme of each case (W_min of successful grasps and failed "
                      "releases, W_max of the others); the other column is empty")
     tables["grip_state"] = TableResult("grip_state", "Grip state: W_n extremes per case (paper 001, Sec. 4.4)",
-                                       frame, notes, sorted({r.path for r, _ in src}))
+                                       frame, notes, sorted({r.path for r, _ in src}),
+                                       keys=["Case"], measured=["W_min", "W_max"])
 
 
 # labrun derive --json -----------------------------------------------------------------------------

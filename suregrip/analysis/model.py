@@ -11,21 +11,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from suregrip.store.record import RunData
 
-@dataclass
-class RunData:
-    """One run folder as read from disk (suregrip.store.reading.load_runs)."""
-
-    path: Path
-    manifest: dict
-    trials: pd.DataFrame
-    procedure: str               # pull | detect | slope | evaluate | grip_state
-    protocol: str                # protocol name (pull_cone, finger_combinations, ...)
-    simulated: bool
-    source: str                  # measured | published
-    n_failed: int = 0            # trials with status failed/aborted, left out of every table
-    samples_dir: Path | None = None
-    messages: list[str] = field(default_factory=list)   # problems found while reading (no trials.csv, ...)
+__all__ = ["AnalysisResult", "RunData", "TableResult", "Threshold"]
 
 
 @dataclass
@@ -42,6 +30,7 @@ class Threshold:
     overlap: bool = False
     sf_range: tuple[float, float] | None = None   # safety factors that leave the value unchanged
     published: float | None = None                # the paper's value, for comparison
+    published_note: str | None = None             # where the published value comes from, if not printed as is
 
 
 @dataclass
@@ -53,6 +42,8 @@ class TableResult:
     runs: list[Path] = field(default_factory=list)   # run folders it came from
     summary: dict[str, float] = field(default_factory=dict)  # e.g. mean and max errors, for the text around it
     wide: pd.DataFrame | None = None  # the paper's layout where it differs from `frame` (Table I: θ_s × θ_p)
+    keys: list[str] = field(default_factory=list)     # columns of `frame` that identify a row (joins compare on them)
+    measured: list[str] | None = None                  # columns of measured quantities (differences are shown)
 
 
 @dataclass

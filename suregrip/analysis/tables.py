@@ -14,6 +14,10 @@ import pandas as pd
 PRINT_TOL = 0.015
 #: errors at least this large are what paper 000's text calls the cases with missing depth (≈ ±20 mm, ±20°)
 OUTLIER_ERROR = 10.0
+#: column names for people of the factors a table may be split by
+NAMES = {"surface": "Surface", "fingers": "Fingers", "surface_incline_deg": "θ_s [°]", "pull_angle_deg": "θ_p [°]"}
+#: Table III's measured columns (the ground truth and its range are not measurements of this run)
+TABLE_III_MEASURED = ["X [mm]", "Y [mm]", "Z [mm]", "Calc. dist. [mm]", "Range error [mm]", "3-D error [mm]"]
 
 
 def whole(values) -> np.ndarray:
@@ -246,6 +250,11 @@ def table_iv_frame(c: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
     out = pd.concat([frame, pd.DataFrame([mean_row])], ignore_index=True)
     out["n"] = out["n"].astype("Int64")
     return out, summary
+
+
+def table_iv_measured(frame: pd.DataFrame) -> list[str]:
+    """Table IV's measured columns: contacts, their distances, slopes and errors (not CAD, not the true slope)."""
+    return [c for c in frame.columns if c not in ("Plane", "n") and not c.startswith(("CAD", "True"))]
 
 
 def table_iv_printed_notes(c: pd.DataFrame, summary: dict[str, float], printed: dict, who: str) -> list[str]:

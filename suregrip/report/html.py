@@ -19,7 +19,12 @@ from markupsafe import Markup
 
 from suregrip import __version__
 from suregrip.analysis.model import AnalysisResult, RunData, TableResult, Threshold
+from suregrip.report.cells import format_frame, format_value, is_missing, is_numeric_column, numeric
+from suregrip.report.compare import compare_table, compare_thresholds, key_columns
+from suregrip.report.compare import delta as delta_of
 from suregrip.report.figures import Figure, make_figures
+
+__all__ = ["compare_table", "key_columns", "numeric", "render_html"]
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 TABLE_ORDER = ("table_i", "table_ii", "table_iii", "table_iv", "samples", "grip_state")
@@ -36,247 +41,6 @@ THRESHOLD_LABELS = {
     "W_th_release": ("W_th (release)", "", "grip-state threshold with the gripper open"),
 }
 MAX_HTML_ROWS = 500          # a longer table is cut in the page (the .tex files keep every row)
-MAX_COMPARE_COLUMNS = 7      # value columns per compared table; a wider one is split, keys repeated
-RELATIVE_FLAG = 0.10         # a compared value that moved by more than this share is highlighted
-
-_NUMBER_RE = re.compile(r"^\s*±?\s*([-+−]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)\s*(?:±.*|\(.*\)|%)?\s*$")
-
-
-# -- cell formatting (shared with tex.py) --------------------------------------------------------------------------
-
-def is_missing(value: object) -> bool:
-    """True for None, NaN and pandas' NA, which all print as a dash."""
-    if value is None or value is pd.NA or value is pd.NaT:
-        return True
-    try:
-        return bool(isinstance(value, float | np.floating) and math.isnan(value))
-    except TypeError:
-        return False
-
-
-def format_value(value: object, integral: bool = False) -> str:
-    """A cell as people read it: floats to two decimals (whole if the column is), yes/no, – when missing."""
-    if is_missing(value):
-        return "–"
-    if isinstance(value, bool | np.bool_):
-        return "yes" if value else "no"
-    if isinstance(value, int | np.integer):
-        return str(int(value))
-    if isinstance(value, float | np.floating):
-        v = float(value)
-        if math.isinf(v):
-            return "∞" if v > 0 else "−∞"
-        if integral and v.is_integer():
-            return str(int(v))
-        return f"{v:.2f}" if abs(v) < 1000 else f"{v:.1f}"
-    if isinstance(value, tuple | list):
-        return "[" + ", ".join(format_value(v) for v in value) + "]"
-    return str(value)
-
-
-def integral_column(series: pd.Series) -> bool:
-    """A float column whose values are all whole numbers (an inclination, a count) prints without decimals."""
-    if not pd.api.types.is_float_dtype(series):
-        return False
-    vals = series.dropna().to_numpy(float)
-    vals = vals[np.isfinite(vals)]
-    return bool(len(vals)) and bool(np.all(vals == np.round(vals)))
-
-
-def format_column(series: pd.Series) -> list[str]:
-    """Every cell of a column, formatted alike."""
-    integral = integral_column(series)
-    return [format_value(v, integral) for v in series]
-
-
-def format_frame(df: pd.DataFrame, max_rows: int | None = None) -> list[list[str]]:
-    """A DataFrame as rows of strings, column by column so that a column's numbers share one format."""
-    head = df if max_rows is None else df.head(max_rows)
-    cols = [format_column(head.iloc[:, i]) for i in range(head.shape[1])]
-    return [list(r) for r in zip(*cols, strict=True)] if cols else [[] for _ in range(len(head))]
-
-
-def numeric(value: object) -> float | None:
-    """The number a cell holds (also '11.75 ± 0.8 (4)' or '±1.87'), or None for text and missing values."""
-    if is_missing(value) or isinstance(value, bool | np.bool_):
-        return None
-    if isinstance(value, int | float | np.integer | np.floating):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    m = _NUMBER_RE.match(str(value))
-    return float(m.group(1).replace("−", "-")) if m else None
-
-
-def is_numeric_column(series: pd.Series) -> bool:
-    """A column to right-align: numbers, or text that reads as numbers everywhere it is given."""
-    if pd.api.types.is_bool_dtype(series):
-        return False
-    if pd.api.types.is_numeric_dtype(series):
-        return True
-    vals = [v for v in series if not is_missing(v)]
-    return bool(vals) and all(numeric(v) is not None for v in vals)
-
-
-# -- comparison ----------------------------------------------------------------------------------------------------
-
-def _key_like(series: pd.Series) -> bool:
-    """A column that can identify rows: text, integers, booleans, or floats that are all whole numbers."""
-    if pd.api.types.is_float_dtype(series):
-        return not series.isna().any() and integral_column(series)
-    if series.isna().any():
-        return False
-    # text that reads as a measured number ('11.75 ± 0.8 (4)', '±1.87') is a value, not a key
-    return not any(numeric(v) is not None and re.search(r"[.±]", str(v)) for v in series)
-
-
-def _key_text(value: object) -> str:
-    v = numeric(value) if isinstance(value, int | float | np.integer | np.floating) else None
-    if v is not None and float(v).is_integer():
-        return str(int(v))
-    return str(value).strip()
-
-
-def key_columns(a: pd.DataFrame, b: pd.DataFrame) -> list[str] | None:
-    """The shortest run of leading key-like columns, shared by both frames, that identifies each row in both."""
-    prefix: list[str] = []
-    for col in a.columns:
-        if col not in b.columns or not _key_like(a[col]) or not _key_like(b[col]):
-            break
-        prefix.append(col)
-        ka = a[prefix].map(_key_text) if len(a) else a[prefix]
-        kb = b[prefix].map(_key_text) if len(b) else b[prefix]
-        if not ka.duplicated().any() and not kb.duplicated().any():
-            return prefix
-    return None
-
-
-@dataclass
-class CompareCell:
-    """One cell of a compared table: the new value, the earlier one and their difference."""
-
-    new: str
-    old: str | None = None
-    delta: str | None = None
-    flag: str = ""             # "", "changed", "big", "new", "gone"
-    numeric: bool = False
-
-
-@dataclass
-class CompareTable:
-    """A table beside its earlier version, aligned row by row on its key columns."""
-
-    key: str
-    title: str
-    aligned: bool
-    keys: list[str] = field(default_factory=list)
-    columns: list[str] = field(default_factory=list)
-    numeric: list[bool] = field(default_factory=list)       # per value column: right-aligned
-    rows: list[list[CompareCell]] = field(default_factory=list)
-    note: str | None = None
-    n_changed: int = 0
-
-    @property
-    def chunks(self) -> list[list[int]]:
-        """Value columns in groups of MAX_COMPARE_COLUMNS, so a wide comparison fits a page."""
-        idx = list(range(len(self.columns)))
-        return [idx[i:i + MAX_COMPARE_COLUMNS] for i in range(0, len(idx), MAX_COMPARE_COLUMNS)] or [[]]
-
-
-def _delta(new: object, old: object) -> tuple[str | None, str]:
-    """The difference new − old as text, and a flag: changed, big (more than RELATIVE_FLAG), new or gone."""
-    if is_missing(old) and not is_missing(new):
-        return None, "new"
-    if is_missing(new) and not is_missing(old):
-        return None, "gone"
-    a, b = numeric(new), numeric(old)
-    if a is None or b is None:
-        same = format_value(new) == format_value(old)
-        return (None if same else "changed"), ("" if same else "changed")
-    d = a - b
-    if abs(d) < 1e-9:
-        return "=", ""
-    rel = d / abs(b) if b != 0 else math.inf
-    pct = rel * 100
-    text = f"{d:+.2f}" + (f" ({pct:+.{1 if abs(pct) < 10 else 0}f} %)" if math.isfinite(rel) else "")
-    return text.replace("-", "−"), ("big" if abs(rel) > RELATIVE_FLAG else "changed")
-
-
-def compare_table(key: str, new: TableResult | None, old: TableResult | None) -> CompareTable:
-    """The two versions of one table, aligned on their key columns where they share them."""
-    title = (new or old).title if (new or old) else key
-    if new is None or old is None:
-        which = "this report" if old is None else "the comparison"
-        return CompareTable(key, title, False, note=f"Only {'in ' + which}; nothing to compare.")
-    a, b = new.frame, old.frame
-    keys = key_columns(a, b)
-    if not keys:
-        return CompareTable(key, title, False,
-                            note="The tables share no key columns that identify their rows; they are not compared "
-                                 "cell by cell (see the comparison's own tables).")
-    values = [c for c in a.columns if c not in keys and c in b.columns]
-    values += [c for c in a.columns if c not in keys and c not in b.columns]
-    out = CompareTable(key, title, True, keys=list(keys), columns=values,
-                       numeric=[is_numeric_column(a[c]) for c in values])
-    ia = {c: integral_column(a[c]) for c in a.columns}
-    ib = {c: integral_column(b[c]) for c in b.columns}
-    index_b = {tuple(_key_text(v) for v in row): i for i, row in enumerate(b[keys].itertuples(index=False))}
-    seen: set[int] = set()
-    for i, row in enumerate(a[keys].itertuples(index=False)):
-        k = tuple(_key_text(v) for v in row)
-        j = index_b.get(k)
-        cells = [CompareCell(format_value(v, ia[c])) for c, v in zip(keys, row, strict=True)]
-        for col in values:
-            nv = a[col].iloc[i]
-            cell = CompareCell(format_value(nv, ia[col]), numeric=numeric(nv) is not None)
-            if j is None:
-                cell.flag = "new"
-            elif col not in b.columns:
-                cell.flag = "new"
-            else:
-                ov = b[col].iloc[j]
-                cell.old = format_value(ov, ib[col])
-                cell.numeric = cell.numeric or numeric(ov) is not None
-                cell.delta, cell.flag = _delta(nv, ov)
-                out.n_changed += cell.flag in ("changed", "big")
-            cells.append(cell)
-        if j is not None:
-            seen.add(j)
-        out.rows.append(cells)
-    for j in range(len(b)):
-        if j in seen:
-            continue
-        cells = [CompareCell(format_value(b[c].iloc[j], ib[c]), flag="gone") for c in keys]
-        for col in values:
-            ov = b[col].iloc[j] if col in b.columns else None
-            cells.append(CompareCell("–", old=format_value(ov, ib.get(col, False)), flag="gone"))
-        out.rows.append(cells)
-    return out
-
-
-@dataclass
-class CompareThreshold:
-    name: str
-    label: str
-    new: str
-    old: str
-    delta: str | None
-    flag: str
-
-
-def compare_thresholds(new: AnalysisResult, old: AnalysisResult) -> list[CompareThreshold]:
-    """Every threshold of either result beside the other's value, with the difference."""
-    names = ordered_keys(set(new.thresholds) | set(old.thresholds), THRESHOLD_ORDER)
-    out = []
-    for name in names:
-        a = new.thresholds.get(name)
-        b = old.thresholds.get(name)
-        av = a.value if a is not None else None
-        bv = b.value if b is not None else None
-        delta, flag = _delta(av, bv) if not (is_missing(av) and is_missing(bv)) else (None, "")
-        delta = {"new": "only in this report", "gone": "only in the comparison"}.get(flag, delta)
-        out.append(CompareThreshold(name, THRESHOLD_LABELS.get(name, (name, "", ""))[0], format_value(av, True),
-                                    format_value(bv, True), delta, flag))
-    return out
 
 
 # -- sections of the page ------------------------------------------------------------------------------------------
@@ -423,7 +187,7 @@ def threshold_view(name: str, th: Threshold) -> dict:
         sf = " – ".join(format_value(v, True) for v in th.sf_range)
     delta = None
     if th.published is not None and th.value is not None:
-        delta = _delta(th.value, th.published)[0]
+        delta = delta_of(th.value, th.published)[0]
     def with_unit(text: str | None) -> str | None:
         return None if text is None else text + ("" if not unit or unit == "°" else " ") + unit
 
@@ -436,6 +200,7 @@ def threshold_view(name: str, th: Threshold) -> dict:
         "interval": interval, "margin": None if th.margin is None else format_value(th.margin, True),
         "note": th.note, "overlap": th.overlap, "sf_range": sf,
         "published": None if th.published is None else format_value(th.published, True), "delta_published": delta,
+        "published_note": th.published_note,
     }
 
 
@@ -495,7 +260,7 @@ def render_html(result: AnalysisResult, compare: AnalysisResult | None = None,
             "simulated": compare.simulated,
             "published": compare.published,
             "tables": [compare_table(k, result.tables.get(k), compare.tables.get(k)) for k in keys],
-            "thresholds": compare_thresholds(result, compare),
+            "thresholds": compare_thresholds(result, compare, THRESHOLD_LABELS, THRESHOLD_ORDER),
             "messages": list(compare.messages),
         }
     start, end = _dates(result.runs)

@@ -15,15 +15,8 @@ import pandas as pd
 
 from suregrip import __version__
 from suregrip.analysis.model import AnalysisResult, TableResult
-from suregrip.report.html import (
-    TABLE_ORDER,
-    THRESHOLD_LABELS,
-    THRESHOLD_ORDER,
-    format_frame,
-    format_value,
-    is_numeric_column,
-    ordered_keys,
-)
+from suregrip.report.cells import format_frame, format_value, is_numeric_column
+from suregrip.report.html import TABLE_ORDER, THRESHOLD_LABELS, THRESHOLD_ORDER, ordered_keys
 
 _SPECIAL = {
     "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{", "}": r"\}",

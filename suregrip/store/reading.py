@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from suregrip.analysis.model import RunData
 from suregrip.errors import InputError
+from suregrip.store.record import RunData
 from suregrip.store.run_folder import MANIFEST, SAMPLES, TRIALS
 
 #: columns read as text whatever they hold, so "3" stays the finger set "3" and "L" is never a boolean
