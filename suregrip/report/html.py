@@ -6,7 +6,6 @@ markup let through unescaped is the SVG that figures.py produced.
 
 from __future__ import annotations
 
-import math
 import re
 import time
 from dataclasses import dataclass, field
