@@ -257,7 +257,7 @@ def test_html_is_self_contained_with_inline_svg_figures(html):
     assert len(ids) == len(set(ids)), "ids of the inline figures collide"
     refs = set(re.findall(r'(?:href="#|url\(#)([^")]+)', html))
     assert refs <= set(ids)
-    assert "intrinsics: typical D435i 640×480 (none recorded)" in html     # manifest has no intrinsics
+    assert "numbers are the ids of trials.csv" in html                      # drawn from the stored handholds
 
 
 def test_html_banners(html, sim_result, paper_result, tmp_path):
@@ -507,7 +507,7 @@ def test_chromium_loads_the_report_without_errors(report, tmp_path):
     assert console == [], console
     assert probe_data["errors"] == [] and probe_data["external"] == []
     assert probe_data["badImages"] == 0 and probe_data["emptyFigures"] == 0
-    assert probe_data["svgFigures"] == 8 and probe_data["svgImages"] >= 5 and probe_data["badSvgImages"] == 0
+    assert probe_data["svgFigures"] == 10 and probe_data["svgImages"] >= 5 and probe_data["badSvgImages"] == 0
     assert probe_data["unresolvedUse"] == 0 and probe_data["unresolvedClip"] == 0
     assert probe_data["duplicateIds"] == 0 and probe_data["textLength"] > 2000
     assert not probe_data["overflowX"], "the page scrolls sideways at 1280 px"

@@ -260,6 +260,7 @@ def analyse(runs: list[RunData], safety_factor: float | None = None) -> Analysis
     _table_iv(parts["slope"], tables, messages)
     _samples(parts["evaluate"], target, th, tables, messages)
     _grip_state(parts["grip_state"], tables, th, messages)
+    _map(parts["map"], tables, messages)
     return AnalysisResult(runs=runs, tables=tables, thresholds=th, messages=messages)
 
 
@@ -323,7 +324,8 @@ def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages:
 
 
 def _gripper_theory(runs: list[RunData], th: dict, messages: list[str]) -> None:
-    rule = "θ_s,min(theory) = α + atan(1/μ_s): eqs. (2)–(4) of paper 000 solved for the slope that holds (DESIGN §5)"
+    rule = ("θ_s,min(theory) = α + atan(1/μ_s): eqs. (2)–(4) of paper 000 solved for the slope that holds "
+            "(docs/contracts.md, the papers' contradictions)")
     model, where, seen = None, None, set()
     for r in sorted(runs, key=lambda r: str(r.path)):
         g = _gripper(r)
@@ -378,7 +380,7 @@ def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages
         messages.append(f"finger set {f}: runs disagree on n_f or n_t; the first is used")
     frame = T.table_ii_frame(sets, extra, target)
     notes = ["GR = n_f / n_t is the share of fingers fitted (Table II); in perception GR is the share of fingers "
-             "whose contact meets θ_s,min (DESIGN §5)"]
+             "whose contact meets θ_s,min (docs/contracts.md, the papers' contradictions)"]
     if extra:
         notes.append(f"the runs differ in {', '.join(extra)}: one row per combination, and the rule is derived over "
                      f"all of them")
@@ -544,7 +546,7 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
         return
     frame = T.grip_state_frame(df, {k: th[k].value for k in ("W_th_grasp", "W_th_release")})
     notes = ["W near 1: the commanded and observed limb velocities disagree, i.e. the gripper holds the limb "
-             "(the thresholds of paper 001 mean this, whatever its text says; DESIGN §5)"]
+             "(the thresholds of paper 001 mean this, whatever its text says; docs/contracts.md)"]
     for name, label in (("W_th_grasp", "W_th^grasp"), ("W_th_release", "W_th^release")):
         t = th[name]
         if t.value is not None:
@@ -560,6 +562,23 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
                                        keys=["Case"], measured=["W_min", "W_max"])
 
 
+def _map(src, tables: dict, messages: list[str]) -> None:
+    df = _concat([d for _, d in src])
+    if df.empty:
+        return
+    frame = T.map_frame(df)
+    notes = ["One row per handhold found on a trial's fused terrain map (map_wall); GR and f_u are perception's "
+             "(share of fingers whose contact meets θ_s,min); 'unobserved' counts fingers with a contact that no "
+             "view measured, 'views' the fewest and most frames that saw the hold's footprint"]
+    n_un = int((frame["Unobserved"] > 0).sum()) if len(frame) else 0
+    if n_un:
+        notes.append(f"{n_un} of {len(frame)} handhold(s) have a finger contact no view measured: their verdict "
+                     f"rests on filled-in relief")
+    tables["map"] = TableResult("map", "Handholds on the fused terrain maps (map_wall, paper 001 Sec. 3)", frame,
+                                notes, sorted({r.path for r, _ in src}), keys=["Trial", "Handhold"],
+                                measured=["X [mm]", "Y [mm]", "Z [mm]", "GR", "f_u"])
+
+
 # labrun derive --json -----------------------------------------------------------------------------
 
 def _num(x: float | None, integral: bool = False) -> float | int | None:
@@ -569,7 +588,7 @@ def _num(x: float | None, integral: bool = False) -> float | int | None:
 
 
 def derive_json(result: AnalysisResult) -> dict:
-    """DESIGN.md §4.5: the re-derived thresholds, null where the data is absent."""
+    """docs/contracts.md §4.5: the re-derived thresholds, null where the data is absent."""
     t = result.thresholds
 
     def val(name: str, integral: bool = False):

@@ -1,6 +1,6 @@
 """Tables I–IV, the sample evaluation and the grip-state summary (pure: tidy DataFrames in, tables out).
 
-Inputs are the ok rows of trials.csv (DESIGN.md §4.4), concatenated over runs. Outputs have column names
+Inputs are the ok rows of trials.csv (docs/contracts.md §4.4), concatenated over runs. Outputs have column names
 for people, with units, in the papers' order; every derived column (distances, errors, GR) is computed
 here from the recorded coordinates and counts, never taken from a printed table.
 """
@@ -342,6 +342,21 @@ def _as_bool(x: object) -> float:
         if t in ("false", "0", "no", "unsuitable"):
             return 0.0
     return np.nan
+
+
+# map_wall -----------------------------------------------------------------------------------------
+
+def map_frame(mp: pd.DataFrame) -> pd.DataFrame:
+    """One row per handhold found on each trial's terrain map, in trial and handhold order."""
+    d = mp.sort_values(["trial", "handhold"], kind="stable")
+    return pd.DataFrame({
+        "Trial": whole(d["trial"].to_numpy()), "Handhold": whole(d["handhold"].to_numpy()),
+        "X [mm]": d["x_mm"].to_numpy(float), "Y [mm]": d["y_mm"].to_numpy(float), "Z [mm]": d["z_mm"].to_numpy(float),
+        "GR": d["GR"].to_numpy(float), "f_u": whole(d["f_u"].to_numpy()),
+        "Verdict": np.where(d["suitable"].map(_as_bool) > 0.5, "suitable", "unsuitable"),
+        "Unobserved": whole(d["n_unobserved"].to_numpy()),
+        "Views (min–max)": [f"{int(a)}–{int(b)}" for a, b in zip(d["views_min"], d["views_max"], strict=True)],
+    }).reset_index(drop=True)
 
 
 # grip state -------------------------------------------------------------------------------------

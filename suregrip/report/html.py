@@ -21,12 +21,14 @@ from suregrip.analysis.model import AnalysisResult, RunData, TableResult, Thresh
 from suregrip.report.cells import format_frame, format_value, is_missing, is_numeric_column, numeric
 from suregrip.report.compare import compare_table, compare_thresholds, key_columns
 from suregrip.report.compare import delta as delta_of
-from suregrip.report.figures import Figure, make_figures
+from suregrip.report.figure_set import make_figures
+from suregrip.report.figure_style import Figure
+from suregrip.report.shapes import parts as shape_parts
 
 __all__ = ["compare_table", "key_columns", "numeric", "render_html"]
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
-TABLE_ORDER = ("table_i", "table_ii", "table_iii", "table_iv", "samples", "grip_state")
+TABLE_ORDER = ("table_i", "table_ii", "table_iii", "table_iv", "samples", "grip_state", "map")
 THRESHOLD_ORDER = ("F_p_min_N", "target_force_N", "theta_s_min_deg", "theta_s_min_theory_deg", "GR_min", "f_u_min",
                    "W_th_grasp", "W_th_release")
 THRESHOLD_LABELS = {
@@ -50,27 +52,40 @@ def ordered_keys(keys: set[str] | list[str], order: tuple[str, ...]) -> list[str
 
 
 @dataclass
-class TableView:
-    key: str
-    title: str
+class PartView:
+    """One printed table of a section (Table IV has three) as strings for the template."""
+
+    caption: str
     columns: list[str]
     numeric: list[bool]
     rows: list[list[str]]
+    n_rows: int
+
+
+@dataclass
+class TableView:
+    key: str
+    title: str
+    parts: list[PartView]
     notes: list[str]
     runs: list[str]
-    n_rows: int
     wide: bool
     figures: list[Figure] = field(default_factory=list)
 
+    @property
+    def rows(self) -> list[list[str]]:
+        return [r for p in self.parts for r in p.rows]
+
 
 def table_view(t: TableResult) -> TableView:
-    """A table as strings for the template, cut at MAX_HTML_ROWS rows."""
-    df = t.frame if isinstance(t.frame, pd.DataFrame) else pd.DataFrame()
-    columns = [str(c) for c in df.columns]
-    num = [is_numeric_column(df[c]) for c in df.columns]
-    rows = format_frame(df, MAX_HTML_ROWS)
-    return TableView(t.key, t.title, columns, num, rows, list(t.notes), [str(p) for p in t.runs], len(df),
-                     wide=len(columns) > 9)
+    """A table in the paper's shape, as strings for the template, cut at MAX_HTML_ROWS rows."""
+    views = []
+    for part in shape_parts(t):
+        df = part.frame
+        views.append(PartView(part.caption, [str(c) for c in df.columns],
+                              [is_numeric_column(df[c]) for c in df.columns], format_frame(df, MAX_HTML_ROWS), len(df)))
+    return TableView(t.key, t.title, views, list(t.notes), [str(p) for p in t.runs],
+                     wide=max((len(v.columns) for v in views), default=0) > 9)
 
 
 def _short(value: object, n: int) -> str:
@@ -234,10 +249,10 @@ def _environment() -> jinja2.Environment:
 
 
 def render_html(result: AnalysisResult, compare: AnalysisResult | None = None,
-                title: str = "SureGrip Lab report") -> str:
+                title: str = "SureGrip Lab report", figures: list[Figure] | None = None) -> str:
     """The report as one self-contained HTML page (inline CSS and SVG, no external resources)."""
     env = _environment()
-    figures = make_figures(result)
+    figures = make_figures(result, compare) if figures is None else figures
     tables = [table_view(result.tables[k]) for k in ordered_keys(result.tables.keys(), TABLE_ORDER)]
     by_key = {t.key: t for t in tables}
     loose: list[Figure] = []

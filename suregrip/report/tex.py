@@ -1,8 +1,9 @@
-"""LaTeX tables (booktabs), one `.tex` file per table, to `\\input` into a paper or thesis.
+"""LaTeX tables (booktabs), one `.tex` file per printed table, to `\\input` into a paper or thesis.
 
-Each file holds a bare `tabular` (the caption and label belong to the document that inputs it) and
-needs only `\\usepackage{booktabs}`. Cells are escaped for LaTeX and kept to ASCII: symbols such as
-°, ±, θ become math-mode commands, so the files compile with pdflatex and no inputenc settings.
+Each file holds a bare `tabular` (the caption and label belong to the document that inputs it; report.tex
+does, see latex_doc.py) and needs only `\\usepackage{booktabs}`. Column heads are real math
+($\\theta_\\mathrm{s}$, $F_\\mathrm{p}$, $W_\\mathrm{th}^\\mathrm{grasp}$); cells are escaped and kept to
+ASCII (°, ±, θ become math-mode commands), so the files compile with pdflatex and no inputenc settings.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ from suregrip import __version__
 from suregrip.analysis.model import AnalysisResult, TableResult
 from suregrip.report.cells import format_frame, format_value, is_numeric_column
 from suregrip.report.html import TABLE_ORDER, THRESHOLD_LABELS, THRESHOLD_ORDER, ordered_keys
+from suregrip.report.shapes import Part
+from suregrip.report.shapes import parts as shape_parts
 
 _SPECIAL = {
     "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{", "}": r"\}",
@@ -56,6 +59,54 @@ def latex_escape(text: object) -> str:
     return "".join(out)
 
 
+#: symbols of the papers as LaTeX math, longest first where one is the start of another
+MATH_NAMES = {
+    "θ_s,min": r"\theta_\mathrm{s,min}", "θ_s": r"\theta_\mathrm{s}", "θ_p": r"\theta_\mathrm{p}",
+    "F_p,min": r"F_\mathrm{p,min}", "F_p": r"F_\mathrm{p}", "F*": r"F^{*}", "f_u,min": r"f_\mathrm{u,min}",
+    "f_u": r"f_\mathrm{u}", "n_f": r"n_\mathrm{f}", "n_u": r"n_\mathrm{u}", "n_t": r"n_\mathrm{t}",
+    "GR_min": r"\mathrm{GR}_\mathrm{min}", "W_th (grasp)": r"W_\mathrm{th}^\mathrm{grasp}",
+    "W_th (release)": r"W_\mathrm{th}^\mathrm{release}", "W_th^grasp": r"W_\mathrm{th}^\mathrm{grasp}",
+    "W_th^release": r"W_\mathrm{th}^\mathrm{release}", "W_min": r"W_\mathrm{min}", "W_max": r"W_\mathrm{max}",
+    "X_W": r"X_\mathrm{W}", "Y_W": r"Y_\mathrm{W}", "Z_W": r"Z_\mathrm{W}", "u_l": r"u_\mathrm{l}",
+    "v_l": r"v_\mathrm{l}", "u_r": r"u_\mathrm{r}", "v_r": r"v_\mathrm{r}", "μ_s": r"\mu_\mathrm{s}",
+    "≥": r"\geq", "≤": r"\leq", "X": "X", "Y": "Y", "Z": "Z", "u": "u", "v": "v",
+}
+_MATH_RE = re.compile("|".join(re.escape(k) for k in sorted(MATH_NAMES, key=len, reverse=True)
+                               if len(k) > 1 or k in "XYZuv"))
+_UNIT_RE = re.compile(r"\s*\[([^\]]*)\]\s*$")
+
+
+def _math_text(text: str) -> str:
+    """Escaped text with the papers' symbols as math; a lone letter (X, u) only where it stands alone."""
+    out, pos = [], 0
+    for m in _MATH_RE.finditer(text):
+        word = m.group(0)
+        before = text[m.start() - 1] if m.start() else " "
+        after = text[m.end()] if m.end() < len(text) else " "
+        if len(word) == 1 and (before.isalnum() or after.isalnum() or after in "._"):
+            continue
+        out.append(latex_escape(text[pos:m.start()]))
+        out.append(f"${MATH_NAMES[word]}$")
+        pos = m.end()
+    out.append(latex_escape(text[pos:]))
+    s = "".join(out)
+    return re.sub(r"\$\s*\$", " ", s)
+
+
+def tex_header(column: object) -> str:
+    """A column head as LaTeX: 'θ_s [°]' → '$\\theta_\\mathrm{s}$ [$^\\circ$]', 'θ_p = 30°' → math."""
+    text = str(column)
+    unit = ""
+    m = _UNIT_RE.search(text)
+    if m:
+        unit = " [" + ("$^\\circ$" if m.group(1) == "°" else latex_escape(m.group(1))) + "]"
+        text = text[:m.start()]
+    eq = re.fullmatch(r"(θ_[sp]) = ([-\d.]+)°", text.strip())
+    if eq:
+        return f"${MATH_NAMES[eq.group(1)]} = {eq.group(2)}^\\circ$" + unit
+    return _math_text(text) + unit
+
+
 def _comment(text: str) -> str:
     return "% " + re.sub(r"\s+", " ", str(text)).strip()
 
@@ -67,7 +118,7 @@ def tabular(df: pd.DataFrame) -> str:
         return "\\begin{tabular}{l}\n\\toprule\nno data \\\\\n\\bottomrule\n\\end{tabular}\n"
     spec = "".join("r" if is_numeric_column(df.iloc[:, i]) else "l" for i in range(df.shape[1]))
     lines = [f"\\begin{{tabular}}{{{spec}}}", "\\toprule",
-             " & ".join(latex_escape(c) for c in columns) + " \\\\", "\\midrule"]
+             " & ".join(tex_header(c) for c in columns) + " \\\\", "\\midrule"]
     rows = format_frame(df)
     if not rows:
         lines.append(f"\\multicolumn{{{len(columns)}}}{{l}}{{no data}} \\\\")
@@ -82,42 +133,53 @@ def tabular(df: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def table_tex(t: TableResult) -> str:
-    """One table's .tex: a comment header (title, notes, how to use it) and the tabular."""
-    df = t.frame if isinstance(t.frame, pd.DataFrame) else pd.DataFrame()
-    head = [_comment(latex_escape(f"{t.key}: {t.title}")),
+def table_tex(t: TableResult, part: Part | None = None) -> str:
+    """One printed table's .tex: a comment header (title, notes, how to use it) and the tabular."""
+    part = part or shape_parts(t)[0]
+    head = [_comment(latex_escape(f"{t.key}{part.suffix}: {t.title}" + (f" ({part.caption})" if part.caption else ""))),
             _comment(f"generated by suregrip {__version__}; \\input{{}} it inside a table environment; "
                      "needs \\usepackage{booktabs}")]
     head += [_comment(latex_escape(f"note: {n}")) for n in t.notes]
-    return "\n".join(head) + "\n" + tabular(df)
+    return "\n".join(head) + "\n" + tabular(part.frame)
 
 
-def thresholds_tex(result: AnalysisResult) -> str:
-    """The derived thresholds beside the published values, as one more booktabs table."""
+def thresholds_frame(result: AnalysisResult) -> pd.DataFrame:
+    """The derived thresholds beside the published values, each value printed on its own (3, not 3.00)."""
     rows = []
     for name in ordered_keys(result.thresholds.keys(), THRESHOLD_ORDER):
         th = result.thresholds[name]
         label, unit, _ = THRESHOLD_LABELS.get(name, (name, "", ""))
         interval = "[" + ", ".join(format_value(v) for v in th.interval) + "]" if th.interval else None
-        rows.append({"Threshold": label, "Unit": unit or "-", "Value": th.value, "Interval": interval,
-                     "Published": th.published})
-    df = pd.DataFrame(rows, columns=["Threshold", "Unit", "Value", "Interval", "Published"])
-    return _comment("thresholds: re-derived values and the papers' published ones") + "\n" + tabular(df)
+        rows.append({"Threshold": label, "Unit": unit or "-", "Value": format_value(th.value, True),
+                     "Interval": interval, "Published": format_value(th.published, True)})
+    return pd.DataFrame(rows, columns=["Threshold", "Unit", "Value", "Interval", "Published"])
 
 
-def _file_name(key: str) -> str:
+def thresholds_tex(result: AnalysisResult) -> str:
+    """The thresholds table, symbols as math ($\\theta_\\mathrm{s,min}$, $W_\\mathrm{th}^\\mathrm{grasp}$)."""
+    df = thresholds_frame(result)
+    body = tabular(df)
+    # the first column holds symbols: print them as math, not as escaped text
+    for label in df["Threshold"]:
+        body = body.replace(latex_escape(label) + " &", _math_text(label) + " &", 1)
+    return _comment("thresholds: re-derived values and the papers' published ones") + "\n" + body
+
+
+def file_name(key: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]+", "_", key).strip("_") or "table"
 
 
 def write_tex_tables(result: AnalysisResult, out_dir: str | Path) -> list[Path]:
-    """Write one booktabs .tex per table (and thresholds.tex) into out_dir; returns the paths in report order."""
+    """Write one booktabs .tex per printed table (and thresholds.tex) into out_dir, in report order."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for key in ordered_keys(result.tables.keys(), TABLE_ORDER):
-        p = out / f"{_file_name(key)}.tex"
-        p.write_text(table_tex(result.tables[key]), encoding="ascii")
-        paths.append(p)
+        t = result.tables[key]
+        for part in shape_parts(t):
+            p = out / f"{file_name(key)}{part.suffix}.tex"
+            p.write_text(table_tex(t, part), encoding="ascii")
+            paths.append(p)
     if result.thresholds:
         p = out / "thresholds.tex"
         p.write_text(thresholds_tex(result), encoding="ascii")

@@ -100,37 +100,74 @@ def run_pull(ctx: Context) -> list[dict]:
     }]
 
 
+MAX_CONTOUR_POINTS = 200          # a stored outline is thinned to this many vertices (enough to draw it)
+HANDHOLDS_SUFFIX = ".handholds.json"
+
+
 def _frames(ctx: Context, n: int):
+    """Capture n frames and save each with its sidecar (intrinsics, depth units, pose: docs/contracts.md §4.2)."""
+    cam = ctx.bench.camera
     frames = ctx.bench.camera.capture(n)
     for i, fr in enumerate(frames):
-        np.save(ctx.folder.sample_path(ctx.trial, f"depth{i:02d}", ".npy"), fr.depth)
+        save_depth(ctx.folder.sample_path(ctx.trial, f"depth{i:02d}", ".npy"), fr.depth, cam.intrinsics, cam.pose)
     return frames
 
 
-def _detections(ctx: Context, n: int):
+def _outline(contour_px) -> list[list[float]]:
+    c = np.asarray(contour_px, float).reshape(-1, 2)
+    step = max(1, int(np.ceil(len(c) / MAX_CONTOUR_POINTS)))
+    return [[round(float(u), 1), round(float(v), 1)] for u, v in c[::step]]
+
+
+def store_handholds(path, det, gripper: GripperModel, table_ids: dict[int, object] | None = None,
+                    frame: str | None = None) -> None:
+    """What detection found on one frame, beside it: `labrun detect`'s JSON (docs/contracts.md §4.2) plus each hold's
+    outline in pixels and, where the procedure matched it to a row of trials.csv, that row's id (`table_id`)."""
+    doc = det.to_json(gripper)
+    for h, j in zip(det.handholds, doc["handholds"], strict=True):
+        j["contour_px"] = _outline(h.contour_px)
+        j["table_id"] = None if table_ids is None else table_ids.get(h.id)
+    doc["frame"] = frame
+    path.write_text(json.dumps(doc, indent=1, default=str))
+
+
+def _detections(ctx: Context, n: int, store: bool = True):
     cam = ctx.bench.camera
-    return [detect(fr.depth, cam.intrinsics, ctx.gripper, pose=cam.pose) for fr in _frames(ctx, n)]
+    dets = [detect(fr.depth, cam.intrinsics, ctx.gripper, pose=cam.pose) for fr in _frames(ctx, n)]
+    if store:
+        for i, det in enumerate(dets):
+            _store_frame(ctx, i, det, None)
+    return dets
+
+
+def _store_frame(ctx: Context, i: int, det, table_ids: dict[int, object] | None) -> None:
+    frame = ctx.folder.sample_path(ctx.trial, f"depth{i:02d}", ".npy")
+    store_handholds(frame.with_name(frame.stem + HANDHOLDS_SUFFIX), det, ctx.gripper, table_ids, frame.name)
 
 
 def run_detect(ctx: Context) -> list[dict]:
     p = ctx.procedure
-    dets = _detections(ctx, p.frames)
+    dets = _detections(ctx, p.frames, store=False)
     if ctx.bench.camera.pose is None:
         raise TrialFailed("the camera has no pose: give camera_pose in the rig file for world coordinates")
     rows = []
+    table_ids: list[dict[int, object]] = [{} for _ in dets]
     for truth in p.handholds:
         gt = np.asarray(truth.position_mm)
         seen = []
-        for det in dets:
+        for k, det in enumerate(dets):
             if not det.handholds:
                 continue
             c = np.array([h.centroid_world_mm for h in det.handholds])
             d = np.linalg.norm(c[:, :2] - gt[:2], axis=1)
             if d.min() <= p.match_within_mm:
                 seen.append(c[int(d.argmin())])
+                table_ids[k][det.handholds[int(d.argmin())].id] = truth.id
         pos = np.median(seen, axis=0) if seen else np.full(3, np.nan)
         rows.append({"handhold": truth.id, "x_mm": round(pos[0], 2), "y_mm": round(pos[1], 2),
                      "z_mm": round(pos[2], 2), "gt_x_mm": gt[0], "gt_y_mm": gt[1], "gt_z_mm": gt[2]})
+    for k, det in enumerate(dets):
+        _store_frame(ctx, k, det, table_ids[k])
     if all(np.isnan(r["x_mm"]) for r in rows):
         raise TrialFailed("no handhold found within match_within_mm of any ground-truth position")
     return rows
@@ -309,6 +346,8 @@ def run_map(ctx: Context) -> list[dict]:
     except InputError as exc:
         raise TrialFailed(f"{exc} (do the views look at the wall, and do bounds_mm cover what they see?)") from None
     det = detect(depth, intr, ctx.gripper, pose=vpose)
+    store_handholds(ctx.folder.sample_path(ctx.trial, "map", HANDHOLDS_SUFFIX), det, ctx.gripper,
+                    {h.id: h.id for h in det.handholds}, ctx.folder.sample_path(ctx.trial, "map", ".npy").name)
     if not det.handholds:
         s = tmap.summary()
         raise TrialFailed(f"no handhold found on the map ({s['cells_seen']} cells seen, {s['cells_unseen']} unseen)")
