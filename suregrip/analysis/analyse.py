@@ -8,6 +8,7 @@ converts) becomes a line in AnalysisResult.messages.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -77,8 +78,8 @@ def _convert_units(run: RunData, df: pd.DataFrame, need: list[str], messages: li
     return df
 
 
-def _clean(run: RunData, messages: list[str]) -> pd.DataFrame | None:
-    """The ok rows of one run, with numeric columns as numbers; failed trials are counted and left out."""
+def _clean(run: RunData, messages: list[str], excluded: list[str] | None = None) -> pd.DataFrame | None:
+    """The ok rows of one run, with numeric columns as numbers; failed and excluded trials are left out."""
     df = run.trials
     if run.procedure not in REQUIRED:
         messages.append(f"{run.path}: unknown procedure {run.procedure!r} (expected one of "
@@ -116,6 +117,12 @@ def _clean(run: RunData, messages: list[str]) -> pd.DataFrame | None:
     if bad_trials:
         messages.append(f"{run.path}: {bad_trials} of {n_trials} trial(s) failed or aborted; left out")
     ok = df[status == "ok"].copy()
+    if run.excluded_trials:
+        out = ok["trial"].isin(list(run.excluded_trials))
+        for t in sorted(set(ok.loc[out, "trial"].astype(int))):
+            (excluded if excluded is not None else messages).append(
+                f"{run.path}: trial {t} excluded ({run.excluded_trials[t]})")
+        ok = ok[~out]
     if ok.empty:
         messages.append(f"{run.path}: no ok trials ({n_trials} in the table); left out")
         return None
@@ -128,17 +135,61 @@ def _gripper(run: RunData) -> dict:
     return g if isinstance(g, dict) else {}
 
 
-def _select(runs: list[RunData], messages: list[str]) -> list[RunData]:
-    """Published values are compared with measurements, never pooled with them."""
+KINDS = ("measured", "peer", "simulated", "published")
+
+
+def by_kind(runs: list[RunData]) -> dict[str, list[RunData]]:
+    """Runs grouped by source (measured, peer, simulated, published), in that order, empty groups left out."""
+    groups = {k: [r for r in runs if r.kind == k] for k in KINDS}
+    return {k: v for k, v in groups.items() if v}
+
+
+def _select(runs: list[RunData], pool: bool, messages: list[str], pooling: list[str],
+            excluded: list[str]) -> list[RunData]:
+    """Excluded runs out; published values are compared with measurements, never pooled with them; runs of
+    other sources (measured, peer, simulated) are analysed apart unless the caller pools them."""
+    kept = []
+    for r in runs:
+        if r.excluded is not None:
+            excluded.append(f"{r.path}: whole run excluded ({r.excluded})")
+        else:
+            kept.append(r)
+    runs = kept
     published = [r for r in runs if r.source == "published"]
     measured = [r for r in runs if r.source != "published"]
     if published and measured:
         messages.append(f"{len(published)} published run(s) left out (e.g. {published[0].path}): the papers' values "
                         f"are not pooled with measurements; analyse them on their own (labrun report --compare)")
         runs = measured
-    if any(r.simulated for r in runs) and not all(r.simulated for r in runs):
-        messages.append("simulated and real measured runs are pooled in these tables")
+    kinds = by_kind(runs)
+    if len(kinds) > 1:
+        counts = ", ".join(f"{k}: {len(v)}" for k, v in kinds.items())
+        if not pool:
+            raise InputError(f"runs of different sources given together ({counts}): they are reported apart "
+                             f"(labrun report writes one report per source; labrun derive one source at a time) "
+                             f"unless --pool")
+        pooling.append(f"POOLED on request (--pool): runs of different sources in the same tables ({counts})")
+    _flag_same_data(runs, pooling)
     return runs
+
+
+def _flag_same_data(runs: list[RunData], pooling: list[str]) -> None:
+    """Simulated runs of one protocol, rig and seed hold the same data: pooling them doubles n, not evidence."""
+    groups: dict[tuple, list[RunData]] = {}
+    for r in runs:
+        if not r.simulated:
+            continue
+        proto = r.manifest.get("protocol") if isinstance(r.manifest.get("protocol"), dict) else {}
+        rig = r.manifest.get("rig") if isinstance(r.manifest.get("rig"), dict) else {}
+        key = (r.procedure, proto.get("sha256") or r.protocol, rig.get("text") or rig.get("name"),
+               r.manifest.get("seed"))
+        groups.setdefault(key, []).append(r)
+    for (_, _, _, seed), same in groups.items():
+        if len(same) > 1:
+            names = ", ".join(f"{Path(r.path).parent.name}/{Path(r.path).name}" for r in same)
+            pooling.append(f"SAME DATA: {len(same)} simulated runs of {same[0].protocol} with the same protocol, rig "
+                           f"and seed {seed} ({names}) are pooled: n counts the same trials {len(same)} times and "
+                           f"the SD shrinks; leave all but one out (--exclude RUN)")
 
 
 # threshold inputs -------------------------------------------------------------------------------
@@ -221,16 +272,21 @@ def _drop_incomplete(df: pd.DataFrame, cols: list[str], what: str, messages: lis
     return df[~bad]
 
 
-def analyse(runs: list[RunData], safety_factor: float | None = None) -> AnalysisResult:
-    """Every table and threshold the given runs support; the rest come out empty or None, with a reason."""
+def analyse(runs: list[RunData], safety_factor: float | None = None, pool: bool = False) -> AnalysisResult:
+    """Every table and threshold the given runs support; the rest come out empty or None, with a reason.
+
+    Runs of different sources (measured, peer, simulated) raise InputError unless `pool`; see by_kind.
+    """
     messages: list[str] = []
+    pooling: list[str] = []
+    excluded: list[str] = []
     runs = list(runs)
     for r in runs:
         messages.extend(r.messages)
-    used = _select(runs, messages)
+    used = _select(runs, pool, messages, pooling, excluded)
     parts: dict[str, list[tuple[RunData, pd.DataFrame]]] = {p: [] for p in REQUIRED}
     for r in used:
-        df = _clean(r, messages)
+        df = _clean(r, messages, excluded)
         if df is not None:
             parts[r.procedure].append((r, df))
     inputs = _inputs(used, safety_factor, messages)
@@ -261,7 +317,9 @@ def analyse(runs: list[RunData], safety_factor: float | None = None) -> Analysis
     _samples(parts["evaluate"], target, th, tables, messages)
     _grip_state(parts["grip_state"], tables, th, messages)
     _map(parts["map"], tables, messages)
-    return AnalysisResult(runs=runs, tables=tables, thresholds=th, messages=messages)
+    runs = [r for r in runs if r.excluded is None]
+    return AnalysisResult(runs=runs, tables=tables, thresholds=th, messages=messages, pooling=pooling,
+                          excluded=excluded)
 
 
 def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages: list[str]) -> None:

@@ -52,6 +52,8 @@ class AnalysisResult:
     tables: dict[str, TableResult]
     thresholds: dict[str, Threshold]
     messages: list[str] = field(default_factory=list)  # data problems (failed trials left out, ...)
+    pooling: list[str] = field(default_factory=list)   # what was pooled that a reader must know (same data twice, ...)
+    excluded: list[str] = field(default_factory=list)  # runs and trials left out by labrun exclude / --exclude
 
     @property
     def simulated(self) -> bool:

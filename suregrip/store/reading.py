@@ -4,20 +4,21 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 
 import pandas as pd
 
 from suregrip.errors import InputError
 from suregrip.store.record import RunData
-from suregrip.store.run_folder import MANIFEST, SAMPLES, TRIALS
+from suregrip.store.run_folder import MANIFEST, SAMPLES, TRIALS, RunFolder
 
 #: columns read as text whatever they hold, so "3" stays the finger set "3" and "L" is never a boolean
 TEXT_COLUMNS = ("status", "error", "surface", "fingers", "sample", "case", "gripper", "side")
 BAD_STATUS = ("failed", "aborted")
 
 
-def _find_run_folders(root: Path) -> list[Path]:
+def find_run_folders(root: Path) -> list[Path]:
     """Run folders at or under `root`, in sorted order; nothing inside a run folder is searched."""
     found: list[Path] = []
     for here, dirs, files in os.walk(root):
@@ -66,6 +67,44 @@ def _count_failed(df: pd.DataFrame) -> int:
     return int(bad["trial"].nunique()) if "trial" in bad.columns else len(bad)
 
 
+#: where `labrun peer` serves its devices by default, and the loopback a TCP peer binds: a rig pointing there
+#: talks to a peer, not to hardware
+PEER_PORT_PREFIXES = ("/tmp/suregrip/", "127.0.0.1", "localhost")
+
+
+def _is_peer(manifest: dict) -> bool:
+    if manifest.get("source") == "peer":
+        return True
+    rig = manifest.get("rig")
+    text = rig.get("text") if isinstance(rig, dict) else None
+    if not isinstance(text, str):
+        return False
+    ports = re.findall(r"^\s*(?:port|host)\s*:\s*['\"]?([^\s'\"#]+)", text, flags=re.M)
+    return any(p.startswith(PEER_PORT_PREFIXES) for p in ports)
+
+
+def journal_marks(folder: Path) -> tuple[dict[int, str], str | None, list[dict]]:
+    """Exclusions (per trial and of the whole run) and notes from the journal (labrun exclude / labrun note);
+    the last word on a trial wins, and an `include` event takes an exclusion back."""
+    trials: dict[int, str] = {}
+    whole: str | None = None
+    notes: list[dict] = []
+    for ev in RunFolder(folder).events():
+        kind = ev.get("event")
+        trial = ev.get("trial")
+        if kind == "note":
+            notes.append({"trial": trial, "text": str(ev.get("text", "")), "time": ev.get("time")})
+        elif kind in ("exclude", "include"):
+            reason = str(ev.get("reason") or "no reason given")
+            if trial is None:
+                whole = reason if kind == "exclude" else None
+            elif kind == "exclude":
+                trials[int(trial)] = reason
+            else:
+                trials.pop(int(trial), None)
+    return trials, whole, notes
+
+
 def read_run(folder: Path) -> RunData:
     """One run folder; InputError for what cannot be read at all, messages for what is merely missing."""
     manifest = _read_manifest(folder)
@@ -78,11 +117,13 @@ def read_run(folder: Path) -> RunData:
     name = protocol.get("name") if isinstance(protocol, dict) else None
     source = manifest.get("source") or "measured"
     samples = folder / SAMPLES
+    excluded_trials, excluded, notes = journal_marks(folder)
     return RunData(
         path=folder, manifest=manifest, trials=trials, procedure=procedure,
         protocol=str(name or folder.parent.name), simulated=bool(manifest.get("simulated", False)),
         source=str(source), n_failed=_count_failed(trials),
         samples_dir=samples if samples.is_dir() else None, messages=messages,
+        excluded_trials=excluded_trials, excluded=excluded, notes=notes, peer=_is_peer(manifest),
     )
 
 
@@ -96,7 +137,7 @@ def load_runs(paths: list[Path]) -> list[RunData]:
             raise InputError(f"{p}: no such file or folder; give run folders or a folder of them (e.g. results/)")
         if not p.is_dir():
             raise InputError(f"{p}: not a folder; give a run folder (with {MANIFEST}) or a folder of them")
-        found = _find_run_folders(p)
+        found = find_run_folders(p)
         if not found:
             raise InputError(f"{p}: no run folders (no {MANIFEST}) in it or below it")
         for f in found:

@@ -22,8 +22,10 @@ class RunData:
     n_failed: int = 0            # trials with status failed/aborted, left out of every table
     samples_dir: Path | None = None
     messages: list[str] = field(default_factory=list)   # problems found while reading (no trials.csv, ...)
-    excluded_trials: dict[int, str] = field(default_factory=dict)   # trial -> reason (labrun exclude)
+    excluded_trials: dict[int, str] = field(default_factory=dict)   # trial -> reason (labrun exclude --trial)
+    excluded: str | None = None                         # reason the whole run is left out (labrun exclude)
     notes: list[dict] = field(default_factory=list)     # {"trial": int | None, "text": str, "time": float}
+    peer: bool = False                                  # its devices were protocol peers (labrun peer), not hardware
 
     @property
     def kind(self) -> str:
@@ -32,4 +34,4 @@ class RunData:
             return "published"
         if self.simulated:
             return "simulated"
-        return "peer" if self.source == "peer" else "measured"
+        return "peer" if self.peer or self.source == "peer" else "measured"
