@@ -23,8 +23,9 @@ from pathlib import Path
 import duckdb
 
 from suregrip.errors import InputError
-from suregrip.store.reading import PEER_PORT_PREFIXES, find_run_folders
-from suregrip.store.run_folder import JOURNAL, MANIFEST, SAMPLES, TRIALS
+from suregrip.store.folders import MANIFEST, PEER_PORT_PREFIXES, find_run_folders
+
+JOURNAL, TRIALS, SAMPLES = "journal.jsonl", "trials.csv", "samples"   # as in run_folder.py (which needs pandas)
 
 COLUMNS = ("run", "protocol", "procedure", "rig", "source", "status", "trials_ok", "trials_failed",
            "trials_excluded", "start", "operator", "notes")
@@ -78,20 +79,25 @@ def open_catalogue(roots: list[Path], with_samples: bool = False) -> Catalogue:
         con.execute("CREATE VIEW manifests AS SELECT NULL::VARCHAR AS run, NULL::VARCHAR AS path, "
                     "NULL::JSON AS manifest WHERE false")
     if trials:
-        con.execute(f"""CREATE VIEW trials AS
-            SELECT {_run_id('filename', TRIALS)} AS run, * EXCLUDE (filename)
-            FROM read_csv({_list(trials)}, union_by_name = true, all_varchar = true, filename = true,
-                          header = true)""")
+        # one read_csv per header (union_by_name would sniff every file: 8x slower on 1,000 runs)
+        groups: dict[str, list[Path]] = {}
+        for p in trials:
+            with open(p, encoding="utf-8", errors="replace") as fh:
+                groups.setdefault(fh.readline().strip(), []).append(p)
+        parts = [f"SELECT {_run_id('filename', TRIALS)} AS run, * EXCLUDE (filename) FROM read_csv({_list(files)}, "
+                 f"all_varchar = true, filename = true, header = true)" for files in groups.values()]
+        con.execute("CREATE VIEW trials AS " + " UNION ALL BY NAME ".join(parts))
     else:
         con.execute("CREATE VIEW trials AS SELECT NULL::VARCHAR AS run, NULL::VARCHAR AS trial, "
                     "NULL::VARCHAR AS status WHERE false")
     if journals:
         con.execute(f"""CREATE VIEW journal_marks AS
-            SELECT {_run_id('filename', JOURNAL)} AS run, event, TRY_CAST(trial AS BIGINT) AS trial, text, reason,
-                   time
-            FROM read_json({_list(journals)}, format = 'newline_delimited', ignore_errors = true,
-                           filename = true, columns = {{'event': 'VARCHAR', 'trial': 'VARCHAR', 'text': 'VARCHAR',
-                                                      'reason': 'VARCHAR', 'time': 'DOUBLE'}})
+            SELECT run, event, TRY_CAST(json_extract_string(json, '$.trial') AS BIGINT) AS trial,
+                   json_extract_string(json, '$.text') AS text, json_extract_string(json, '$.reason') AS reason,
+                   TRY_CAST(json_extract(json, '$.time') AS DOUBLE) AS time
+            FROM (SELECT {_run_id('filename', JOURNAL)} AS run, json, json_extract_string(json, '$.event') AS event
+                  FROM read_json_objects({_list(journals)}, format = 'newline_delimited', ignore_errors = true,
+                                         filename = true))
             WHERE event IN ('note', 'exclude', 'include')""")
     else:
         con.execute("CREATE VIEW journal_marks AS SELECT NULL::VARCHAR AS run, NULL::VARCHAR AS event, "

@@ -3,31 +3,19 @@
 from __future__ import annotations
 
 import json
-import os
 import re
 from pathlib import Path
 
 import pandas as pd
 
 from suregrip.errors import InputError
+from suregrip.store.folders import PEER_PORT_PREFIXES, find_run_folders
 from suregrip.store.record import RunData
 from suregrip.store.run_folder import MANIFEST, SAMPLES, TRIALS, RunFolder
 
 #: columns read as text whatever they hold, so "3" stays the finger set "3" and "L" is never a boolean
 TEXT_COLUMNS = ("status", "error", "surface", "fingers", "sample", "case", "gripper", "side")
 BAD_STATUS = ("failed", "aborted")
-
-
-def find_run_folders(root: Path) -> list[Path]:
-    """Run folders at or under `root`, in sorted order; nothing inside a run folder is searched."""
-    found: list[Path] = []
-    for here, dirs, files in os.walk(root):
-        if MANIFEST in files:
-            found.append(Path(here))
-            dirs.clear()
-        else:
-            dirs.sort()
-    return sorted(found)
 
 
 def _read_manifest(folder: Path) -> dict:
@@ -65,11 +53,6 @@ def _count_failed(df: pd.DataFrame) -> int:
         return 0
     bad = df[df["status"].isin(BAD_STATUS)]
     return int(bad["trial"].nunique()) if "trial" in bad.columns else len(bad)
-
-
-#: where `labrun peer` serves its devices by default, and the loopback a TCP peer binds: a rig pointing there
-#: talks to a peer, not to hardware
-PEER_PORT_PREFIXES = ("/tmp/suregrip/", "127.0.0.1", "localhost")
 
 
 def _is_peer(manifest: dict) -> bool:

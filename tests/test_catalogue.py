@@ -1,0 +1,89 @@
+"""labrun runs: the DuckDB catalogue lists every run folder with what it holds; --sql joins manifests and trials."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks.run_folders import make_run_folders
+from suregrip.errors import InputError
+from suregrip.store.catalogue import list_runs, open_catalogue, query
+from suregrip.store.marks import add_exclusion, add_note
+from tests.conftest import REPO, labrun
+
+
+@pytest.fixture(scope="module")
+def thousand(tmp_path_factory):
+    root = tmp_path_factory.mktemp("catalogue")
+    return root, make_run_folders(root, 1000)
+
+
+def test_lists_every_one_of_a_thousand_runs(thousand):
+    root, truth = thousand
+    r = labrun("runs", str(root), "--json")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)
+    assert len(rows) == 1000
+    got = {row["run"]: row for row in rows}
+    for t in truth:
+        row = got[t["run"]]
+        for k in ("protocol", "operator", "rig", "source", "status", "trials_ok", "trials_failed", "notes", "start"):
+            assert row[k] == t[k], (t["run"], k)
+
+
+def test_filters(thousand):
+    root, truth = thousand
+    cat = open_catalogue([root])
+    try:
+        rows = list_runs(cat, protocol="grip_state", operator="ben", status="complete")
+        want = {t["run"] for t in truth if (t["protocol"], t["operator"], t["status"]) == ("grip_state", "ben",
+                                                                                          "complete")}
+        assert {r["run"] for r in rows} == want and want
+        rows = list_runs(cat, since="2026-12-20", rig="sim")
+        assert {r["run"] for r in rows} == {t["run"] for t in truth if t["start"] >= "2026-12-20" and t["rig"] == "sim"}
+        assert [r["start"] for r in rows] == sorted((r["start"] for r in rows), reverse=True)
+        with pytest.raises(InputError, match="YYYY-MM-DD"):
+            list_runs(cat, since="yesterday")
+    finally:
+        cat.close()
+
+
+def test_sql_joins_manifests_and_trials(thousand):
+    root, truth = thousand
+    r = labrun("runs", str(root), "--json", "--sql",
+               "SELECT json_extract_string(m.manifest, '$.operator') AS operator, count(*) AS n, "
+               "sum(TRY_CAST(t.peak_force_N AS DOUBLE)) AS total_N FROM manifests m JOIN trials t USING (run) "
+               "WHERE t.status = 'ok' GROUP BY 1 ORDER BY 1")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads(r.stdout)
+    for row in rows:
+        mine = [t for t in truth if t["operator"] == row["operator"]]
+        ok = [f for t in mine for f in t["forces"][t["trials_failed"]:]]
+        assert row["n"] == len(ok) and row["total_N"] == pytest.approx(sum(ok))
+    assert [row["operator"] for row in rows] == ["ada", "ben", "chen"]
+
+
+def test_notes_exclusions_and_samples_on_real_runs(tmp_path):
+    import shutil
+
+    run = tmp_path / "finger_combinations" / "run"
+    shutil.copytree(REPO / "results" / "paper" / "table_ii", run)
+    add_note(run, "a <b>bold</b> note", trial=2)
+    add_exclusion(run, "gauge slipped", trial=3)
+    add_exclusion(run, "", trial=4, include=True)
+    with pytest.raises(InputError, match="no trial 99"):
+        add_exclusion(run, "x", trial=99)
+    with pytest.raises(InputError, match="reason"):
+        add_exclusion(run, " ", trial=1)
+    cat = open_catalogue([tmp_path], with_samples=True)
+    try:
+        (row,) = list_runs(cat)
+        assert row["trials_excluded"] == 1 and row["notes"] == "trial 2: a <b>bold</b> note"
+        assert query(cat, "SELECT count(*) AS n FROM samples")[0]["n"] == 0
+    finally:
+        cat.close()
+    r = labrun("runs", str(tmp_path), "--sql", "SELECT nonsense FROM nowhere")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    r = labrun("runs", str(tmp_path / "missing"))
+    assert r.returncode == 2 and "no such folder" in r.stderr
