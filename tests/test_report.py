@@ -26,6 +26,7 @@ from suregrip.report.writer import write_report
 from tests.conftest import REPO
 
 PROTOCOLS = ("pull_cone", "finger_combinations", "detect_localize", "slope_cone60", "evaluate_samples", "grip_state")
+ALL_PROTOCOLS = (*PROTOCOLS, "map_wall")              # every protocol kind of protocols/
 XSS = "<script>alert(1)</script>"
 TABLE_I_PUBLISHED = {  # paper 000, Table I: mean F_p [N] by θ_s (rows) and θ_p (columns)
     50: (5.35, 7.83, 8.40, 10.73), 60: (11.75, 15.15, 23.20, 17.75), 70: (20.75, 24.10, 33.13, 47.78)}
@@ -192,7 +193,7 @@ def run_dirs(tmp_path_factory) -> dict[str, Path]:
     exe = str(Path(sys.executable).with_name("labrun"))
     procs = {p: subprocess.Popen([exe, str(REPO / "protocols" / f"{p}.yaml"), "--yes", "--seed", "1",
                                   "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                 text=True) for p in PROTOCOLS}
+                                 text=True) for p in ALL_PROTOCOLS}
     dirs = {}
     for name, proc in procs.items():
         _, err = proc.communicate(timeout=180)
@@ -570,3 +571,98 @@ def test_with_the_analysis_layer(run_dirs, tmp_path):
     if compare is not None:
         assert "was " in text[text.index('<section id="comparison">'):]
     assert out["pdf"].stat().st_size > 10_000 and all(p.is_file() for p in out["tex"])
+
+
+# -- one report of every protocol kind, analysed for real, beside the papers' values ---------------------------------
+
+@pytest.fixture(scope="session")
+def full_report(run_dirs, tmp_path_factory):
+    from suregrip.analysis.analyse import analyse
+    from suregrip.store.reading import load_runs
+
+    result = analyse(load_runs([run_dirs[p] for p in ALL_PROTOCOLS]))
+    published = analyse(load_runs([REPO / "results" / "paper"]))
+    out = tmp_path_factory.mktemp("full")
+    return result, write_report(result, out, compare=published), out
+
+
+def test_one_report_holds_every_kind_and_the_comparison(full_report):
+    result, written, out = full_report
+    assert set(result.tables) == {"table_i", "table_ii", "table_iii", "table_iv", "samples", "grip_state", "map"}
+    html = written["html"].read_text(encoding="utf-8")
+    for key in result.tables:
+        assert f'<section id="{key}"' in html
+    assert "fig-map-1" in html and 'data-compare="table_ii"' in html and "Rows aligned on <code>Fingers</code>" in html
+    # Table III's overlay numbers are Table III's ids: every stored detection of the detect run names one
+    stored = sorted((result.tables["table_iii"].runs[0] / "samples").glob("*.handholds.json"))
+    ids = {h["table_id"] for p in stored for h in json.loads(p.read_text())["handholds"]}
+    assert ids - {None} <= {int(h) for h in result.tables["table_iii"].frame["Handhold"] if str(h).isdigit()}
+    assert ids - {None}
+
+
+def test_every_figure_is_an_svg_and_a_pdf(full_report):
+    _, written, out = full_report
+    files = written["figures"]
+    stems = {p.stem for p in files}
+    assert {"table_i", "table_ii", "table_iii", "table_iv", "grip_state", "map", "force_table_i",
+            "force_table_ii"} <= stems
+    for stem in stems:
+        svg, pdf = out / "figures" / f"{stem}.svg", out / "figures" / f"{stem}.pdf"
+        assert svg.read_text(encoding="utf-8").lstrip().startswith(("<?xml", "<svg")), stem
+        assert pdf.read_bytes()[:5] == b"%PDF-", stem
+    html = written["html"].read_text(encoding="utf-8")
+    assert html.count('<svg class="figure-svg"') == len(stems)
+
+
+def test_table_i_tex_is_the_three_by_four_matrix(full_report):
+    result, _, out = full_report
+    text = (out / "tables" / "table_i.tex").read_text(encoding="ascii")
+    body = text[text.index("\\midrule"):text.index("\\bottomrule")]
+    rows = [ln for ln in body.splitlines() if ln.endswith("\\\\")]
+    assert len(rows) == 3 and all(_cells(r) == 5 for r in rows)
+    head = text[text.index("\\toprule"):text.index("\\midrule")]
+    assert "$\\theta_\\mathrm{s}$" in head and "$\\theta_\\mathrm{p} = 90^\\circ$" in head
+    long = result.tables["table_i"].frame
+    cell = long[(long["θ_s [°]"] == 60) & (long["θ_p [°]"] == 30)].iloc[0]
+    row60 = next(r for r in rows if r.startswith("60 &"))
+    assert f"{cell['F_p mean [N]']:.2f} \\ensuremath{{\\pm}} {cell['F_p SD [N]']:.2f} ({int(cell['n'])})" in row60
+    th = (out / "tables" / "thresholds.tex").read_text(encoding="ascii")
+    assert "$W_\\mathrm{th}^\\mathrm{grasp}$" in th and "$\\theta_\\mathrm{s,min}$" in th and " 60 " in th
+
+
+def test_report_tex_compiles_and_the_pdf_renders(full_report, tmp_path):
+    _, written, out = full_report
+    exe = shutil.which("pdflatex")
+    if exe is None:
+        pytest.skip("pdflatex not installed (apt-get install texlive-latex-base texlive-latex-recommended)")
+    doc = written["report_tex"].read_text(encoding="ascii")
+    assert doc.count("\\input{tables/") >= 9 and doc.count("\\includegraphics") >= 8
+    r = subprocess.run([exe, "-interaction=nonstopmode", "-halt-on-error", "report.tex"], cwd=out,
+                       capture_output=True, text=True, timeout=180)
+    assert r.returncode == 0, r.stdout[-3000:]
+    ppm = shutil.which("pdftoppm")
+    if ppm is None:
+        pytest.skip("pdftoppm not installed (apt-get install poppler-utils)")
+    for pdf in (out / "report.pdf", written["pdf"]):
+        r = subprocess.run([ppm, "-r", "30", "-png", str(pdf), str(tmp_path / pdf.stem)], capture_output=True,
+                           text=True, timeout=180)
+        assert r.returncode == 0, r.stderr
+    assert len(list(tmp_path.glob("report-*.png"))) >= 3
+
+
+def test_chromium_renders_the_full_report(full_report, tmp_path):
+    exe = _chromium()
+    _, written, _ = full_report
+    text = written["html"].read_text(encoding="utf-8")
+    probe = written["html"].with_name("probe.html")
+    probe.write_text(text.replace("<head>", "<head>" + PROBE, 1), encoding="utf-8")
+    try:
+        r = _chromium_run(exe, probe.as_uri(), tmp_path / "profile", "--dump-dom")
+    finally:
+        probe.unlink()
+    assert r.returncode == 0, r.stderr[-3000:]
+    import html as htmllib
+
+    data = json.loads(htmllib.unescape(re.search(r'data-probe="([^"]*)"', r.stdout).group(1)))
+    assert data["errors"] == [] and data["external"] == [] and data["emptyFigures"] == 0
+    assert data["svgFigures"] >= 10 and data["duplicateIds"] == 0 and data["unresolvedUse"] == 0
