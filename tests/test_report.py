@@ -636,18 +636,22 @@ def test_report_tex_compiles_and_the_pdf_renders(full_report, tmp_path):
     if exe is None:
         pytest.skip("pdflatex not installed (apt-get install texlive-latex-base texlive-latex-recommended)")
     doc = written["report_tex"].read_text(encoding="ascii")
-    assert doc.count("\\input{tables/") >= 9 and doc.count("\\includegraphics") >= 8
-    r = subprocess.run([exe, "-interaction=nonstopmode", "-halt-on-error", "report.tex"], cwd=out,
+    assert doc.count("\\input{../tables/") >= 9 and doc.count("\\includegraphics") >= 8
+    html_pdf = written["pdf"].read_bytes()
+    r = subprocess.run([exe, "-interaction=nonstopmode", "-halt-on-error", "report.tex"], cwd=out / "latex",
                        capture_output=True, text=True, timeout=180)
     assert r.returncode == 0, r.stdout[-3000:]
     ppm = shutil.which("pdftoppm")
     if ppm is None:
         pytest.skip("pdftoppm not installed (apt-get install poppler-utils)")
-    for pdf in (out / "report.pdf", written["pdf"]):
+    assert written["pdf"].read_bytes() == html_pdf                   # the LaTeX PDF lands in latex/, not over it
+    for pdf in (out / "latex" / "report.pdf", written["pdf"]):
         r = subprocess.run([ppm, "-r", "30", "-png", str(pdf), str(tmp_path / pdf.stem)], capture_output=True,
                            text=True, timeout=180)
         assert r.returncode == 0, r.stderr
-    assert len(list(tmp_path.glob("report-*.png"))) >= 3
+        assert len(list(tmp_path.glob(f"{pdf.stem}-*.png"))) >= 3
+        for png in tmp_path.glob("*.png"):
+            png.unlink()
 
 
 def test_chromium_renders_the_full_report(full_report, tmp_path):

@@ -1,11 +1,12 @@
-"""report.tex: a LaTeX document that \\inputs every table file and includes every figure's PDF, with captions.
+"""latex/report.tex: a LaTeX document that \\inputs every table file and includes every figure's PDF, with captions.
 
-It compiles with pdflatex from the report folder (booktabs, amsmath, graphicx, geometry only), and is the
+It compiles with pdflatex in latex/ (cd latex && pdflatex report.tex) (booktabs, amsmath, graphicx, geometry only), and is the
 starting point for a paper's results section: copy the \\input and \\includegraphics lines you need.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from suregrip import __version__
@@ -27,6 +28,12 @@ PREAMBLE = r"""\documentclass[10pt]{article}
 """
 
 
+def _rel(path: Path, root: Path) -> str:
+    """`path` as seen from the folder report.tex is compiled in (it lives in latex/, beside tables/ and figures/,
+    so that its PDF never overwrites the HTML's report.pdf)."""
+    return Path(os.path.relpath(path, root)).as_posix()
+
+
 def _banner(result: AnalysisResult) -> str:
     kinds = []
     if result.simulated:
@@ -44,7 +51,7 @@ def _figure(f: Figure, root: Path) -> str:
         return ""
     wide = f.mpl is not None and f.mpl.get_size_inches()[0] > COLUMN_IN + 0.1
     width = "\\linewidth" if wide else f"{COLUMN_IN}in"
-    rel = pdf.relative_to(root).as_posix()
+    rel = _rel(pdf, root)
     return ("\\begin{figure}[H]\n\\centering\n"
             f"\\includegraphics[width={width}]{{{rel}}}\n"
             f"\\caption{{{_math_text(f.title)}. {latex_escape(f.note or '')}}}\n"
@@ -59,7 +66,7 @@ def report_tex(result: AnalysisResult, root: Path, tables_dir: Path, figures: li
         body.append("\\paragraph{Data problems.}\\begin{itemize}\n" + "".join(
             f"\\item {latex_escape(m)}\n" for m in result.messages[:40]) + "\\end{itemize}\n")
     if result.thresholds:
-        rel = (tables_dir / "thresholds.tex").relative_to(root).as_posix()
+        rel = _rel(tables_dir / "thresholds.tex", root)
         body.append("\\begin{table}[H]\\centering\n\\caption{Re-derived thresholds and the papers' values}"
                     f"\\label{{tab:thresholds}}\n\\fittable{{\\input{{{rel}}}}}\n\\end{{table}}\n")
     by_key: dict[str, list[Figure]] = {}
@@ -69,7 +76,7 @@ def report_tex(result: AnalysisResult, root: Path, tables_dir: Path, figures: li
         t = result.tables[key]
         body.append(f"\\subsection*{{{_math_text(t.title)}}}\n")
         for i, part in enumerate(shape_parts(t)):
-            rel = (tables_dir / f"{file_name(key)}{part.suffix}.tex").relative_to(root).as_posix()
+            rel = _rel(tables_dir / f"{file_name(key)}{part.suffix}.tex", root)
             caption = _math_text(t.title) + (f" ({'abc'[i]}) " if len(shape_parts(t)) > 1 else " ")
             caption += latex_escape(part.caption)
             body.append(f"\\begin{{table}}[H]\\centering\n\\caption{{{caption}}}\\label{{tab:{file_name(key)}"

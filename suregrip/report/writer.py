@@ -1,4 +1,4 @@
-"""Write a report folder: report.html, report.pdf, report.tex with tables/*.tex, figures/*.svg and *.pdf."""
+"""Write a report folder: report.html, report.pdf, latex/report.tex with tables/*.tex, figures/*.svg and *.pdf."""
 
 from __future__ import annotations
 
@@ -48,7 +48,9 @@ def write_report(result: AnalysisResult, out_dir: Path, formats: set[str] | froz
         from suregrip.report.tex import write_tex_tables
 
         written["tex"] = write_tex_tables(result, out / "tables")
-        doc = out / "report.tex"
-        doc.write_text(report_tex(result, out, out / "tables", figures), encoding="ascii")
+        latex = out / "latex"
+        latex.mkdir(exist_ok=True)
+        doc = latex / "report.tex"
+        doc.write_text(report_tex(result, latex, out / "tables", figures), encoding="ascii")
         written["report_tex"] = doc
     return written
