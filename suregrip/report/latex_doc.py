@@ -1,7 +1,8 @@
-"""latex/report.tex: a LaTeX document that \\inputs every table file and includes every figure's PDF, with captions.
+"""latex/report.tex: a document that \\inputs every table file and includes every figure's PDF, with captions.
 
-It compiles with pdflatex in latex/ (cd latex && pdflatex report.tex) (booktabs, amsmath, graphicx, geometry only), and is the
-starting point for a paper's results section: copy the \\input and \\includegraphics lines you need.
+It compiles with pdflatex in latex/ (cd latex && pdflatex report.tex; booktabs, amsmath, graphicx, geometry,
+float only), so its PDF never overwrites the HTML's report.pdf, and it is the starting point for a paper's
+results section: copy the \\input and \\includegraphics lines you need.
 """
 
 from __future__ import annotations

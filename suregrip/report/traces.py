@@ -154,4 +154,4 @@ def fig_grip_state(result: AnalysisResult, compare: AnalysisResult | None = None
     n = sum(len(v) for v in traces.values())
     return Figure("grip_state", title, inline_svg(fig, "fig-grip-state"),
                   f"{n} trials from {len(runs)} run(s); a hooked gripper stops the limb, so W_n stays near 1 "
-                  f"(docs/contracts.md). At most {MAX_TRACES_PER_CASE} traces per case are drawn.", mpl=fig)
+                  f"(docs/contracts.md §5). At most {MAX_TRACES_PER_CASE} traces per case are drawn.", mpl=fig)
