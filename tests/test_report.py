@@ -583,7 +583,8 @@ def full_report(run_dirs, tmp_path_factory):
     result = analyse(load_runs([run_dirs[p] for p in ALL_PROTOCOLS]))
     published = analyse(load_runs([REPO / "results" / "paper"]))
     out = tmp_path_factory.mktemp("full")
-    return result, write_report(result, out, compare=published), out
+    # html and LaTeX (the weasyprint PDF of this page is the `report` fixture's job, rendered below too)
+    return result, write_report(result, out, formats={"html", "tex"}, compare=published), out
 
 
 def test_one_report_holds_every_kind_and_the_comparison(full_report):
@@ -630,22 +631,21 @@ def test_table_i_tex_is_the_three_by_four_matrix(full_report):
     assert "$W_\\mathrm{th}^\\mathrm{grasp}$" in th and "$\\theta_\\mathrm{s,min}$" in th and " 60 " in th
 
 
-def test_report_tex_compiles_and_the_pdf_renders(full_report, tmp_path):
+def test_report_tex_compiles_and_the_pdfs_render(full_report, report, tmp_path):
     _, written, out = full_report
     exe = shutil.which("pdflatex")
     if exe is None:
         pytest.skip("pdflatex not installed (apt-get install texlive-latex-base texlive-latex-recommended)")
     doc = written["report_tex"].read_text(encoding="ascii")
     assert doc.count("\\input{../tables/") >= 9 and doc.count("\\includegraphics") >= 8
-    html_pdf = written["pdf"].read_bytes()
     r = subprocess.run([exe, "-interaction=nonstopmode", "-halt-on-error", "report.tex"], cwd=out / "latex",
                        capture_output=True, text=True, timeout=180)
     assert r.returncode == 0, r.stdout[-3000:]
     ppm = shutil.which("pdftoppm")
     if ppm is None:
         pytest.skip("pdftoppm not installed (apt-get install poppler-utils)")
-    assert written["pdf"].read_bytes() == html_pdf                   # the LaTeX PDF lands in latex/, not over it
-    for pdf in (out / "latex" / "report.pdf", written["pdf"]):
+    assert not (out / "report.pdf").exists()                          # the LaTeX PDF lands in latex/, not beside
+    for pdf in (out / "latex" / "report.pdf", report["pdf"]):
         r = subprocess.run([ppm, "-r", "30", "-png", str(pdf), str(tmp_path / pdf.stem)], capture_output=True,
                            text=True, timeout=180)
         assert r.returncode == 0, r.stderr

@@ -7,16 +7,19 @@ converts) becomes a line in AnalysisResult.messages.
 
 from __future__ import annotations
 
+__all__ = ["KINDS", "analyse", "by_kind", "derive_json"]
+
 import math
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import yaml
 
 from suregrip.analysis import tables as T
 from suregrip.analysis import thresholds as TH
+from suregrip.analysis.derive import derive_json
+from suregrip.analysis.inputs import threshold_inputs
 from suregrip.analysis.model import AnalysisResult, RunData, TableResult, Threshold
+from suregrip.analysis.pooling import KINDS, by_kind, select_runs
 from suregrip.errors import InputError
 from suregrip.gripper.model import GripperModel
 from suregrip.store.columns import COLUMNS
@@ -34,7 +37,6 @@ UNITS = {
 }
 
 N_T_DEFAULT = 10
-INPUT_KEYS = ("robot_mass_kg", "gravity_m_s2", "supporting_limbs", "safety_factor")
 PUBLISHED = {"F_p_min_N": 3.0, "theta_s_min_deg": 60.0, "GR_min": 0.4, "f_u_min": 2.0}
 #: paper 001 Sec. 4.4 prints the extremes of W_n per case, not a threshold: the published gap and its midpoint
 PUBLISHED_GAPS = {"W_th_grasp": (0.58, 0.89), "W_th_release": (0.76, 0.91)}
@@ -135,124 +137,7 @@ def _gripper(run: RunData) -> dict:
     return g if isinstance(g, dict) else {}
 
 
-KINDS = ("measured", "peer", "simulated", "published")
-
-
-def by_kind(runs: list[RunData]) -> dict[str, list[RunData]]:
-    """Runs grouped by source (measured, peer, simulated, published), in that order, empty groups left out."""
-    groups = {k: [r for r in runs if r.kind == k] for k in KINDS}
-    return {k: v for k, v in groups.items() if v}
-
-
-def _select(runs: list[RunData], pool: bool, messages: list[str], pooling: list[str],
-            excluded: list[str]) -> list[RunData]:
-    """Excluded runs out; published values are compared with measurements, never pooled with them; runs of
-    other sources (measured, peer, simulated) are analysed apart unless the caller pools them."""
-    kept = []
-    for r in runs:
-        if r.excluded is not None:
-            excluded.append(f"{r.path}: whole run excluded ({r.excluded})")
-        else:
-            kept.append(r)
-    runs = kept
-    published = [r for r in runs if r.source == "published"]
-    measured = [r for r in runs if r.source != "published"]
-    if published and measured:
-        messages.append(f"{len(published)} published run(s) left out (e.g. {published[0].path}): the papers' values "
-                        f"are not pooled with measurements; analyse them on their own (labrun report --compare)")
-        runs = measured
-    kinds = by_kind(runs)
-    if len(kinds) > 1:
-        counts = ", ".join(f"{k}: {len(v)}" for k, v in kinds.items())
-        if not pool:
-            raise InputError(f"runs of different sources given together ({counts}): they are reported apart "
-                             f"(labrun report writes one report per source; labrun derive one source at a time) "
-                             f"unless --pool")
-        pooling.append(f"POOLED on request (--pool): runs of different sources in the same tables ({counts})")
-    _flag_same_data(runs, pooling)
-    return runs
-
-
-def _flag_same_data(runs: list[RunData], pooling: list[str]) -> None:
-    """Simulated runs of one protocol, rig and seed hold the same data: pooling them doubles n, not evidence."""
-    groups: dict[tuple, list[RunData]] = {}
-    for r in runs:
-        if not r.simulated:
-            continue
-        proto = r.manifest.get("protocol") if isinstance(r.manifest.get("protocol"), dict) else {}
-        rig = r.manifest.get("rig") if isinstance(r.manifest.get("rig"), dict) else {}
-        key = (r.procedure, proto.get("sha256") or r.protocol, rig.get("text") or rig.get("name"),
-               r.manifest.get("seed"))
-        groups.setdefault(key, []).append(r)
-    for (_, _, _, seed), same in groups.items():
-        if len(same) > 1:
-            names = ", ".join(f"{Path(r.path).parent.name}/{Path(r.path).name}" for r in same)
-            pooling.append(f"SAME DATA: {len(same)} simulated runs of {same[0].protocol} with the same protocol, rig "
-                           f"and seed {seed} ({names}) are pooled: n counts the same trials {len(same)} times and "
-                           f"the SD shrinks; leave all but one out (--exclude RUN)")
-
-
 # threshold inputs -------------------------------------------------------------------------------
-
-def _analysis_block(run: RunData, messages: list[str]) -> dict | None:
-    """The protocol's `analysis:` block (from the protocol text in the manifest), else the manifest's own."""
-    proto = run.manifest.get("protocol")
-    text = proto.get("text") if isinstance(proto, dict) else None
-    if isinstance(text, str) and text.strip():
-        try:
-            doc = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            messages.append(f"{run.path}: protocol text in the manifest is not YAML ({str(exc).splitlines()[0]}); "
-                            f"its analysis inputs are ignored")
-            doc = None
-        if isinstance(doc, dict) and doc.get("analysis") is not None:
-            return _check_block(run, doc["analysis"], "protocol analysis", messages)
-    if run.manifest.get("analysis") is not None:
-        return _check_block(run, run.manifest["analysis"], "manifest analysis", messages)
-    return None
-
-
-def _check_block(run: RunData, block: object, where: str, messages: list[str]) -> dict:
-    if not isinstance(block, dict):
-        raise InputError(f"{run.path}: {where} block is not a mapping (give {', '.join(INPUT_KEYS)})")
-    extra = sorted(set(block) - set(INPUT_KEYS))
-    if extra:
-        messages.append(f"{run.path}: {where} keys {', '.join(extra)} are not used (known: {', '.join(INPUT_KEYS)})")
-    out = {}
-    for k in INPUT_KEYS:
-        if k not in block:
-            continue
-        v = block[k]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-            raise InputError(f"{run.path}: {where}.{k} = {v!r}; expected a positive number")
-        out[k] = float(v)
-    return out
-
-
-def _inputs(runs: list[RunData], safety_factor: float | None, messages: list[str]) -> dict:
-    ordered = sorted(runs, key=lambda r: (r.procedure != "pull", str(r.path)))
-    found = [(r, b) for r in ordered if (b := _analysis_block(r, messages))]
-    inputs = dict(TH.DEFAULT_INPUTS)
-    source = "defaults (paper 000, Sec. V-A)"
-    if found:
-        run, block = found[0]
-        inputs.update(block)
-        source = f"analysis block of {run.path}"
-        others = [r for r, b in found[1:] if b != block]
-        if others:
-            messages.append(f"runs disagree on the analysis inputs; using those of {run.path} "
-                            f"(not those of {others[0].path})")
-        missing = [k for k in INPUT_KEYS if k not in block]
-        if missing:
-            source += f" (defaults for {', '.join(missing)})"
-    if safety_factor is not None:
-        if isinstance(safety_factor, bool) or not math.isfinite(float(safety_factor)) or safety_factor <= 0:
-            raise InputError(f"safety factor {safety_factor!r}: expected a positive number")
-        inputs["safety_factor"] = float(safety_factor)
-        source += "; safety factor given by the caller"
-    inputs["source"] = source
-    return inputs
-
 
 # the analysis -----------------------------------------------------------------------------------
 
@@ -283,13 +168,13 @@ def analyse(runs: list[RunData], safety_factor: float | None = None, pool: bool 
     runs = list(runs)
     for r in runs:
         messages.extend(r.messages)
-    used = _select(runs, pool, messages, pooling, excluded)
+    used = select_runs(runs, pool, messages, pooling, excluded)
     parts: dict[str, list[tuple[RunData, pd.DataFrame]]] = {p: [] for p in REQUIRED}
     for r in used:
         df = _clean(r, messages, excluded)
         if df is not None:
             parts[r.procedure].append((r, df))
-    inputs = _inputs(used, safety_factor, messages)
+    inputs = threshold_inputs(used, safety_factor, messages)
     fpmin = TH.f_p_min_N(inputs["robot_mass_kg"], inputs["gravity_m_s2"], inputs["supporting_limbs"])
     sf = inputs["safety_factor"]
     target = sf * fpmin
@@ -636,34 +521,3 @@ def _map(src, tables: dict, messages: list[str]) -> None:
                                 notes, sorted({r.path for r, _ in src}), keys=["Trial", "Handhold"],
                                 measured=["X [mm]", "Y [mm]", "Z [mm]", "GR", "f_u"])
 
-
-# labrun derive --json -----------------------------------------------------------------------------
-
-def _num(x: float | None, integral: bool = False) -> float | int | None:
-    if x is None or not math.isfinite(x):
-        return None
-    return int(round(x)) if integral and float(x).is_integer() else round(float(x), 6)
-
-
-def derive_json(result: AnalysisResult) -> dict:
-    """docs/contracts.md §4.5: the re-derived thresholds, null where the data is absent."""
-    t = result.thresholds
-
-    def val(name: str, integral: bool = False):
-        return _num(t[name].value, integral) if name in t else None
-
-    def interval(name: str):
-        if name not in t or t[name].interval is None:
-            return None
-        return [_num(t[name].interval[0]), _num(t[name].interval[1])]
-
-    target = t.get("target_force_N")
-    out = {
-        "F_p_min_N": val("F_p_min_N"), "target_force_N": val("target_force_N"),
-        "safety_factor": _num(target.inputs.get("safety_factor")) if target else None,
-        "theta_s_min_deg": val("theta_s_min_deg"), "theta_s_min_theory_deg": val("theta_s_min_theory_deg"),
-        "GR_min": val("GR_min"), "f_u_min": val("f_u_min", integral=True),
-        "W_th_grasp": val("W_th_grasp"), "W_th_grasp_interval": interval("W_th_grasp"),
-        "W_th_release": val("W_th_release"), "W_th_release_interval": interval("W_th_release"),
-    }
-    return out
