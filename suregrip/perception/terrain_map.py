@@ -180,15 +180,25 @@ def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
     items = [v if isinstance(v, DepthView) else DepthView(*v) for v in views]
     if not items:
         raise InputError("terrain map: no frames to fuse")
-    band = float(band_mm) if band_mm is not None else cell_mm * math.tan(math.radians(80.0)) + 4.0
-    xs, ys, zs, frame_n = [], [], [], []
+    xs, ys, zs = [], [], []
     for item in items:
         x, y, z = _world_points(item)
         xs.append(x)
         ys.append(y)
         zs.append(z)
-        frame_n.append(len(x))
-    if sum(frame_n) == 0:
+    return fuse_points(xs, ys, zs, cell_mm, bounds_mm, band_mm, fill_gap_cells, max_fill_slope_deg, max_cells)
+
+
+def fuse_points(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], zs: Sequence[np.ndarray], cell_mm: float = 1.0,
+                bounds_mm: tuple[float, float, float, float] | None = None, band_mm: float | None = None,
+                fill_gap_cells: int = 2, max_fill_slope_deg: float = 80.0,
+                max_cells: int = 40_000_000) -> TerrainMap:
+    """World points (float32 x, y, z in mm, one array per view: `views` counts views per cell) binned
+    into a TerrainMap; fuse_views' arguments."""
+    if not np.isfinite(cell_mm) or cell_mm <= 0:
+        raise InputError(f"terrain map: cell_mm = {cell_mm} must be a positive number")
+    band = float(band_mm) if band_mm is not None else cell_mm * math.tan(math.radians(80.0)) + 4.0
+    if sum(len(x) for x in xs) == 0:
         raise InputError("terrain map: no frame has a valid depth pixel")
     if bounds_mm is None:
         x_lo = min(float(x.min()) for x in xs if x.size)
@@ -263,6 +273,36 @@ def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
         relief = _fill_gaps(relief, fill_gap_cells, cell_mm * math.tan(math.radians(max_fill_slope_deg)))
     return TerrainMap(relief, views.reshape(rows, cols), spread.reshape(rows, cols), (float(ox), float(oy)),
                       float(cell_mm))
+
+
+def view_cell_mm(view: DepthView) -> float:
+    """A single view's map cell: the sensor's footprint where the optical axis meets the wall (one
+    pixel there, at least 1 mm, in 0.5 mm steps), so the grid neither drops nor invents detail."""
+    axis_world = view.pose.rotation[:, 2]
+    height = float(view.pose.position_mm[2])
+    along = -float(axis_world[2])
+    reach = height / along if along > 1e-6 and height > 0 else height
+    pixel = abs(reach) / view.intr.fx
+    return max(1.0, 0.5 * round(2.0 * pixel))
+
+
+def single_view_map(view: DepthView, cell_mm: float | None = None, max_range_factor: float = 1.6) -> TerrainMap:
+    """One posed frame as a wall map: relief above the pose's wall (world z = 0) on a regular grid,
+    NaN where no ray reached (hidden flanks, occlusion shadows).
+
+    The grid spans what the camera saw within max_range_factor times the median measured range
+    (an oblique camera also sees the wall far up, where a pixel covers centimetres).
+    """
+    x, y, _ = _world_points(view)
+    if x.size == 0:
+        raise InputError("depth frame has no valid pixels (all zero or NaN)")
+    depth = np.asarray(view.depth)
+    valid = depth > 0 if depth.dtype.kind in "iu" else np.isfinite(depth) & (depth > 0)
+    rng = depth[valid].astype(np.float64)
+    near = rng <= max_range_factor * np.median(rng)
+    bounds = (float(x[near].min()), float(x[near].max()), float(y[near].min()), float(y[near].max()))
+    cell = view_cell_mm(view) if cell_mm is None else cell_mm
+    return fuse_views([view], cell_mm=cell, bounds_mm=bounds)
 
 
 def _fill_gaps_axis(a: np.ndarray, seen: np.ndarray, axis: int, max_gap: int,

@@ -6,8 +6,10 @@ journal, skips every trial that ended, and runs the rest with the same seed and 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +24,7 @@ from suregrip.runner.bench import build_bench
 from suregrip.runner.procedures import PROCEDURES, Context, TrialFailed
 from suregrip.store.columns import BASE_COLUMNS, COLUMNS
 from suregrip.store.run_folder import RunFolder
+from suregrip.store.run_lock import RunLock, writer
 
 
 class RunInterrupted(SureGripError):
@@ -49,12 +52,16 @@ def _fill(text: str | None, condition: dict) -> str | None:
 def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bool,
               operator_name: str | None = None, console: Console | None = None) -> RunResult:
     seed = check_seed(seed) if seed is not None else (protocol.model.order.seed or 0)
-    folder = RunFolder.create(results_dir, protocol.model.name)
+    try:
+        folder = RunFolder.create(results_dir, protocol.model.name)
+    except OSError as exc:
+        raise InputError(f"{results_dir}: cannot make a run folder there ({exc.strerror}: {exc.filename}); "
+                         "give --out a folder you can write to") from None
     sim_roles = rig.model.simulated_roles(protocol.model.procedure.kind, protocol.model.procedure)
     manifest = {
-        "protocol": {"name": protocol.model.name, "title": protocol.model.title, "path": str(protocol.path),
-                     "sha256": protocol.sha256, "text": protocol.text},
-        "rig": {"name": rig.model.name, "path": str(rig.path), "text": rig.text},
+        "protocol": {"name": protocol.model.name, "title": protocol.model.title,
+                     "path": str(Path(protocol.path).resolve()), "sha256": protocol.sha256, "text": protocol.text},
+        "rig": {"name": rig.model.name, "path": str(Path(rig.path).resolve()), "text": rig.text},
         "gripper": rig.gripper.model_dump(mode="json"),
         "software": provenance.software(),
         **provenance.host(),
@@ -73,26 +80,40 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         "procedure": protocol.model.procedure.kind,
         "n_trials": protocol.model.n_trials(),
     }
-    folder.write_manifest(manifest)
-    folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
-    return continue_run(folder, protocol, rig, seed, assume_yes, console)
+    with RunLock(folder.path), _storage_errors(folder):
+        folder.write_manifest(manifest)
+        folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
+        return continue_run(folder, protocol, rig, seed, assume_yes, console)
+
+
+@contextlib.contextmanager
+def _storage_errors(folder: RunFolder) -> Iterator[None]:
+    """A full disk or a folder that cannot be written is one line: what failed, and that the run resumes."""
+    try:
+        yield
+    except OSError as exc:
+        where = exc.filename or folder.path
+        raise InputError(f"{where}: cannot write the run ({exc.strerror or exc}); every trial recorded before this "
+                         f"is kept: free space or fix permissions, then labrun resume {folder.path}") from None
 
 
 def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
-                 console: Console | None = None) -> RunResult:
+                 console: Console | None = None, lenient: bool = False) -> RunResult:
     console = console or Console(stderr=True, width=max(Console(stderr=True).width, 120))
     model = protocol.model
     trials = expand(model, seed)
     kind = model.procedure.kind
     columns = BASE_COLUMNS + [c for c in COLUMNS[kind]]
     columns += [f for f in list(model.factors) + list(model.fixed) if f not in columns]
-    done = folder.finished_rows_all()
+    done = folder.finished_rows_all(lenient)
     bench = build_bench(rig, seed, assume_yes)
     op = bench.operator
-    folder.update_manifest(status="running", devices=bench.identities())
+    me = writer()                         # pid and host of this process; the heartbeat is its last trial
+    folder.update_manifest(status="running", devices=bench.identities(), writer={**me, "heartbeat": None})
     todo = [t for t in trials if t.trial not in done]
     if not todo:
         return _finish(folder, done, columns, len(trials))
+    _write_table(folder, done, columns)   # the table as the journal has it (a crash can leave it a trial behind)
     if model.instructions.setup and not done:
         op.confirm(_fill(model.instructions.setup, {}) or "")
     previous: dict | None = None
@@ -111,13 +132,15 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
                 rows = _run_trial(folder, bench, rig, model, trial, cond, progress, task)
                 folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
                 done[trial.trial] = rows
-                _write_table(folder, columns)
+                if not folder.append_trials(rows):
+                    _write_table(folder, done, columns)
+                folder.update_manifest(writer={**me, "heartbeat": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
             except KeyboardInterrupt:
                 # whatever this trial had reached, it counts as not done; resume runs it again
                 folder.append("trial_end", trial=trial.trial, row={"trial": trial.trial, "status": "aborted"})
                 done.pop(trial.trial, None)
                 folder.update_manifest(status="aborted", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
-                _write_table(folder, columns)
+                _write_table(folder, done, columns)
                 bench.close()
                 raise RunInterrupted(f"interrupted at trial {trial.trial}; nothing recorded is lost. "
                                      f"Continue with: labrun resume {folder.path}") from None
@@ -168,9 +191,9 @@ def _run_trial(folder, bench, rig, model, trial: Trial, cond: dict, progress, ta
             return [{**base, "status": "failed", "error": str(exc)}]
 
 
-def _write_table(folder: RunFolder, columns: list[str]) -> None:
-    rows = [r for rs in folder.finished_rows_all().values() for r in rs]
-    folder.write_trials(rows, columns)
+def _write_table(folder: RunFolder, done: dict[int, list[dict]], columns: list[str]) -> None:
+    """trials.csv from the finished trials held in memory (the journal is read once, at the start)."""
+    folder.write_trials([r for rs in done.values() for r in rs], columns)
 
 
 def _summary(folder: RunFolder, done: dict, n_total: int, status: str) -> RunResult:
@@ -179,21 +202,40 @@ def _summary(folder: RunFolder, done: dict, n_total: int, status: str) -> RunRes
 
 
 def _finish(folder: RunFolder, done: dict, columns: list[str], n_total: int) -> RunResult:
-    _write_table(folder, columns)
+    _write_table(folder, done, columns)
     folder.update_manifest(status="complete", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
     folder.append("run_end", status="complete")
     return _summary(folder, done, n_total, "complete")
 
 
 def resume_run(path: str | Path, assume_yes: bool, force: bool, console: Console | None = None) -> RunResult:
+    """Continue a run as its only writer (RunLock): a run still going, or a second resume, is refused."""
+    folder = RunFolder.open(path)
+    with RunLock(folder.path), _storage_errors(folder):
+        folder.remove_stale_temps()
+        return _resume_locked(folder, assume_yes, force, console)
+
+
+def _resume_locked(folder: RunFolder, assume_yes: bool, force: bool, console: Console | None) -> RunResult:
     from suregrip.protocol.loading import load_protocol, load_rig
 
-    folder = RunFolder.open(path)
     m = folder.read_manifest()
     if m.get("imported_from") is not None:
         raise InputError(f"{folder.path}: an imported run (labrun import) cannot be resumed; run labrun import again")
+    if not folder.has_journal() and (folder.path / "trials.csv").is_file():
+        raise InputError(f"{folder.path / 'journal.jsonl'}: missing while trials.csv holds trials; resuming would "
+                         "run them again: restore the journal, or start a new run")
     if m.get("status") == "complete":
         raise InputError(f"{folder.path}: this run is already complete; start a new one with labrun PROTOCOL.yaml")
+    for key, kind in (("protocol", dict), ("rig", dict), ("seed", int)):
+        if not isinstance(m.get(key), kind) or isinstance(m.get(key), bool) or \
+                (kind is dict and not isinstance(m[key].get("path"), str)):
+            raise InputError(f"{folder.path / 'manifest.json'}: damaged manifest (no {key}); the run cannot be "
+                             "resumed: start a new one")
+    started = next((e for e in folder.events() if e.get("event") == "run_start"), None)
+    if started is not None and started.get("seed") != m["seed"]:
+        raise InputError(f"{folder.path / 'manifest.json'}: seed {m['seed']!r} is not the seed {started.get('seed')!r} "
+                         "the run started with (journal.jsonl); put it back, or start a new run")
     protocol = load_protocol(m["protocol"]["path"])
     if protocol.sha256 != m["protocol"]["sha256"] and not force:
         raise InputError(f"{protocol.path}: the protocol changed since the run started; "
@@ -202,4 +244,4 @@ def resume_run(path: str | Path, assume_yes: bool, force: bool, console: Console
     if not force and rig.text != m["rig"]["text"]:
         raise InputError(f"{rig.path}: the rig file changed since the run started; resume with --force to accept it")
     folder.append("resume", pid=os.getpid())
-    return continue_run(folder, protocol, rig, int(m["seed"]), assume_yes, console)
+    return continue_run(folder, protocol, rig, int(m["seed"]), assume_yes, console, lenient=force)
