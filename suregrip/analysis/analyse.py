@@ -7,15 +7,19 @@ converts) becomes a line in AnalysisResult.messages.
 
 from __future__ import annotations
 
+__all__ = ["KINDS", "analyse", "by_kind", "derive_json"]
+
 import math
 
 import numpy as np
 import pandas as pd
-import yaml
 
 from suregrip.analysis import tables as T
 from suregrip.analysis import thresholds as TH
+from suregrip.analysis.derive import derive_json
+from suregrip.analysis.inputs import threshold_inputs
 from suregrip.analysis.model import AnalysisResult, RunData, TableResult, Threshold
+from suregrip.analysis.pooling import KINDS, by_kind, select_runs
 from suregrip.errors import InputError
 from suregrip.gripper.model import GripperModel
 from suregrip.store.columns import COLUMNS
@@ -33,8 +37,9 @@ UNITS = {
 }
 
 N_T_DEFAULT = 10
-INPUT_KEYS = ("robot_mass_kg", "gravity_m_s2", "supporting_limbs", "safety_factor")
 PUBLISHED = {"F_p_min_N": 3.0, "theta_s_min_deg": 60.0, "GR_min": 0.4, "f_u_min": 2.0}
+#: paper 001 Sec. 4.4 prints the extremes of W_n per case, not a threshold: the published gap and its midpoint
+PUBLISHED_GAPS = {"W_th_grasp": (0.58, 0.89), "W_th_release": (0.76, 0.91)}
 DERIVE_KEYS = ("F_p_min_N", "target_force_N", "safety_factor", "theta_s_min_deg", "theta_s_min_theory_deg",
                "GR_min", "f_u_min", "W_th_grasp", "W_th_grasp_interval", "W_th_release", "W_th_release_interval")
 ALWAYS = (0.0, math.inf)
@@ -75,8 +80,8 @@ def _convert_units(run: RunData, df: pd.DataFrame, need: list[str], messages: li
     return df
 
 
-def _clean(run: RunData, messages: list[str]) -> pd.DataFrame | None:
-    """The ok rows of one run, with numeric columns as numbers; failed trials are counted and left out."""
+def _clean(run: RunData, messages: list[str], excluded: list[str] | None = None) -> pd.DataFrame | None:
+    """The ok rows of one run, with numeric columns as numbers; failed and excluded trials are left out."""
     df = run.trials
     if run.procedure not in REQUIRED:
         messages.append(f"{run.path}: unknown procedure {run.procedure!r} (expected one of "
@@ -114,6 +119,12 @@ def _clean(run: RunData, messages: list[str]) -> pd.DataFrame | None:
     if bad_trials:
         messages.append(f"{run.path}: {bad_trials} of {n_trials} trial(s) failed or aborted; left out")
     ok = df[status == "ok"].copy()
+    if run.excluded_trials:
+        out = ok["trial"].isin(list(run.excluded_trials))
+        for t in sorted(set(ok.loc[out, "trial"].astype(int))):
+            (excluded if excluded is not None else messages).append(
+                f"{run.path}: trial {t} excluded ({run.excluded_trials[t]})")
+        ok = ok[~out]
     if ok.empty:
         messages.append(f"{run.path}: no ok trials ({n_trials} in the table); left out")
         return None
@@ -126,80 +137,7 @@ def _gripper(run: RunData) -> dict:
     return g if isinstance(g, dict) else {}
 
 
-def _select(runs: list[RunData], messages: list[str]) -> list[RunData]:
-    """Published values are compared with measurements, never pooled with them."""
-    published = [r for r in runs if r.source == "published"]
-    measured = [r for r in runs if r.source != "published"]
-    if published and measured:
-        messages.append(f"{len(published)} published run(s) left out (e.g. {published[0].path}): the papers' values "
-                        f"are not pooled with measurements; analyse them on their own (labrun report --compare)")
-        runs = measured
-    if any(r.simulated for r in runs) and not all(r.simulated for r in runs):
-        messages.append("simulated and real measured runs are pooled in these tables")
-    return runs
-
-
 # threshold inputs -------------------------------------------------------------------------------
-
-def _analysis_block(run: RunData, messages: list[str]) -> dict | None:
-    """The protocol's `analysis:` block (from the protocol text in the manifest), else the manifest's own."""
-    proto = run.manifest.get("protocol")
-    text = proto.get("text") if isinstance(proto, dict) else None
-    if isinstance(text, str) and text.strip():
-        try:
-            doc = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            messages.append(f"{run.path}: protocol text in the manifest is not YAML ({str(exc).splitlines()[0]}); "
-                            f"its analysis inputs are ignored")
-            doc = None
-        if isinstance(doc, dict) and doc.get("analysis") is not None:
-            return _check_block(run, doc["analysis"], "protocol analysis", messages)
-    if run.manifest.get("analysis") is not None:
-        return _check_block(run, run.manifest["analysis"], "manifest analysis", messages)
-    return None
-
-
-def _check_block(run: RunData, block: object, where: str, messages: list[str]) -> dict:
-    if not isinstance(block, dict):
-        raise InputError(f"{run.path}: {where} block is not a mapping (give {', '.join(INPUT_KEYS)})")
-    extra = sorted(set(block) - set(INPUT_KEYS))
-    if extra:
-        messages.append(f"{run.path}: {where} keys {', '.join(extra)} are not used (known: {', '.join(INPUT_KEYS)})")
-    out = {}
-    for k in INPUT_KEYS:
-        if k not in block:
-            continue
-        v = block[k]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-            raise InputError(f"{run.path}: {where}.{k} = {v!r}; expected a positive number")
-        out[k] = float(v)
-    return out
-
-
-def _inputs(runs: list[RunData], safety_factor: float | None, messages: list[str]) -> dict:
-    ordered = sorted(runs, key=lambda r: (r.procedure != "pull", str(r.path)))
-    found = [(r, b) for r in ordered if (b := _analysis_block(r, messages))]
-    inputs = dict(TH.DEFAULT_INPUTS)
-    source = "defaults (paper 000, Sec. V-A)"
-    if found:
-        run, block = found[0]
-        inputs.update(block)
-        source = f"analysis block of {run.path}"
-        others = [r for r, b in found[1:] if b != block]
-        if others:
-            messages.append(f"runs disagree on the analysis inputs; using those of {run.path} "
-                            f"(not those of {others[0].path})")
-        missing = [k for k in INPUT_KEYS if k not in block]
-        if missing:
-            source += f" (defaults for {', '.join(missing)})"
-    if safety_factor is not None:
-        if isinstance(safety_factor, bool) or not math.isfinite(float(safety_factor)) or safety_factor <= 0:
-            raise InputError(f"safety factor {safety_factor!r}: expected a positive number")
-        inputs["safety_factor"] = float(safety_factor)
-        source += "; safety factor given by the caller"
-    inputs["source"] = source
-    return inputs
-
 
 # the analysis -----------------------------------------------------------------------------------
 
@@ -219,19 +157,24 @@ def _drop_incomplete(df: pd.DataFrame, cols: list[str], what: str, messages: lis
     return df[~bad]
 
 
-def analyse(runs: list[RunData], safety_factor: float | None = None) -> AnalysisResult:
-    """Every table and threshold the given runs support; the rest come out empty or None, with a reason."""
+def analyse(runs: list[RunData], safety_factor: float | None = None, pool: bool = False) -> AnalysisResult:
+    """Every table and threshold the given runs support; the rest come out empty or None, with a reason.
+
+    Runs of different sources (measured, peer, simulated) raise InputError unless `pool`; see by_kind.
+    """
     messages: list[str] = []
+    pooling: list[str] = []
+    excluded: list[str] = []
     runs = list(runs)
     for r in runs:
         messages.extend(r.messages)
-    used = _select(runs, messages)
+    used = select_runs(runs, pool, messages, pooling, excluded)
     parts: dict[str, list[tuple[RunData, pd.DataFrame]]] = {p: [] for p in REQUIRED}
     for r in used:
-        df = _clean(r, messages)
+        df = _clean(r, messages, excluded)
         if df is not None:
             parts[r.procedure].append((r, df))
-    inputs = _inputs(used, safety_factor, messages)
+    inputs = threshold_inputs(used, safety_factor, messages)
     fpmin = TH.f_p_min_N(inputs["robot_mass_kg"], inputs["gravity_m_s2"], inputs["supporting_limbs"])
     sf = inputs["safety_factor"]
     target = sf * fpmin
@@ -258,7 +201,10 @@ def analyse(runs: list[RunData], safety_factor: float | None = None) -> Analysis
     _table_iv(parts["slope"], tables, messages)
     _samples(parts["evaluate"], target, th, tables, messages)
     _grip_state(parts["grip_state"], tables, th, messages)
-    return AnalysisResult(runs=runs, tables=tables, thresholds=th, messages=messages)
+    _map(parts["map"], tables, messages)
+    runs = [r for r in runs if r.excluded is None]
+    return AnalysisResult(runs=runs, tables=tables, thresholds=th, messages=messages, pooling=pooling,
+                          excluded=excluded)
 
 
 def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages: list[str]) -> None:
@@ -315,7 +261,9 @@ def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages:
     if (cells["n"] == 1).all() and any(r.source == "published" for r, _ in src):
         notes.append("published means only (one row per cell; the paper pulled each configuration four times)")
     tables["table_i"] = TableResult("table_i", "Pull-off force F_p by surface inclination θ_s and pull angle θ_p "
-                                    "(Table I)", frame, notes, runs, wide=wide)
+                                    "(Table I)", frame, notes, runs, wide=wide,
+                                    keys=[*(T.NAMES[k] for k in extra), "θ_s [°]", "θ_p [°]"],
+                                    measured=["F_p mean [N]", "F_p SD [N]"])
 
 
 def _gripper_theory(runs: list[RunData], th: dict, messages: list[str]) -> None:
@@ -414,7 +362,9 @@ def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages
         notes.append(f"rule: GR ≥ {rule.gr_min:g} and f_u ≥ {rule.f_u_min:g}" + ("" if rule.separates else
                                                                                  " (" + note + ")"))
     tables["table_ii"] = TableResult("table_ii", "Pull-off force F_p per finger combination (Table II)", frame, notes,
-                                     sorted({r.path for r, _ in src}))
+                                     sorted({r.path for r, _ in src}),
+                                     keys=[*(T.NAMES[k] for k in extra), "Fingers"],
+                                     measured=["F_p mean [N]", "F_p SD [N]"])
 
 
 def _printed(run: RunData, key: str):
@@ -442,7 +392,8 @@ def _table_iii(src, tables: dict, messages: list[str]) -> None:
             notes += T.table_iii_printed_notes(T.table_iii_positions(d), printed, "paper" if r.source == "published"
                                                else str(r.path))
     tables["table_iii"] = TableResult("table_iii", "Handhold positions: calculated vs ground truth (Table III)",
-                                      frame, notes, sorted({r.path for r, _ in src}), summary=summary)
+                                      frame, notes, sorted({r.path for r, _ in src}), summary=summary,
+                                      keys=["Handhold"], measured=T.TABLE_III_MEASURED)
 
 
 def _table_iv(src, tables: dict, messages: list[str]) -> None:
@@ -468,7 +419,8 @@ def _table_iv(src, tables: dict, messages: list[str]) -> None:
             _, s = T.table_iv_frame(c)
             notes += T.table_iv_printed_notes(c, s, printed, "paper" if r.source == "published" else str(r.path))
     tables["table_iv"] = TableResult("table_iv", "Contact positions and slopes per section plane (Table IV)", frame,
-                                     notes, sorted({r.path for r, _ in src}), summary=summary)
+                                     notes, sorted({r.path for r, _ in src}), summary=summary,
+                                     keys=["Plane"], measured=T.table_iv_measured(frame))
 
 
 def _samples(src, target: float, th: dict, tables: dict, messages: list[str]) -> None:
@@ -485,6 +437,7 @@ def _samples(src, target: float, th: dict, tables: dict, messages: list[str]) ->
         notes.append("verdict and force disagree for " + ", ".join(frame.loc[~frame["Agrees"], "Sample"].astype(str)))
     tables["samples"] = TableResult("samples", "Sample evaluation: predicted suitability vs pull-off force "
                                     "(paper 000, Sec. V-D)", frame, notes, sorted({r.path for r, _ in src}),
+                                    keys=["Sample"], measured=["GR", "f_u", "F_p mean [N]", "F_p SD [N]"],
                                     summary={"agree": int(frame["Agrees"].sum()) if "Agrees" in frame else 0,
                                              "samples": len(frame)})
 
@@ -507,7 +460,10 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
                             f"they take no part in W_th")
     for name, low_case, low_col, high_case, high_col, rule in specs:
         if df.empty:
-            th[name] = Threshold(name, None, rule, sf_range=ALWAYS, note="no grip-state data")
+            lo_p, hi_p = PUBLISHED_GAPS[name]
+            th[name] = Threshold(name, None, rule, sf_range=ALWAYS, note="no grip-state data",
+                                 published=(lo_p + hi_p) / 2,
+                                 published_note=f"midpoint of the paper's gap [{lo_p:g}, {hi_p:g}]")
             continue
         below = df.loc[df["case"] == low_case, low_col]
         above = df.loc[df["case"] == high_case, high_col]
@@ -521,7 +477,11 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
             note = (f"overlap: {low_case} reaches W = {gap.low:.3f} but {high_case} goes down to W = {gap.high:.3f}; "
                     f"no threshold separates them")
         interval = (gap.low, gap.high) if gap.low is not None and gap.high is not None else None
-        th[name] = Threshold(name, gap.value, rule,
+        lo_p, hi_p = PUBLISHED_GAPS[name]
+        published = {"published": (lo_p + hi_p) / 2,
+                     "published_note": f"midpoint of the paper's gap [{lo_p:g}, {hi_p:g}] (paper 001 Sec. 4.4 prints "
+                                       f"the extremes of W_n per case, no single threshold)"}
+        th[name] = Threshold(name, gap.value, rule, **published,
                              inputs={f"{low_case}_{low_col}": gap.low, f"{high_case}_{high_col}": gap.high,
                                      "n_" + low_case: int(below.size), "n_" + high_case: int(above.size)},
                              interval=interval, margin=gap.margin, overlap=gap.overlap, note=note, sf_range=ALWAYS)
@@ -541,36 +501,23 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
         notes.append("published: only the decisive extreme of each case (W_min of successful grasps and failed "
                      "releases, W_max of the others); the other column is empty")
     tables["grip_state"] = TableResult("grip_state", "Grip state: W_n extremes per case (paper 001, Sec. 4.4)",
-                                       frame, notes, sorted({r.path for r, _ in src}))
+                                       frame, notes, sorted({r.path for r, _ in src}),
+                                       keys=["Case"], measured=["W_min", "W_max"])
 
 
-# labrun derive --json -----------------------------------------------------------------------------
+def _map(src, tables: dict, messages: list[str]) -> None:
+    df = _concat([d for _, d in src])
+    if df.empty:
+        return
+    frame = T.map_frame(df)
+    notes = ["One row per handhold found on a trial's fused terrain map (map_wall); GR and f_u are perception's "
+             "(share of fingers whose contact meets θ_s,min); 'unobserved' counts fingers with a contact that no "
+             "view measured, 'views' the fewest and most frames that saw the hold's footprint"]
+    n_un = int((frame["Unobserved"] > 0).sum()) if len(frame) else 0
+    if n_un:
+        notes.append(f"{n_un} of {len(frame)} handhold(s) have a finger contact no view measured: their verdict "
+                     f"rests on filled-in relief")
+    tables["map"] = TableResult("map", "Handholds on the fused terrain maps (map_wall, paper 001 Sec. 3)", frame,
+                                notes, sorted({r.path for r, _ in src}), keys=["Trial", "Handhold"],
+                                measured=["X [mm]", "Y [mm]", "Z [mm]", "GR", "f_u"])
 
-def _num(x: float | None, integral: bool = False) -> float | int | None:
-    if x is None or not math.isfinite(x):
-        return None
-    return int(round(x)) if integral and float(x).is_integer() else round(float(x), 6)
-
-
-def derive_json(result: AnalysisResult) -> dict:
-    """docs/contracts.md §4.5: the re-derived thresholds, null where the data is absent."""
-    t = result.thresholds
-
-    def val(name: str, integral: bool = False):
-        return _num(t[name].value, integral) if name in t else None
-
-    def interval(name: str):
-        if name not in t or t[name].interval is None:
-            return None
-        return [_num(t[name].interval[0]), _num(t[name].interval[1])]
-
-    target = t.get("target_force_N")
-    out = {
-        "F_p_min_N": val("F_p_min_N"), "target_force_N": val("target_force_N"),
-        "safety_factor": _num(target.inputs.get("safety_factor")) if target else None,
-        "theta_s_min_deg": val("theta_s_min_deg"), "theta_s_min_theory_deg": val("theta_s_min_theory_deg"),
-        "GR_min": val("GR_min"), "f_u_min": val("f_u_min", integral=True),
-        "W_th_grasp": val("W_th_grasp"), "W_th_grasp_interval": interval("W_th_grasp"),
-        "W_th_release": val("W_th_release"), "W_th_release_interval": interval("W_th_release"),
-    }
-    return out

@@ -14,6 +14,10 @@ import pandas as pd
 PRINT_TOL = 0.015
 #: errors at least this large are what paper 000's text calls the cases with missing depth (≈ ±20 mm, ±20°)
 OUTLIER_ERROR = 10.0
+#: column names for people of the factors a table may be split by
+NAMES = {"surface": "Surface", "fingers": "Fingers", "surface_incline_deg": "θ_s [°]", "pull_angle_deg": "θ_p [°]"}
+#: Table III's measured columns (the ground truth and its range are not measurements of this run)
+TABLE_III_MEASURED = ["X [mm]", "Y [mm]", "Z [mm]", "Calc. dist. [mm]", "Range error [mm]", "3-D error [mm]"]
 
 
 def whole(values) -> np.ndarray:
@@ -248,6 +252,11 @@ def table_iv_frame(c: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
     return out, summary
 
 
+def table_iv_measured(frame: pd.DataFrame) -> list[str]:
+    """Table IV's measured columns: contacts, their distances, slopes and errors (not CAD, not the true slope)."""
+    return [c for c in frame.columns if c not in ("Plane", "n") and not c.startswith(("CAD", "True"))]
+
+
 def table_iv_printed_notes(c: pd.DataFrame, summary: dict[str, float], printed: dict, who: str) -> list[str]:
     """Where a printed Table IV (distances, errors, the text's averages) disagrees with its coordinates."""
     notes: list[str] = []
@@ -333,6 +342,21 @@ def _as_bool(x: object) -> float:
         if t in ("false", "0", "no", "unsuitable"):
             return 0.0
     return np.nan
+
+
+# map_wall -----------------------------------------------------------------------------------------
+
+def map_frame(mp: pd.DataFrame) -> pd.DataFrame:
+    """One row per handhold found on each trial's terrain map, in trial and handhold order."""
+    d = mp.sort_values(["trial", "handhold"], kind="stable")
+    return pd.DataFrame({
+        "Trial": whole(d["trial"].to_numpy()), "Handhold": whole(d["handhold"].to_numpy()),
+        "X [mm]": d["x_mm"].to_numpy(float), "Y [mm]": d["y_mm"].to_numpy(float), "Z [mm]": d["z_mm"].to_numpy(float),
+        "GR": d["GR"].to_numpy(float), "f_u": whole(d["f_u"].to_numpy()),
+        "Verdict": np.where(d["suitable"].map(_as_bool) > 0.5, "suitable", "unsuitable"),
+        "Unobserved": whole(d["n_unobserved"].to_numpy()),
+        "Views (min–max)": [f"{int(a)}–{int(b)}" for a, b in zip(d["views_min"], d["views_max"], strict=True)],
+    }).reset_index(drop=True)
 
 
 # grip state -------------------------------------------------------------------------------------
