@@ -14,6 +14,7 @@ its layout, ros_file_format.h, file version 3):
 
 from __future__ import annotations
 
+import functools
 import re
 from pathlib import Path
 
@@ -25,7 +26,21 @@ _FRAME_NUMBER = re.compile(r"(?:^|;)Frame number=(\d+)(?:;|$)")
 
 
 def depth_frame_numbers(path: Path) -> list[int]:
-    """The numbers of the depth frames the recording holds, in file order; InputError if unreadable."""
+    """The numbers of the depth frames the recording holds, in file order; InputError if unreadable.
+
+    Opening a bag's index costs ~0.2 s, so it is read once per version of a file (path, size, mtime):
+    reading a recording frame by frame asks again for every frame.
+    """
+    stat = path.stat()
+    return list(_frame_numbers(str(path.resolve()), stat.st_size, stat.st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=16)
+def _frame_numbers(path_text: str, size: int, mtime_ns: int) -> tuple[int, ...]:
+    return tuple(_read_frame_numbers(Path(path_text)))
+
+
+def _read_frame_numbers(path: Path) -> list[int]:
     try:
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
