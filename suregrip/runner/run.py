@@ -7,6 +7,7 @@ journal, skips every trial that ended, and runs the rest with the same seed and 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import time
 from collections.abc import Iterator
@@ -86,15 +87,27 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         return continue_run(folder, protocol, rig, seed, assume_yes, console)
 
 
+#: what a full disk or a read-only folder raises when the run store writes
+_STORAGE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM, errno.ENOTDIR}
+
+
 @contextlib.contextmanager
 def _storage_errors(folder: RunFolder) -> Iterator[None]:
-    """A full disk or a folder that cannot be written is one line: what failed, and that the run resumes."""
+    """A full disk or a run folder that cannot be written is one line: what failed, and that the run resumes.
+
+    Only errors of the store's own files, or of the kinds a full or read-only disk gives, are turned into
+    that line; any other OSError is not the store's and goes on as it is.
+    """
     try:
         yield
     except OSError as exc:
-        where = exc.filename or folder.path
-        raise InputError(f"{where}: cannot write the run ({exc.strerror or exc}); every trial recorded before this "
-                         f"is kept: free space or fix permissions, then labrun resume {folder.path}") from None
+        where = Path(exc.filename) if isinstance(exc.filename, str) else None
+        ours = where is not None and folder.path.resolve() in (where.resolve(), *where.resolve().parents)
+        if not ours and exc.errno not in _STORAGE_ERRNOS:
+            raise
+        raise InputError(f"{where or folder.path}: cannot write the run ({exc.strerror or exc}); every trial "
+                         f"recorded before this is kept: free space or fix permissions, then labrun resume "
+                         f"{folder.path}") from None
 
 
 def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
