@@ -349,8 +349,7 @@ def report(
         for kind, path in written.items():
             paths = path if isinstance(path, list) else [path]
             typer.echo(f"{kind}: {paths[0] if len(paths) == 1 else f'{len(paths)} files in {paths[0].parent}'}")
-        for line in result.pooling + result.excluded + result.messages:
-            typer.echo(f"note: {line}", err=True)
+        _notes(result)
 
 
 @app.command()
@@ -372,13 +371,22 @@ def derive(
     if as_json:
         typer.echo(json.dumps(values, indent=1))
     else:
+        for line in result.incomplete:
+            typer.echo(f"WARNING: {line}")
         for key, th in result.thresholds.items():
-            value = "no data" if th.value is None else f"{th.value:g}"
+            value = ("not determined" if th.undetermined else "no data") if th.value is None else f"{th.value:g}"
             extra = f"  (published {th.published:g})" if th.published is not None else ""
             typer.echo(f"{key:24s} {value:>10s}{extra}   {th.rule}")
             if th.note:
                 typer.echo(f"{'':24s} note: {th.note}")
-    for line in result.pooling + result.excluded + result.messages:
+    _notes(result, warn=as_json)
+
+
+def _notes(result, warn: bool = True) -> None:
+    """What the analysis found, on stderr: incomplete runs first (as warnings), then the rest as notes."""
+    for line in result.incomplete if warn else []:
+        typer.echo(f"warning: {line}", err=True)
+    for line in result.pooling + result.excluded + [m for m in result.messages if m not in result.incomplete]:
         typer.echo(f"note: {line}", err=True)
 
 

@@ -13,7 +13,8 @@ def test_derive_json_on_the_papers_values():
     d = json.loads(r.stdout)
     assert set(d) == {"F_p_min_N", "target_force_N", "safety_factor", "theta_s_min_deg", "theta_s_min_theory_deg",
                       "GR_min", "f_u_min", "W_th_grasp", "W_th_grasp_interval", "W_th_release",
-                      "W_th_release_interval"}
+                      "W_th_release_interval", "not_determined", "incomplete"}
+    assert d["not_determined"] == {} and d["incomplete"] == []          # the paper's tables are whole
     assert d["theta_s_min_deg"] == 60 and d["GR_min"] == 0.4 and d["f_u_min"] == 2
     assert 0.58 < d["W_th_grasp"] < 0.89 and 0.76 < d["W_th_release"] < 0.91
     # a larger safety factor asks more of the cone: the 60° cone's weakest pull no longer suffices

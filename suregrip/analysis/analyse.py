@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from suregrip.analysis import completeness as C
 from suregrip.analysis import tables as T
 from suregrip.analysis import thresholds as TH
 from suregrip.analysis.derive import derive_json
@@ -41,7 +42,8 @@ PUBLISHED = {"F_p_min_N": 3.0, "theta_s_min_deg": 60.0, "GR_min": 0.4, "f_u_min"
 #: paper 001 Sec. 4.4 prints the extremes of W_n per case, not a threshold: the published gap and its midpoint
 PUBLISHED_GAPS = {"W_th_grasp": (0.58, 0.89), "W_th_release": (0.76, 0.91)}
 DERIVE_KEYS = ("F_p_min_N", "target_force_N", "safety_factor", "theta_s_min_deg", "theta_s_min_theory_deg",
-               "GR_min", "f_u_min", "W_th_grasp", "W_th_grasp_interval", "W_th_release", "W_th_release_interval")
+               "GR_min", "f_u_min", "W_th_grasp", "W_th_grasp_interval", "W_th_release", "W_th_release_interval",
+               "not_determined", "incomplete")
 ALWAYS = (0.0, math.inf)
 
 
@@ -170,10 +172,13 @@ def analyse(runs: list[RunData], safety_factor: float | None = None, pool: bool 
         messages.extend(r.messages)
     used = select_runs(runs, pool, messages, pooling, excluded)
     parts: dict[str, list[tuple[RunData, pd.DataFrame]]] = {p: [] for p in REQUIRED}
+    incomplete = C.incomplete_runs(used)
     for r in used:
         df = _clean(r, messages, excluded)
+        incomplete += C.missing_levels(r, df)
         if df is not None:
             parts[r.procedure].append((r, df))
+    messages[:0] = incomplete
     inputs = threshold_inputs(used, safety_factor, messages)
     fpmin = TH.f_p_min_N(inputs["robot_mass_kg"], inputs["gravity_m_s2"], inputs["supporting_limbs"])
     sf = inputs["safety_factor"]
@@ -204,7 +209,7 @@ def analyse(runs: list[RunData], safety_factor: float | None = None, pool: bool 
     _map(parts["map"], tables, messages)
     runs = [r for r in runs if r.excluded is None]
     return AnalysisResult(runs=runs, tables=tables, thresholds=th, messages=messages, pooling=pooling,
-                          excluded=excluded)
+                          excluded=excluded, incomplete=incomplete)
 
 
 def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages: list[str]) -> None:
@@ -246,13 +251,24 @@ def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages:
     else:
         th_note.append(f"no tested inclination holds F* = {target:.2f} N at every pull angle")
     rng = TH.sf_range(w, lambda f: TH.theta_s_min_deg(weakest, f), target, fpmin)
+    basis_runs = [r for r, _ in src if str(r.path) in set(basis["_run"])]
+    gone = C.missing_cells(basis_runs, basis, ["surface_incline_deg", "pull_angle_deg"])
+    undetermined = None
+    if gone:
+        would = f"{value:g}°" if value is not None else "none"
+        undetermined = (f"not determined: designed cell(s) {C.describe_cells(gone, ['θ_s = ', 'θ_p = '])} have no "
+                        f"ok trial, and θ_s,min needs every cell (from the cells that were run it would be {would})")
+        th_note.insert(0, undetermined)
+        notes.append(f"NOT RUN: designed cell(s) {C.describe_cells(gone, ['θ_s = ', 'θ_p = '], 20)} have no ok trial")
+        value, rng = None, None
     th["theta_s_min_deg"] = Threshold(
         "theta_s_min_deg", value, rule,
         inputs={"target_force_N": target,
                 "weakest_by_incline": {float(r.surface_incline_deg): {"pull_angle_deg": float(r.weakest_pull_angle_deg),
                                                                        "mean_N": float(r.weakest_mean_N)}
                                        for r in weakest.itertuples()}},
-        sf_range=rng, published=PUBLISHED["theta_s_min_deg"], note="; ".join(th_note) or None)
+        sf_range=rng, published=PUBLISHED["theta_s_min_deg"], note="; ".join(th_note) or None,
+        undetermined=undetermined)
     if value is not None:
         row = weakest[weakest["surface_incline_deg"] == value].iloc[0]
         notes.append(f"θ_s,min = {value:g}°: its weakest pull angle {row.weakest_pull_angle_deg:g}° gives "
@@ -324,6 +340,7 @@ def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages
     frame = T.table_ii_frame(sets, extra, target)
     notes = ["GR = n_f / n_t is the share of fingers fitted (Table II); in perception GR is the share of fingers "
              "whose contact meets θ_s,min (docs/contracts.md §5)"]
+    notes_ii: list[str] = []
     if extra:
         notes.append(f"the runs differ in {', '.join(extra)}: one row per combination, and the rule is derived over "
                      f"all of them")
@@ -346,9 +363,20 @@ def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages
         r = TH.gr_fu_rule(gr, fu, mean, f)
         return (r.gr_min if which == "GR" else r.f_u_min), r.separates
 
+    gone = C.missing_cells([r for r, _ in src], df, ["fingers"])
+    undetermined = None
+    if gone:
+        undetermined = (f"not determined: designed finger set(s) {', '.join(str(c[0]) for c in gone)} have no ok "
+                        f"trial, and the rule must sort every set (from the sets that were run it would be GR ≥ "
+                        f"{C.show(rule.gr_min)}, f_u ≥ {C.show(rule.f_u_min)})")
+        note = undetermined + ("; " + note if note else "")
+        notes_ii = [f"NOT RUN: designed finger set(s) {', '.join(str(c[0]) for c in gone)} have no ok trial"]
+    else:
+        notes_ii = []
     for name, value, which in (("GR_min", rule.gr_min, "GR"), ("f_u_min", rule.f_u_min, "f_u")):
-        th[name] = Threshold(name, value, rule_gr, inputs=common, note=note, published=PUBLISHED[name],
-                             sf_range=TH.sf_range(mean, lambda f, w=which: at(f, w), target, fpmin))
+        th[name] = Threshold(name, None if gone else value, rule_gr, inputs=common, note=note,
+                             published=PUBLISHED[name], undetermined=undetermined,
+                             sf_range=None if gone else TH.sf_range(mean, lambda f, w=which: at(f, w), target, fpmin))
     for r, _ in src:
         text = (_printed(r, "table_ii") or {}).get("text", {})
         claim = text.get("fewest_fingers_F_p_N")
@@ -358,6 +386,7 @@ def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages
             if (few["mean_N"] - float(claim)).abs().min() > T.PRINT_TOL:
                 notes.append(f"{'paper' if r.source == 'published' else r.path}: the text says F_p drops to "
                              f"{float(claim):g} N with the fewest fingers, but the table gives {got}")
+    notes += notes_ii
     if rule.gr_min is not None:
         notes.append(f"rule: GR ≥ {rule.gr_min:g} and f_u ≥ {rule.f_u_min:g}" + ("" if rule.separates else
                                                                                  " (" + note + ")"))
@@ -458,6 +487,7 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
         if unknown:
             messages.append(f"grip-state cases {', '.join(map(repr, unknown))} are not one of {', '.join(T.CASES)}; "
                             f"they take no part in W_th")
+    gone_cases = {c[0] for c in C.missing_cells([r for r, _ in src], df, ["case"])} if not df.empty else set()
     for name, low_case, low_col, high_case, high_col, rule in specs:
         if df.empty:
             lo_p, hi_p = PUBLISHED_GAPS[name]
@@ -470,8 +500,13 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
         gap = TH.w_gap(below, above)
         missing = [f"{c} ({col})" for c, col, s in ((low_case, low_col, below), (high_case, high_col, above))
                    if pd.to_numeric(s, errors="coerce").dropna().empty]
-        note = None
-        if missing:
+        note = undetermined = None
+        never = [c for c in (low_case, high_case) if c in gone_cases]
+        if never:
+            undetermined = (f"not determined: designed case(s) {', '.join(never)} have no ok trial, and "
+                            f"{name} lies between two cases")
+            note = undetermined
+        elif missing:
             note = "no data for " + " and ".join(missing)
         elif gap.overlap:
             note = (f"overlap: {low_case} reaches W = {gap.low:.3f} but {high_case} goes down to W = {gap.high:.3f}; "
@@ -484,7 +519,8 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
         th[name] = Threshold(name, gap.value, rule, **published,
                              inputs={f"{low_case}_{low_col}": gap.low, f"{high_case}_{high_col}": gap.high,
                                      "n_" + low_case: int(below.size), "n_" + high_case: int(above.size)},
-                             interval=interval, margin=gap.margin, overlap=gap.overlap, note=note, sf_range=ALWAYS)
+                             interval=interval, margin=gap.margin, overlap=gap.overlap, note=note, sf_range=ALWAYS,
+                             undetermined=undetermined)
     if df.empty:
         return
     frame = T.grip_state_frame(df, {k: th[k].value for k in ("W_th_grasp", "W_th_release")})

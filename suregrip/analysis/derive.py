@@ -1,4 +1,6 @@
-"""`labrun derive --json` (docs/contracts.md §4.5): the re-derived thresholds, null where the data is absent."""
+"""`labrun derive --json` (docs/contracts.md §4.5): the re-derived thresholds, null where the data is absent or
+where a designed cell the threshold needs was never run (then `not_determined` says why, and `incomplete` lists
+the runs that did not finish their design)."""
 
 from __future__ import annotations
 
@@ -33,5 +35,7 @@ def derive_json(result: AnalysisResult) -> dict:
         "GR_min": val("GR_min"), "f_u_min": val("f_u_min", integral=True),
         "W_th_grasp": val("W_th_grasp"), "W_th_grasp_interval": interval("W_th_grasp"),
         "W_th_release": val("W_th_release"), "W_th_release_interval": interval("W_th_release"),
+        "not_determined": {k: th.undetermined for k, th in t.items() if th.undetermined},
+        "incomplete": list(result.incomplete),
     }
     return out

@@ -31,6 +31,8 @@ class Threshold:
     sf_range: tuple[float, float] | None = None   # safety factors that leave the value unchanged
     published: float | None = None                # the paper's value, for comparison
     published_note: str | None = None             # where the published value comes from, if not printed as is
+    undetermined: str | None = None               # why there is no value although there is data: a designed cell
+                                                  # it needs was never run ("not determined", not a number)
 
 
 @dataclass
@@ -54,6 +56,7 @@ class AnalysisResult:
     messages: list[str] = field(default_factory=list)  # data problems (failed trials left out, ...)
     pooling: list[str] = field(default_factory=list)   # what was pooled that a reader must know (same data twice, ...)
     excluded: list[str] = field(default_factory=list)  # runs and trials left out by labrun exclude / --exclude
+    incomplete: list[str] = field(default_factory=list)  # runs that did not finish their design, levels never run
 
     @property
     def simulated(self) -> bool:

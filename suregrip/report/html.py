@@ -214,7 +214,7 @@ def threshold_view(name: str, th: Threshold) -> dict:
         "interval": interval, "margin": None if th.margin is None else format_value(th.margin, True),
         "note": th.note, "overlap": th.overlap, "sf_range": sf,
         "published": None if th.published is None else format_value(th.published, True), "delta_published": delta,
-        "published_note": th.published_note,
+        "published_note": th.published_note, "undetermined": th.undetermined,
     }
 
 
@@ -295,6 +295,7 @@ def render_html(result: AnalysisResult, compare: AnalysisResult | None = None,
         "messages": list(result.messages),
         "pooling": list(result.pooling),
         "excluded": list(result.excluded),
+        "incomplete": list(result.incomplete),
         "run_notes": [{"run": run_view(r)["name"], "trial": n.get("trial"), "text": n.get("text", "")}
                       for r in result.runs for n in r.notes],
         "failed_total": sum(r.n_failed for r in result.runs),

@@ -41,9 +41,13 @@ def _banner(result: AnalysisResult) -> str:
         kinds.append("SIMULATED data (suregrip.sim), not measurements")
     if result.published:
         kinds.append("PUBLISHED values transcribed from the papers")
+    if result.incomplete:
+        kinds.append(f"INCOMPLETE: {len(result.incomplete)} run(s) or factor level(s) short of their design "
+                     "(see Data problems)")
     if not kinds:
         return ""
-    return "\\begin{center}\\fbox{\\textbf{" + latex_escape("; ".join(kinds)) + "}}\\end{center}\n"
+    return "\\begin{center}\\fbox{\\parbox{0.9\\linewidth}{\\centering\\textbf{" + \
+        latex_escape("; ".join(kinds)) + "}}}\\end{center}\n"
 
 
 def _figure(f: Figure, root: Path) -> str:

@@ -150,7 +150,8 @@ def thresholds_frame(result: AnalysisResult) -> pd.DataFrame:
         th = result.thresholds[name]
         label, unit, _ = THRESHOLD_LABELS.get(name, (name, "", ""))
         interval = "[" + ", ".join(format_value(v) for v in th.interval) + "]" if th.interval else None
-        rows.append({"Threshold": label, "Unit": unit or "-", "Value": format_value(th.value, True),
+        value = "not determined" if th.undetermined else format_value(th.value, True)
+        rows.append({"Threshold": label, "Unit": unit or "-", "Value": value,
                      "Interval": interval, "Published": format_value(th.published, True)})
     return pd.DataFrame(rows, columns=["Threshold", "Unit", "Value", "Interval", "Published"])
 

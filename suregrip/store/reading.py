@@ -11,7 +11,7 @@ import pandas as pd
 from suregrip.errors import InputError
 from suregrip.store.folders import PEER_PORT_PREFIXES, find_run_folders
 from suregrip.store.record import RunData
-from suregrip.store.run_folder import MANIFEST, SAMPLES, TRIALS, RunFolder
+from suregrip.store.run_folder import JOURNAL, MANIFEST, SAMPLES, TRIALS
 
 #: columns read as text whatever they hold, so "3" stays the finger set "3" and "L" is never a boolean
 TEXT_COLUMNS = ("status", "error", "surface", "fingers", "sample", "case", "gripper", "side")
@@ -66,15 +66,67 @@ def _is_peer(manifest: dict) -> bool:
     return any(p.startswith(PEER_PORT_PREFIXES) for p in ports)
 
 
-def journal_marks(folder: Path) -> tuple[dict[int, str], str | None, list[dict]]:
+def _journal_events(folder: Path, messages: list[str]) -> tuple[list[dict], bool]:
+    """The journal's whole events, each damaged line named once in `messages` and skipped (a report shows the
+    rest and says what it could not read; resume is the place that refuses a journal it cannot trust)."""
+    path = folder / JOURNAL
+    if not path.is_file():
+        return [], False
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        messages.append(f"{path}: cannot be read ({exc.strerror or exc}); notes, exclusions and the trial record "
+                        f"in it are ignored")
+        return [], True
+    lines = raw.split(b"\n")
+    events, bad = [], []
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            ev = json.loads(line.decode("utf-8"))
+            if not isinstance(ev, dict) or not isinstance(ev.get("event"), str):
+                raise ValueError
+        except (UnicodeDecodeError, ValueError, RecursionError):
+            if number < len(lines):          # the last line without its newline is a torn write, not damage
+                bad.append(number)
+            continue
+        events.append(ev)
+    if bad:
+        more = f" and {len(bad) - 1} more" if len(bad) > 1 else ""
+        messages.append(f"{path}:{bad[0]}{more}: damaged journal line(s), not JSON events; left out of the report "
+                        f"(labrun resume refuses this journal, --force continues from the readable lines)")
+    return events, True
+
+
+def _trial_number(value: object) -> int | None:
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return None
+
+
+def journal_marks(folder: Path, messages: list[str] | None = None,
+                  events: list[dict] | None = None) -> tuple[dict[int, str], str | None, list[dict]]:
     """Exclusions (per trial and of the whole run) and notes from the journal (labrun exclude / labrun note);
     the last word on a trial wins, and an `include` event takes an exclusion back."""
+    messages = [] if messages is None else messages
+    if events is None:
+        events, _ = _journal_events(folder, messages)
     trials: dict[int, str] = {}
     whole: str | None = None
     notes: list[dict] = []
-    for ev in RunFolder(folder).events():
+    for ev in events:
         kind = ev.get("event")
-        trial = ev.get("trial")
+        raw = ev.get("trial")
+        trial = _trial_number(raw)
+        if kind in ("note", "exclude", "include") and raw is not None and trial is None:
+            messages.append(f"{folder / JOURNAL}: a {kind} event with trial {str(raw)[:40]!r}, not a trial number; "
+                            f"ignored")
+            continue
         if kind == "note":
             notes.append({"trial": trial, "text": str(ev.get("text", "")), "time": ev.get("time")})
         elif kind in ("exclude", "include"):
@@ -82,25 +134,66 @@ def journal_marks(folder: Path) -> tuple[dict[int, str], str | None, list[dict]]
             if trial is None:
                 whole = reason if kind == "exclude" else None
             elif kind == "exclude":
-                trials[int(trial)] = reason
+                trials[trial] = reason
             else:
-                trials.pop(int(trial), None)
+                trials.pop(trial, None)
     return trials, whole, notes
+
+
+def _journal_trials(events: list[dict]) -> set[int]:
+    """Trials whose last trial_end in the journal says ok or failed (the record trials.csv is made from)."""
+    done: dict[int, bool] = {}
+    for ev in events:
+        if ev.get("event") != "trial_end":
+            continue
+        trial, row = _trial_number(ev.get("trial")), ev.get("row")
+        if trial is None or not isinstance(row, dict):
+            continue
+        done[trial] = row.get("status") in ("ok", "failed")
+    return {t for t, ok in done.items() if ok}
+
+
+def _check_against_journal(folder: Path, trials: pd.DataFrame, events: list[dict], messages: list[str]) -> None:
+    """trials.csv is made from the journal: trials one has and the other lacks mean a crash or damage."""
+    if trials.empty or "trial" not in trials.columns:
+        return
+    in_table = set(pd.to_numeric(trials["trial"], errors="coerce").dropna().astype(int))
+    in_journal = _journal_trials(events)
+    extra = sorted(in_table - in_journal)
+    lacking = sorted(in_journal - in_table)
+    if extra:
+        messages.append(f"{folder}: {TRIALS} holds {len(extra)} trial(s) ({_span(extra)}) that {JOURNAL} does not "
+                        f"record as finished (journal cut or damaged?); they are reported as the table has them")
+    if lacking:
+        messages.append(f"{folder}: {JOURNAL} records {len(lacking)} finished trial(s) ({_span(lacking)}) that "
+                        f"{TRIALS} lacks (a crash between the two; labrun resume rewrites the table)")
+
+
+def _span(numbers: list[int]) -> str:
+    shown = ", ".join(str(n) for n in numbers[:6])
+    return shown + (", …" if len(numbers) > 6 else "")
 
 
 def read_run(folder: Path) -> RunData:
     """One run folder; InputError for what cannot be read at all, messages for what is merely missing."""
     manifest = _read_manifest(folder)
     messages: list[str] = []
-    trials = _read_trials(folder, messages)
     procedure = manifest.get("procedure")
     if not isinstance(procedure, str) or not procedure:
-        raise InputError(f"{folder / MANIFEST}: no 'procedure' (pull, detect, slope, evaluate or grip_state)")
+        raise InputError(f"{folder / MANIFEST}: no 'procedure' (pull, detect, slope, evaluate, grip_state or map); "
+                         f"restore the manifest from a backup, or leave the run out")
+    trials = _read_trials(folder, messages)
     protocol = manifest.get("protocol") or {}
     name = protocol.get("name") if isinstance(protocol, dict) else None
     source = manifest.get("source") or "measured"
     samples = folder / SAMPLES
-    excluded_trials, excluded, notes = journal_marks(folder)
+    events, has_journal = _journal_events(folder, messages)
+    if has_journal:
+        _check_against_journal(folder, trials, events, messages)
+    elif source != "published" and not trials.empty:
+        messages.append(f"{folder}: no {JOURNAL} beside {TRIALS}: the record of what ran is gone; the table is "
+                        f"reported as it is")
+    excluded_trials, excluded, notes = journal_marks(folder, messages, events)
     return RunData(
         path=folder, manifest=manifest, trials=trials, procedure=procedure,
         protocol=str(name or folder.parent.name), simulated=bool(manifest.get("simulated", False)),
