@@ -87,3 +87,21 @@ def test_notes_exclusions_and_samples_on_real_runs(tmp_path):
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     r = labrun("runs", str(tmp_path / "missing"))
     assert r.returncode == 2 and "no such folder" in r.stderr
+
+
+def test_a_damaged_manifest_or_journal_line_hides_no_other_run(tmp_path):
+    truth = make_run_folders(tmp_path, 6)
+    bad = tmp_path / truth[1]["run"]
+    (bad / "manifest.json").write_bytes(b'{"protocol": {"na\xff')                    # torn and not UTF-8
+    with open(tmp_path / truth[2]["run"] / "journal.jsonl", "ab") as fh:
+        fh.write(b'[1, 2]\n{"event": "note", "trial": "x", "text": "kept", "time": 3}\n\xfe\n')
+    cat = open_catalogue([tmp_path])
+    try:
+        rows = {r["run"]: r for r in list_runs(cat)}
+        assert set(rows) == {t["run"] for t in truth}
+        assert rows[truth[1]["run"]]["status"] is None and rows[truth[1]["run"]]["trials_ok"] == truth[1]["trials_ok"]
+        assert "kept" in rows[truth[2]["run"]]["notes"]
+        for t in truth[2:]:
+            assert rows[t["run"]]["operator"] == t["operator"] and rows[t["run"]]["trials_failed"] == t["trials_failed"]
+    finally:
+        cat.close()

@@ -195,3 +195,71 @@ def test_a_full_disk_stops_the_run_with_one_line_and_resume_finishes_it(tmp_path
     os.umask(old)
     for name in ("manifest.json", "trials.csv", "journal.jsonl"):      # modes follow the umask, as any file's
         assert stat.S_IMODE((run / name).stat().st_mode) == 0o666 & ~old, name
+
+
+def _cli(*args: str) -> tuple[int, str, str]:
+    """labrun's own entry point in this process (what the console script calls): exit code, stdout, stderr.
+    Anything but an exit code (an exception escaping main) is a traceback the operator would see."""
+    import contextlib
+
+    from suregrip.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(args))
+    return code, out.getvalue(), err.getvalue()
+
+
+def _one_line_or_ok(code: int, err: str, edits) -> None:
+    assert code in (0, 2), (code, err[-2000:], edits)
+    if code == 2:
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("labrun: error: "), (err, edits)
+
+
+_table = st.just("trials.csv")
+_report_edits = st.one_of(_edits, st.tuples(st.just("truncate"), _table, st.floats(0.0, 1.0)),
+                          st.tuples(st.just("bytes"), _table, st.floats(0.0, 1.0), st.binary(min_size=1, max_size=8)),
+                          st.tuples(st.just("delete_file"), _table))
+
+
+@settings(max_examples=30, derandomize=True)
+@given(edits=st.lists(_report_edits, min_size=1, max_size=3))
+def test_report_and_derive_on_damaged_run_files_never_give_a_traceback(interrupted, tmp_path_factory, edits):
+    """A damaged run (journal, manifest or trials.csv) is reported, the damage named, or refused with one line;
+    never a traceback. The run stopped at trial 2 of 4, so whatever is reported says it is incomplete."""
+    run = tmp_path_factory.mktemp("damaged") / interrupted.name
+    shutil.copytree(interrupted, run)
+    for edit in edits:
+        _apply(run, edit)
+    code, out, err = _cli("derive", str(run), "--json")
+    _one_line_or_ok(code, err, edits)
+    if code == 0:
+        d = json.loads(out)
+        assert d["incomplete"], "the run stopped after trial 2 of 4: derive must say so"
+        event("derived")
+    code, _, err = _cli("report", str(run), "--out", str(run.parent / "report"), "--format", "html,tex")
+    _one_line_or_ok(code, err, edits)
+    event("reported" if code == 0 else "report refused with one line")
+    if code == 0:
+        html = (run.parent / "report" / "report.html").read_text(encoding="utf-8")
+        assert 'id="banner-incomplete"' in html
+
+
+def test_a_damaged_journal_line_is_named_in_the_report(interrupted, tmp_path):
+    run = tmp_path / interrupted.name
+    shutil.copytree(interrupted, run)
+    lines = (run / "journal.jsonl").read_bytes().split(b"\n")
+    lines[1] = b"\xff\xfe not json"
+    (run / "journal.jsonl").write_bytes(b"\n".join(lines))
+    code, _, err = _cli("derive", str(run))
+    assert code == 0 and f"{run / 'journal.jsonl'}:2: damaged journal line" in err, err
+
+
+def test_a_deleted_journal_is_named_not_passed_over(interrupted, tmp_path):
+    run = tmp_path / interrupted.name
+    shutil.copytree(interrupted, run)
+    (run / "journal.jsonl").unlink()
+    code, _, err = _cli("report", str(run), "--out", str(tmp_path / "rep"), "--format", "html")
+    assert code == 0 and "no journal.jsonl beside trials.csv" in err, err
+    assert "no journal.jsonl beside trials.csv" in (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")

@@ -54,8 +54,9 @@ def _flag_same_data(runs: list[RunData], pooling: list[str]) -> None:
             continue
         proto = r.manifest.get("protocol") if isinstance(r.manifest.get("protocol"), dict) else {}
         rig = r.manifest.get("rig") if isinstance(r.manifest.get("rig"), dict) else {}
-        key = (r.procedure, proto.get("sha256") or r.protocol, rig.get("text") or rig.get("name"),
-               r.manifest.get("seed"))
+        # repr: a damaged manifest may hold a list or a mapping where a seed or a hash belongs
+        key = (r.procedure, repr(proto.get("sha256") or r.protocol), repr(rig.get("text") or rig.get("name")),
+               repr(r.manifest.get("seed")))
         groups.setdefault(key, []).append(r)
     for (_, _, _, seed), same in groups.items():
         if len(same) > 1:

@@ -15,7 +15,11 @@ The views, for `labrun runs --sql` (docs/contracts.md):
 
 from __future__ import annotations
 
+import csv
 import datetime as dt
+import io
+import json
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,6 +62,111 @@ def _peer_sql(text_expr: str) -> str:
     return f"regexp_matches(coalesce({text_expr}, ''), '(?m)^\\s*(port|host)\\s*:\\s*[''\"]?({alts})')"
 
 
+def _size(path: str) -> int:
+    try:
+        return os.stat(path).st_size
+    except OSError:
+        return 0
+
+
+def _read(path: str) -> bytes | None:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except OSError:
+        return None
+
+
+def _manifest_rows(folders: list[Path]) -> tuple[list[str], list[str], list[str | None]]:
+    """(run, path, manifest JSON text) per run folder. Read here, not by DuckDB's read_json: opening a thousand
+    small files costs DuckDB ~0.2 ms each, Python a tenth of that; a manifest that is not a JSON object is NULL,
+    so one damaged run does not hide the others."""
+    runs, paths, texts = [], [], []
+    for f in folders:
+        raw = _read(os.path.join(f, MANIFEST))
+        text = None
+        if raw is not None:
+            try:
+                text = raw.decode("utf-8")
+                if not isinstance(json.loads(text), dict):
+                    text = None
+            except (UnicodeDecodeError, ValueError, RecursionError):
+                text = None
+        runs.append(f"{f.parent.name}/{f.name}")
+        paths.append(str(f))
+        texts.append(text)
+    return runs, paths, texts
+
+
+def _as_trial(value: object) -> int | None:
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        return int(value)
+    return None
+
+
+def _mark_rows(folders: list[Path]) -> list[list]:
+    """Columns run, event, trial, text, reason, time of every note / exclude / include in the journals. Only
+    lines naming such an event are parsed: a real journal is mostly trial_end lines with their rows."""
+    cols: list[list] = [[], [], [], [], [], []]
+    for f in folders:
+        raw = _read(os.path.join(f, JOURNAL))
+        if not raw:
+            continue
+        run = f"{f.parent.name}/{f.name}"
+        for line in raw.split(b"\n"):
+            if b'"note"' not in line and b'"exclude"' not in line and b'"include"' not in line:
+                continue
+            try:
+                ev = json.loads(line)
+            except (UnicodeDecodeError, ValueError, RecursionError):
+                continue
+            if not isinstance(ev, dict) or ev.get("event") not in ("note", "exclude", "include"):
+                continue
+            t = ev.get("time")
+            values = (run, ev["event"], _as_trial(ev.get("trial")),
+                      None if ev.get("text") is None else str(ev.get("text")),
+                      None if ev.get("reason") is None else str(ev.get("reason")),
+                      float(t) if isinstance(t, int | float) and not isinstance(t, bool) else None)
+            for c, v in zip(cols, values, strict=True):
+                c.append(v)
+    return cols
+
+
+def _trial_counts(trials: list[Path], groups: dict[str, list[Path]]) -> list[list]:
+    """Columns run, trials_ok, trials_failed: distinct trials by status, read with the csv module (the listing
+    needs only these two numbers, and DuckDB's read_csv would open and sniff every file once more). Fills
+    `groups`: the files by header line, so that the trials view reads each header's files with one read_csv."""
+    cols: list[list] = [[], [], []]
+    for p in trials:
+        raw = _read(str(p))
+        if raw is None:
+            continue
+        text = raw.decode("utf-8", errors="replace")
+        groups.setdefault(text.split("\n", 1)[0].strip(), []).append(p)
+        reader = csv.reader(io.StringIO(text))
+        header = next(reader, [])
+        if "trial" not in header or "status" not in header:
+            continue
+        i_trial, i_status = header.index("trial"), header.index("status")
+        ok, bad = set(), set()
+        for row in reader:
+            if len(row) <= max(i_trial, i_status):
+                continue
+            status = row[i_status]
+            if status == "ok":
+                ok.add(row[i_trial])
+            elif status in ("failed", "aborted"):
+                bad.add(row[i_trial])
+        cols[0].append(f"{p.parent.parent.name}/{p.parent.name}")
+        cols[1].append(len(ok))
+        cols[2].append(len(bad))
+    return cols
+
+
 def open_catalogue(roots: list[Path], with_samples: bool = False) -> Catalogue:
     """Find run folders under `roots` and define the views; InputError if a root is missing or holds none."""
     folders: list[Path] = []
@@ -67,48 +176,30 @@ def open_catalogue(roots: list[Path], with_samples: bool = False) -> Catalogue:
         folders += find_run_folders(Path(root))
     con = duckdb.connect(":memory:")
     con.execute("SET enable_progress_bar = false")
-    manifests = [f / MANIFEST for f in folders]
-    trials = [f / TRIALS for f in folders if (f / TRIALS).is_file() and (f / TRIALS).stat().st_size > 0]
-    journals = [f / JOURNAL for f in folders if (f / JOURNAL).is_file() and (f / JOURNAL).stat().st_size > 0]
-    if manifests:
-        con.execute(f"""CREATE VIEW manifests AS
-            SELECT {_run_id('filename', MANIFEST)} AS run, regexp_replace(filename, '/{MANIFEST}$', '') AS path,
-                   json AS manifest
-            FROM read_json_objects({_list(manifests)}, filename = true)""")
-    else:
-        con.execute("CREATE VIEW manifests AS SELECT NULL::VARCHAR AS run, NULL::VARCHAR AS path, "
-                    "NULL::JSON AS manifest WHERE false")
-    if trials:
+    trials = [f / TRIALS for f in folders if _size(os.path.join(f, TRIALS))]
+    # manifests and journal marks are read once into tables (small: one row per run or per mark); the runs view
+    # and most queries need them, and a view would read every file again each time it is named
+    runs, paths, texts = _manifest_rows(folders)
+    con.execute("CREATE TEMP TABLE manifests AS SELECT unnest($1::VARCHAR[]) AS run, unnest($2::VARCHAR[]) AS path, "
+                "unnest($3::VARCHAR[])::JSON AS manifest", [runs, paths, texts])
+    groups: dict[str, list[Path]] = {}
+    counts = _trial_counts(trials, groups)
+    if groups:
         # one read_csv per header (union_by_name would sniff every file: 8x slower on 1,000 runs)
-        groups: dict[str, list[Path]] = {}
-        for p in trials:
-            with open(p, encoding="utf-8", errors="replace") as fh:
-                groups.setdefault(fh.readline().strip(), []).append(p)
         parts = [f"SELECT {_run_id('filename', TRIALS)} AS run, * EXCLUDE (filename) FROM read_csv({_list(files)}, "
                  f"all_varchar = true, filename = true, header = true)" for files in groups.values()]
         con.execute("CREATE VIEW trials AS " + " UNION ALL BY NAME ".join(parts))
     else:
         con.execute("CREATE VIEW trials AS SELECT NULL::VARCHAR AS run, NULL::VARCHAR AS trial, "
                     "NULL::VARCHAR AS status WHERE false")
-    if journals:
-        con.execute(f"""CREATE VIEW journal_marks AS
-            SELECT run, event, TRY_CAST(json_extract_string(json, '$.trial') AS BIGINT) AS trial,
-                   json_extract_string(json, '$.text') AS text, json_extract_string(json, '$.reason') AS reason,
-                   TRY_CAST(json_extract(json, '$.time') AS DOUBLE) AS time
-            FROM (SELECT {_run_id('filename', JOURNAL)} AS run, json, json_extract_string(json, '$.event') AS event
-                  FROM read_json_objects({_list(journals)}, format = 'newline_delimited', ignore_errors = true,
-                                         filename = true))
-            WHERE event IN ('note', 'exclude', 'include')""")
-    else:
-        con.execute("CREATE VIEW journal_marks AS SELECT NULL::VARCHAR AS run, NULL::VARCHAR AS event, "
-                    "NULL::BIGINT AS trial, NULL::VARCHAR AS text, NULL::VARCHAR AS reason, NULL::DOUBLE AS time "
-                    "WHERE false")
+    con.execute("CREATE TEMP TABLE trial_counts AS SELECT unnest($1::VARCHAR[]) AS run, unnest($2::BIGINT[]) AS "
+                "trials_ok, unnest($3::BIGINT[]) AS trials_failed", counts)
+    con.execute("CREATE TEMP TABLE journal_marks AS SELECT unnest($1::VARCHAR[]) AS run, unnest($2::VARCHAR[]) AS "
+                "event, unnest($3::BIGINT[]) AS trial, unnest($4::VARCHAR[]) AS text, unnest($5::VARCHAR[]) AS "
+                "reason, unnest($6::DOUBLE[]) AS time", _mark_rows(folders))
     m = "manifest"
     con.execute(f"""CREATE VIEW runs AS
-        WITH t AS (
-            SELECT run, count(DISTINCT trial) FILTER (WHERE status = 'ok') AS trials_ok,
-                   count(DISTINCT trial) FILTER (WHERE status IN ('failed', 'aborted')) AS trials_failed
-            FROM trials GROUP BY run),
+        WITH t AS (SELECT * FROM trial_counts),
         last_mark AS (
             SELECT run, trial, arg_max(event, time) AS event FROM journal_marks
             WHERE event IN ('exclude', 'include') GROUP BY run, trial),
