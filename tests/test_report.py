@@ -583,8 +583,7 @@ def full_report(run_dirs, tmp_path_factory):
     result = analyse(load_runs([run_dirs[p] for p in ALL_PROTOCOLS]))
     published = analyse(load_runs([REPO / "results" / "paper"]))
     out = tmp_path_factory.mktemp("full")
-    # html and LaTeX (the weasyprint PDF of this page is the `report` fixture's job, rendered below too)
-    return result, write_report(result, out, formats={"html", "tex"}, compare=published), out
+    return result, write_report(result, out, compare=published), out
 
 
 def test_one_report_holds_every_kind_and_the_comparison(full_report):
@@ -631,7 +630,7 @@ def test_table_i_tex_is_the_three_by_four_matrix(full_report):
     assert "$W_\\mathrm{th}^\\mathrm{grasp}$" in th and "$\\theta_\\mathrm{s,min}$" in th and " 60 " in th
 
 
-def test_report_tex_compiles_and_the_pdfs_render(full_report, report, tmp_path):
+def test_report_tex_compiles_and_the_pdfs_render(full_report, tmp_path):
     _, written, out = full_report
     exe = shutil.which("pdflatex")
     if exe is None:
@@ -644,8 +643,9 @@ def test_report_tex_compiles_and_the_pdfs_render(full_report, report, tmp_path):
     ppm = shutil.which("pdftoppm")
     if ppm is None:
         pytest.skip("pdftoppm not installed (apt-get install poppler-utils)")
-    assert not (out / "report.pdf").exists()                          # the LaTeX PDF lands in latex/, not beside
-    for pdf in (out / "latex" / "report.pdf", report["pdf"]):
+    assert (out / "latex" / "report.pdf").is_file()                    # the LaTeX PDF lands in latex/, not beside
+    assert written["pdf"] == out / "report.pdf"                        # the seven-kind report's weasyprint PDF
+    for pdf in (out / "latex" / "report.pdf", written["pdf"]):
         r = subprocess.run([ppm, "-r", "30", "-png", str(pdf), str(tmp_path / pdf.stem)], capture_output=True,
                            text=True, timeout=180)
         assert r.returncode == 0, r.stderr

@@ -9,7 +9,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from hypothesis import event, given, settings
+from hypothesis import event, example, given, settings
 from hypothesis import strategies as st
 from rich.console import Console
 
@@ -225,6 +225,7 @@ _report_edits = st.one_of(_edits, st.tuples(st.just("truncate"), _table, st.floa
 
 @settings(max_examples=30, derandomize=True)
 @given(edits=st.lists(_report_edits, min_size=1, max_size=3))
+@example(edits=[("manifest_key", "seed", [])])                  # once a traceback (an unhashable seed)
 def test_report_and_derive_on_damaged_run_files_never_give_a_traceback(interrupted, tmp_path_factory, edits):
     """A damaged run (journal, manifest or trials.csv) is reported, the damage named, or refused with one line;
     never a traceback. The run stopped at trial 2 of 4, so whatever is reported says it is incomplete."""

@@ -87,7 +87,7 @@ def report_tex(result: AnalysisResult, root: Path, tables_dir: Path, figures: li
             body.append(f"\\begin{{table}}[H]\\centering\n\\caption{{{caption}}}\\label{{tab:{file_name(key)}"
                         f"{part.suffix}}}\n\\fittable{{\\input{{{rel}}}}}\n\\end{{table}}\n")
         if t.notes:
-            body.append("\\begin{itemize}\\small\n" + "".join(f"\\item {latex_escape(n)}\n" for n in t.notes)
+            body.append("\\begin{itemize}\\small\n" + "".join(f"\\item {_math_text(n)}\n" for n in t.notes)
                         + "\\end{itemize}\n")
         body += [_figure(f, root) for f in by_key.pop(key, [])]
     rest = [f for fs in by_key.values() for f in fs if f.files]

@@ -32,7 +32,7 @@ _SYMBOLS = {
     "≠": r"\ensuremath{\neq}", "∞": r"\ensuremath{\infty}", "·": r"\ensuremath{\cdot}", "…": r"\ldots{}",
     "²": r"\ensuremath{^2}", "³": r"\ensuremath{^3}", "µ": r"\ensuremath{\mu}", "Δ": r"\ensuremath{\Delta}",
     "‘": "`", "’": "'", "“": "``", "”": "''", "\u00a0": "~", "→": r"\ensuremath{\rightarrow}",
-    "√": r"\ensuremath{\surd}", "Ω": r"\ensuremath{\Omega}", "Σ": r"\ensuremath{\Sigma}",
+    "√": r"\ensuremath{\surd}", "‖": r"\ensuremath{\|}", "Ω": r"\ensuremath{\Omega}", "Σ": r"\ensuremath{\Sigma}",
 }
 _GREEK = ("alpha beta gamma delta epsilon zeta eta theta iota kappa lambda mu nu xi omicron pi rho sigma tau "
           "upsilon phi chi psi omega").split()
