@@ -105,3 +105,16 @@ def test_a_damaged_manifest_or_journal_line_hides_no_other_run(tmp_path):
             assert rows[t["run"]]["operator"] == t["operator"] and rows[t["run"]]["trials_failed"] == t["trials_failed"]
     finally:
         cat.close()
+
+
+def test_the_command_line_filters_as_the_api_does(thousand):
+    root, truth = thousand
+    r = labrun("runs", str(root), "--protocol", "pull_cone", "--since=2026-12-25", "--json")
+    assert r.returncode == 0, r.stderr
+    want = {t["run"] for t in truth if t["protocol"] == "pull_cone" and t["start"] >= "2026-12-25"}
+    assert {row["run"] for row in json.loads(r.stdout)} == want and want
+    r = labrun("runs", str(root), "--bogus")
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == ["labrun: error: No such option: --bogus "
+                                                                   "(see labrun --help)"]
+    r = labrun("runs", str(root), "--since", "yesterday")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "YYYY-MM-DD" in r.stderr
