@@ -611,7 +611,13 @@ def test_every_figure_is_an_svg_and_a_pdf(full_report):
         assert svg.read_text(encoding="utf-8").lstrip().startswith(("<?xml", "<svg")), stem
         assert pdf.read_bytes()[:5] == b"%PDF-", stem
     html = written["html"].read_text(encoding="utf-8")
-    assert html.count('<svg class="figure-svg"') == len(stems)
+    cells = {s for s in stems if s.startswith(("force_table_i-", "force_table_ii-"))}   # files only, one per cell
+    assert html.count('<svg class="figure-svg"') == len(stems - cells)
+    frame = full_report[0].tables["table_i"].frame
+    want = {f"force_table_i-{a:g}-{b:g}" for a, b in zip(frame["θ_s [°]"], frame["θ_p [°]"], strict=True)}
+    assert {s for s in cells if s.startswith("force_table_i-")} == want and len(want) == 12
+    assert len({s for s in cells if s.startswith("force_table_ii-")}) == len(full_report[0].tables["table_ii"].frame)
+    assert "<code>figures/force_table_i-60-30.svg</code>" in html
 
 
 def test_table_i_tex_is_the_three_by_four_matrix(full_report):

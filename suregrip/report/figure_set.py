@@ -11,7 +11,7 @@ from suregrip.analysis.model import AnalysisResult
 from suregrip.report.figure_style import RC, Figure
 from suregrip.report.figures import fig_table_i, fig_table_ii, fig_table_iii, fig_table_iv
 from suregrip.report.overlays import fig_detection, fig_map
-from suregrip.report.traces import fig_force_traces, fig_grip_state
+from suregrip.report.traces import fig_force_cells, fig_force_traces, fig_grip_state
 
 PERCEPTION_PROCEDURES = ("detect", "slope", "evaluate")
 
@@ -25,6 +25,16 @@ def _safe(make: Callable[[], Figure], key: str, title: str) -> Figure:
         return Figure(key, title, None, f"Figure could not be drawn: {type(exc).__name__}: {exc}")
 
 
+def _safe_list(make: Callable[[], list[Figure]]) -> list[Figure]:
+    """Figures that are files only (one per factor cell): none if they cannot be drawn (the page's figure of
+    the same data says why)."""
+    try:
+        with matplotlib.rc_context(RC):
+            return make()
+    except Exception:  # noqa: BLE001 - a bad sample file must not cost the whole report
+        return []
+
+
 def make_figures(result: AnalysisResult, compare: AnalysisResult | None = None) -> list[Figure]:
     """Every figure the report can draw from this result; absent data gives a note instead."""
     figures = [
@@ -36,9 +46,11 @@ def make_figures(result: AnalysisResult, compare: AnalysisResult | None = None) 
         _safe(lambda: fig_table_iv(result, compare), "table_iv", "Table IV figure"),
         _safe(lambda: fig_grip_state(result, compare), "grip_state", "Grip-state figure"),
     ]
+    for key in ("table_i", "table_ii"):
+        figures += _safe_list(lambda key=key: fig_force_cells(result, key))
     for f in figures:
         if f.key.startswith("force_"):
-            f.name, f.key = f.key, f.key[len("force_"):]          # drawn in its table's section
+            f.name, f.key = f.name or f.key, f.key[len("force_"):]          # drawn in its table's section
     perception = [r for r in result.runs if r.procedure in PERCEPTION_PROCEDURES]
     for i, run in zip(itertools.count(1), perception, strict=False):
         figures.append(_safe(lambda run=run, i=i: fig_detection(run, i), "detection",

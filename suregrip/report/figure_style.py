@@ -68,6 +68,7 @@ class Figure:
     name: str = ""           # the file stem's base when it is not the key (force_table_i drawn in table_i)
     mpl: MplFigure | None = field(default=None, repr=False)
     files: list[Path] = field(default_factory=list)      # the .svg and .pdf written by save_files
+    file_only: bool = False  # written to figures/ for a paper, not drawn in the page (one per factor cell)
 
 
 def txt(value: object) -> str:

@@ -253,6 +253,8 @@ def render_html(result: AnalysisResult, compare: AnalysisResult | None = None,
     """The report as one self-contained HTML page (inline CSS and SVG, no external resources)."""
     env = _environment()
     figures = make_figures(result, compare) if figures is None else figures
+    cell_files = [f for f in figures if f.file_only]
+    figures = [f for f in figures if not f.file_only]
     tables = [table_view(result.tables[k]) for k in ordered_keys(result.tables.keys(), TABLE_ORDER)]
     by_key = {t.key: t for t in tables}
     loose: list[Figure] = []
@@ -307,5 +309,7 @@ def render_html(result: AnalysisResult, compare: AnalysisResult | None = None,
         "dates": _span(start, end),
         "max_rows": MAX_HTML_ROWS,
         "svg": lambda f: Markup(f.svg) if f.svg else "",
+        "cell_files": {k: [re.sub(r"[^A-Za-z0-9_-]+", "_", f.ident) for f in cell_files if f.key == k]
+                       for k in {f.key for f in cell_files}},
     }
     return env.get_template("report.html.j2").render(**context)

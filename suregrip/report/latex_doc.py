@@ -76,7 +76,8 @@ def report_tex(result: AnalysisResult, root: Path, tables_dir: Path, figures: li
                     f"\\label{{tab:thresholds}}\n\\fittable{{\\input{{{rel}}}}}\n\\end{{table}}\n")
     by_key: dict[str, list[Figure]] = {}
     for f in figures:
-        by_key.setdefault(f.key, []).append(f)
+        if not f.file_only:                       # one file per factor cell: for a paper, not this document
+            by_key.setdefault(f.key, []).append(f)
     for key in ordered_keys(result.tables.keys(), TABLE_ORDER):
         t = result.tables[key]
         body.append(f"\\subsection*{{{_math_text(t.title)}}}\n")

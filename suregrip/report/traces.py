@@ -60,34 +60,69 @@ def _cells(runs: list[RunData], factors: list[str]) -> dict[tuple, list[pd.DataF
     return cells
 
 
-def fig_force_traces(result: AnalysisResult, key: str) -> Figure:
-    """Force against time for every trial of each factor cell (one panel per cell), the peak of each marked."""
+def _force_cells(result: AnalysisResult, key: str) -> tuple[dict[tuple, list[pd.DataFrame]], str]:
     if key == "table_i":
         factors, label = ["surface_incline_deg", "pull_angle_deg"], "θ_s × θ_p"
         runs = runs_for(result, "table_i", "pull", one_finger_set)
     else:
         factors, label = ["fingers"], "finger set"
         runs = runs_for(result, "table_ii", "pull", lambda r: not one_finger_set(r))
+    return _cells(runs, factors), label
+
+
+def _cell_title(key: str, name: tuple) -> str:
+    if key == "table_i":
+        return f"{S.THETA_S} = {float(name[0]):g}°, {S.THETA_P} = {float(name[1]):g}°"
+    return txt(f"fingers {name[0]}")
+
+
+def _draw_cell(ax, traces: list[pd.DataFrame]) -> None:
+    for i, s in enumerate(traces):
+        colour = S.OKABE_ITO[1 + i % 7]
+        ax.plot(s["t_s"], s["force_N"], color=colour, lw=0.8)
+        k = int(np.nanargmax(s["force_N"].to_numpy(float)))
+        ax.plot([s["t_s"].iloc[k]], [s["force_N"].iloc[k]], "v", color=colour, ms=3.5)
+
+
+def _sorted_cells(cells: dict) -> list[tuple]:
+    return sorted(cells, key=lambda k: tuple(str(x).zfill(8) if isinstance(x, str) else x for x in k))
+
+
+def fig_force_cells(result: AnalysisResult, key: str) -> list[Figure]:
+    """One column-wide figure per factor cell (every trial of it, each peak marked), as files for a paper: the
+    page shows them together in fig_force_traces. Idents force_<table>-<levels>, e.g. force_table_i-60-30."""
+    cells, _ = _force_cells(result, key)
+    out = []
+    for name in _sorted_cells(cells):
+        fig = new_figure(S.COLUMN_IN, 2.2)
+        ax = fig.subplots()
+        _draw_cell(ax, cells[name])
+        ax.set_title(_cell_title(key, name))
+        ax.set_xlabel("time $t$ [s]")
+        ax.set_ylabel(f"pull force {S.F_P} [N]")
+        levels = "-".join(str(x if not isinstance(x, float) else f"{x:g}") for x in name)
+        f = Figure(f"force_{key}", f"Pull force against time, {_cell_title(key, name)}", None,
+                   f"{len(cells[name])} trials; a downward triangle marks each trial's peak.", mpl=fig, file_only=True)
+        f.name = f"force_{key}-{levels}"
+        out.append(f)
+    return out
+
+
+def fig_force_traces(result: AnalysisResult, key: str) -> Figure:
+    """Force against time for every trial of each factor cell (one panel per cell), the peak of each marked."""
+    cells, label = _force_cells(result, key)
     title = f"Pull force against time per {label} cell ({'Table I' if key == 'table_i' else 'Table II'} trials)"
-    cells = _cells(runs, factors)
     if not cells:
         return Figure(f"force_{key}", title, None, "No force samples (samples/*_force.parquet): figure left out.")
-    names = sorted(cells, key=lambda k: tuple(str(x).zfill(8) if isinstance(x, str) else x for x in k))
+    names = _sorted_cells(cells)
     shown = names[:MAX_PANELS]
     cols = 4 if len(shown) > 4 else len(shown)
     rows = math.ceil(len(shown) / cols)
     fig = new_figure(S.PAGE_IN, 1.35 * rows + 0.5)
     axes = np.atleast_1d(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)).ravel()
     for ax, name in zip(axes, shown, strict=False):
-        for i, s in enumerate(cells[name]):
-            colour = S.OKABE_ITO[1 + i % 7]
-            ax.plot(s["t_s"], s["force_N"], color=colour, lw=0.8)
-            k = int(np.nanargmax(s["force_N"].to_numpy(float)))
-            ax.plot([s["t_s"].iloc[k]], [s["force_N"].iloc[k]], "v", color=colour, ms=3.5)
-        if key == "table_i":
-            ax.set_title(f"{S.THETA_S} = {float(name[0]):g}°, {S.THETA_P} = {float(name[1]):g}°", fontsize=7)
-        else:
-            ax.set_title(txt(f"fingers {name[0]}"), fontsize=7)
+        _draw_cell(ax, cells[name])
+        ax.set_title(_cell_title(key, name), fontsize=7)
     for ax in axes[len(shown):]:
         ax.set_visible(False)
     fig.supxlabel("time $t$ [s]", fontsize=8)
@@ -96,7 +131,8 @@ def fig_force_traces(result: AnalysisResult, key: str) -> Figure:
     more = f" (first {MAX_PANELS} of {len(names)} cells)" if len(names) > MAX_PANELS else ""
     return Figure(f"force_{key}", title, inline_svg(fig, f"fig-force-{key.replace('_', '-')}"),
                   f"{n} trials in {len(names)} cells{more}; a downward triangle marks each trial's peak, the value "
-                  "in the table.",
+                  "in the table; each cell is also its own column-wide file, figures/force_"
+                  f"{key}-<levels>.svg and .pdf.",
                   mpl=fig)
 
 
