@@ -19,7 +19,7 @@ from pathlib import Path
 from rich.console import Console
 
 from suregrip.protocol.loading import load_protocol, load_rig
-from suregrip.runner.run import start_run
+from suregrip.runner.run import RunOptions, start_run
 from suregrip.store.run_folder import RunFolder
 
 REPO = Path(__file__).resolve().parents[1]
@@ -51,7 +51,7 @@ def main() -> None:
         proto.parent.mkdir(parents=True, exist_ok=True)
         proto.write_text(PROTOCOL.format(reps=reps, reps12=reps * 12))
         result = start_run(load_protocol(proto), load_rig(REPO / "rigs" / "sim.yaml"), where / "out", seed=1,
-                           assume_yes=True, console=Console(file=io.StringIO()))
+                           options=RunOptions(assume_yes=True, console=Console(file=io.StringIO())))
         started: dict[int, float] = {}
         spans: list[float] = []
         for e in RunFolder(result.folder.path).events():

@@ -8,15 +8,17 @@ import signal
 # jobs); set before the heavy imports below so an early Ctrl-C is not lost either.
 signal.signal(signal.SIGINT, signal.default_int_handler)
 
+import contextlib
 import json
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from suregrip import __version__
-from suregrip.errors import SureGripError
+from suregrip.errors import InputError, SureGripError
 
 app = typer.Typer(
     name="labrun", add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -191,6 +193,10 @@ def run_cmd(
     seed: Annotated[int | None, typer.Option(help="Seed of the trial order and the simulated world.")] = None,
     out: Annotated[Path, typer.Option(help="Results folder.")] = Path("results"),
     operator: Annotated[str | None, typer.Option(help="Who runs the bench (default: login name).")] = None,
+    live: Annotated[bool, typer.Option("--live", help="Serve a read-only live page of the run on 127.0.0.1.")]
+    = False,
+    live_port: Annotated[int, typer.Option(help="Port of the --live page (0: any free port; the URL is printed).")]
+    = 0,
 ) -> None:
     """Run a protocol on a rig, trial by trial, recording everything (same as `labrun PROTOCOL.yaml`)."""
     from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
@@ -199,8 +205,38 @@ def run_cmd(
     loaded = load_protocol(protocol)
     loaded_rig = load_rig(resolve_rig_path(rig, loaded))
     check_protocol_against_rig(loaded, loaded_rig)
-    result = start_run(loaded, loaded_rig, out, seed, yes, operator)
+    with _watched(yes, live, live_port) as options:
+        result = start_run(loaded, loaded_rig, out, seed, options, operator)
     _report_run(result)
+
+
+@contextlib.contextmanager
+def _watched(yes: bool, live: bool, live_port: int) -> Iterator:
+    """Run options with the terminal view (and the --live page) watching; both are closed however the run ends."""
+    from rich.console import Console
+
+    from suregrip.report.live_terminal import TerminalView
+    from suregrip.runner.run import RunOptions
+
+    probe = Console(stderr=True)
+    console = Console(stderr=True) if probe.is_terminal else Console(stderr=True, width=max(probe.width, 120))
+    view = TerminalView(console)
+    observers: list = [view]
+    page = None
+    if live:
+        if not 0 <= live_port <= 65535:
+            raise InputError(f"--live-port {live_port}: give a port between 1 and 65535, or 0 for any free port")
+        from suregrip.report.live_page import LivePage
+
+        page = LivePage(port=live_port)
+        console.print(f"live view: {page.start()}  (read-only, this machine only)")
+        observers.append(page)
+    try:
+        yield RunOptions(assume_yes=yes, observers=observers, console=console, step_aside=view.step_aside)
+    finally:
+        view.close()
+        if page is not None:
+            page.close()
 
 
 @app.command()
@@ -209,11 +245,19 @@ def resume(
     yes: Annotated[bool, typer.Option("--yes", help="Confirm every operator prompt (simulated rigs).")] = False,
     force: Annotated[bool, typer.Option("--force", help="Continue although the protocol or rig file changed.")]
     = False,
+    retry_failed: Annotated[bool, typer.Option("--retry-failed", help="Run the failed trials again (the journal "
+                                                                      "keeps the failed attempts).")] = False,
+    live: Annotated[bool, typer.Option("--live", help="Serve a read-only live page of the run on 127.0.0.1.")]
+    = False,
+    live_port: Annotated[int, typer.Option(help="Port of the --live page (0: any free port).")] = 0,
 ) -> None:
     """Continue an interrupted run without repeating a finished trial."""
-    from suregrip.runner.run import resume_run
+    from suregrip.runner.resume import resume_run
 
-    _report_run(resume_run(run_dir, yes, force))
+    with _watched(yes, live, live_port) as options:
+        options.retry_failed = retry_failed
+        result = resume_run(run_dir, options, force)
+    _report_run(result)
 
 
 @app.command("import")
@@ -233,10 +277,10 @@ def import_cmd(
     check_importable(loaded)
     rows = read_index(index, GRIP_CASES)
     result = import_trials(loaded, rows, out, index_path=index)
-    _report_run(result)
     for row in result.folder.read_trials().itertuples():
         if row.status == "failed":
             typer.echo(f"trial {row.trial} failed: {row.error}", err=True)
+    _report_run(result)
 
 
 def _report_run(result) -> None:
@@ -252,6 +296,10 @@ def _report_run(result) -> None:
         print_frame(title, table, note)
     typer.echo(f"{result.folder.path}: {result.status}, {result.n_ok} ok, {result.n_failed} failed "
                f"of {result.n_total} trials")
+    if result.message:
+        typer.echo(result.message, err=True)
+    if result.n_failed or result.status != "complete":
+        raise typer.Exit(1)
 
 
 @app.command()

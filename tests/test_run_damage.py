@@ -15,7 +15,8 @@ from rich.console import Console
 
 from suregrip.errors import SureGripError
 from suregrip.protocol.loading import load_protocol, load_rig
-from suregrip.runner.run import resume_run, start_run
+from suregrip.runner.resume import resume_run
+from suregrip.runner.run import RunOptions, start_run
 from suregrip.store.run_folder import RunFolder
 from tests.conftest import REPO
 
@@ -44,7 +45,7 @@ def interrupted(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("template")
     (folder / "tiny.yaml").write_text(TINY)
     result = start_run(load_protocol(folder / "tiny.yaml"), load_rig(REPO / "rigs" / "sim.yaml"), folder / "out",
-                       seed=1, assume_yes=True, console=quiet())
+                       seed=1, options=RunOptions(assume_yes=True, console=quiet()))
     run = result.folder.path
     lines = (run / "journal.jsonl").read_text().splitlines(keepends=True)
     third = next(i for i, line in enumerate(lines) if '"trial_start"' in line and '"trial": 3' in line)
@@ -128,7 +129,7 @@ def test_damaged_run_files_never_give_a_traceback_nor_a_trial_twice(interrupted,
         _apply(run, edit)
     before = _finished(run / "journal.jsonl")
     try:
-        resume_run(run, assume_yes=True, force=force, console=quiet())
+        resume_run(run, RunOptions(assume_yes=True, console=quiet()), force=force)
     except SureGripError as exc:
         assert "\n" not in str(exc) and str(exc)
         event("refused with one line")

@@ -1,12 +1,22 @@
-"""The person at the rig: instructions, confirmations and notes on the console."""
+"""The person at the rig: instructions, confirmations and notes on the console.
+
+While the operator reads and answers, whatever live display the run shows steps aside (`step_aside`), so an
+instruction and its keys are printed whole, wrapped to the terminal's width, and nothing redraws over them.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import sys
+from collections.abc import Callable
 
 from rich.console import Console
+from rich.markup import escape
 
 from suregrip.errors import SureGripError
+
+#: the keys of a confirmation, shown on the line the answer is typed on
+CONFIRM_KEYS = "[Enter = done, s = skip]"
 
 
 class ConsoleOperator:
@@ -16,25 +26,29 @@ class ConsoleOperator:
         self.assume_yes = assume_yes
         self.console = console or Console(stderr=True)
         self.notes: list[str] = []
+        self.step_aside: Callable[[], contextlib.AbstractContextManager] = contextlib.nullcontext
+
+    def _ask(self, text: str, keys: str) -> str:
+        if not sys.stdin or not sys.stdin.isatty():
+            raise SureGripError("operator: no terminal to answer at; run with --yes, or from a terminal")
+        with self.step_aside():
+            self.console.print(f"[bold]{escape(text)}[/]", soft_wrap=False)
+            return self.console.input(f"  {escape(keys)} > ").strip()
 
     def prompt(self, text: str) -> str:
         """A free-text answer (a sample name, a note); empty with --yes."""
         if self.assume_yes:
-            self.console.print(f"[dim]operator:[/] {text} [dim](--yes: no answer)[/]")
+            self.console.print(f"[dim]operator:[/] {escape(text)} [dim](--yes: no answer)[/]")
             return ""
-        if not sys.stdin or not sys.stdin.isatty():
-            raise SureGripError("operator: no terminal to answer at; run with --yes, or from a terminal")
-        return self.console.input(f"[bold]{text}[/] ").strip()
+        return self._ask(text, "[type the answer, Enter]")
 
     def confirm(self, text: str) -> bool:
         if self.assume_yes:
-            self.console.print(f"[dim]operator:[/] {text} [dim](--yes)[/]")
+            self.console.print(f"[dim]operator:[/] {escape(text)} [dim](--yes)[/]")
             return True
-        if not sys.stdin or not sys.stdin.isatty():
-            raise SureGripError("operator: no terminal to confirm at; run with --yes, or from a terminal")
-        answer = self.console.input(f"[bold]{text}[/] [Enter = done, s = skip] ").strip().lower()
+        answer = self._ask(text, CONFIRM_KEYS).lower()
         return answer not in ("s", "skip", "n", "no")
 
     def note(self, text: str) -> None:
         self.notes.append(text)
-        self.console.print(f"[dim]note:[/] {text}")
+        self.console.print(f"[dim]note:[/] {escape(text)}")

@@ -221,13 +221,17 @@ class Rig(Strict):
         """Any role simulated: the rig needs a SimWorld."""
         return any(getattr(self, role).driver == "sim" for role in ("camera", "gauge", "servo", "limb"))
 
-    def simulated_roles(self, kind: str | None = None, procedure: object = None) -> list[str]:
-        """The simulated roles a procedure uses (all roles when kind is None): its data is not measured."""
+    def used_roles(self, kind: str | None = None, procedure: object = None) -> tuple[str, ...]:
+        """The roles a procedure drives (all roles when kind is None): where its data comes from."""
         all_roles = ("camera", "gauge", "servo", "limb")
         roles = ROLES_USED.get(kind, all_roles) if kind else all_roles
         if getattr(procedure, "odometry", None) == "camera":      # grip state seen by the hand-eye camera
             roles = ("camera", *roles)
-        return [role for role in roles if getattr(self, role).driver == "sim"]
+        return roles
+
+    def simulated_roles(self, kind: str | None = None, procedure: object = None) -> list[str]:
+        """The simulated roles a procedure uses (all roles when kind is None): its data is not measured."""
+        return [role for role in self.used_roles(kind, procedure) if getattr(self, role).driver == "sim"]
 
 
 #: which roles each procedure kind drives; a simulated role it does not use leaves its data measured

@@ -318,6 +318,10 @@ class Protocol(Strict):
     instructions: Instructions = Instructions()
     analysis: Analysis = Analysis()
     on_error: Literal["pause", "skip", "abort"] = "pause"
+    max_consecutive_errors: int = Field(3, ge=1, le=1000,
+                                        description="Stop the run (resumable) after this many trials in a row "
+                                                    "failed on a device error: the device is gone, the rest "
+                                                    "would fail too.")
     rig: str | None = Field(None, description="Rig file used when neither --rig nor LABRUN_RIG is given.")
     citation: str | None = None
 

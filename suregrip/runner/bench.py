@@ -118,7 +118,7 @@ def driver_class(role: str, driver: str) -> type:
                           "reinstall with `pip install -e .`") from None
 
 
-def build_bench(rig, seed: int, assume_yes: bool) -> Bench:
+def build_bench(rig, seed: int, assume_yes: bool, console=None) -> Bench:
     """`rig` is a LoadedRig; every driver named `sim` draws on one world seeded with `seed`."""
     world = make_world(rig, seed)
     built: dict[str, object] = {}
@@ -129,4 +129,4 @@ def build_bench(rig, seed: int, assume_yes: bool) -> Bench:
         for device in built.values():
             close_quietly(device)
         raise
-    return Bench(**built, operator=ConsoleOperator(assume_yes), world=world)
+    return Bench(**built, operator=ConsoleOperator(assume_yes, console), world=world)

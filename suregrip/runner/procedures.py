@@ -42,6 +42,8 @@ class Context:
     trial: int
     condition: dict
     live: Callable[[str], None] = lambda text: None
+    #: run events for live watchers (suregrip/runner/events.py); never waited on
+    observe: Callable[[dict], None] = lambda event: None
 
 
 def _pull_once(ctx: Context) -> tuple[float, pd.DataFrame]:
@@ -58,6 +60,7 @@ def _pull_once(ctx: Context) -> tuple[float, pd.DataFrame]:
             t.append(r.t_s)
             f.append(r.force_N)
             peak = max(peak, r.force_N)
+            ctx.observe({"event": "force", "trial": ctx.trial, "t_s": float(r.t_s), "force_N": float(r.force_N)})
             if peak >= p.min_peak_N and r.force_N < p.detach_drop_fraction * peak:
                 detached = True
                 break
@@ -142,7 +145,9 @@ def _detections(ctx: Context, n: int, store: bool = True):
 
 def _store_frame(ctx: Context, i: int, det, table_ids: dict[int, object] | None) -> None:
     frame = ctx.folder.sample_path(ctx.trial, f"depth{i:02d}", ".npy")
-    store_handholds(frame.with_name(frame.stem + HANDHOLDS_SUFFIX), det, ctx.gripper, table_ids, frame.name)
+    found = frame.with_name(frame.stem + HANDHOLDS_SUFFIX)
+    store_handholds(found, det, ctx.gripper, table_ids, frame.name)
+    ctx.observe({"event": "frame", "trial": ctx.trial, "depth": str(frame), "handholds": str(found)})
 
 
 def run_detect(ctx: Context) -> list[dict]:
@@ -278,6 +283,8 @@ def run_grip_state(ctx: Context) -> list[dict]:
             sample = monitor.update(s.t_s, s.commanded_mm, s.odometry_mm, s.odometry_var_mm2)
             live_w.append(sample.W)
             decision = decider.update(s.t_s, sample.W) or decision
+            ctx.observe({"event": "w", "trial": ctx.trial, "t_s": float(s.t_s), "W": float(sample.W),
+                         "decision": None if decision is None else decision.outcome})
             if len(t) % 5 == 0:
                 said = f" → {decision.outcome}" if decision is not None else ""
                 ctx.live(f"W {sample.W:.2f} {_sparkline(live_w)}{said}")

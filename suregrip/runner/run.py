@@ -1,27 +1,28 @@
 """The run loop: trial by trial, operator first, devices next, everything recorded before moving on.
 
 Ctrl-C ends the trial in progress as aborted and leaves the run resumable; `labrun resume` reads the
-journal, skips every trial that ended, and runs the rest with the same seed and order.
+journal, skips every trial that ended, and runs the rest with the same seed and order. Trials that failed
+on a device error are redone by `labrun resume --retry-failed`; a device that keeps failing stops the run
+after `max_consecutive_errors` trials instead of failing every trial after it.
 """
 
 from __future__ import annotations
 
 import contextlib
 import errno
-import os
 import time
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from suregrip.devices.interfaces import DeviceError
 from suregrip.errors import InputError, SureGripError
 from suregrip.protocol.design import Trial, check_seed, expand
 from suregrip.runner import provenance
 from suregrip.runner.bench import build_bench
+from suregrip.runner.events import Observer, Observers
 from suregrip.runner.procedures import PROCEDURES, Context, TrialFailed
 from suregrip.store.columns import BASE_COLUMNS, COLUMNS
 from suregrip.store.run_folder import RunFolder
@@ -33,12 +34,27 @@ class RunInterrupted(SureGripError):
 
 
 @dataclass
+class RunOptions:
+    """How this process runs trials: who answers the prompts, who watches, what is redone."""
+
+    assume_yes: bool = False
+    observers: Sequence[Observer] = ()
+    console: Console | None = None
+    #: the live display leaves the screen while the operator reads and answers, then comes back
+    step_aside: Callable[[], contextlib.AbstractContextManager] = contextlib.nullcontext
+    retry_failed: bool = False
+    lenient: bool = False
+
+
+@dataclass
 class RunResult:
     folder: RunFolder
     status: str
     n_ok: int
     n_failed: int
     n_total: int
+    message: str | None = None    # why a run stopped early, and how to go on
+    rows: dict = field(default_factory=dict, repr=False)
 
 
 def _fill(text: str | None, condition: dict) -> str | None:
@@ -50,8 +66,12 @@ def _fill(text: str | None, condition: dict) -> str | None:
         return text
 
 
-def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bool,
-              operator_name: str | None = None, console: Console | None = None) -> RunResult:
+def now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
+def start_run(protocol, rig, results_dir: Path, seed: int | None, options: RunOptions,
+              operator_name: str | None = None) -> RunResult:
     seed = check_seed(seed) if seed is not None else (protocol.model.order.seed or 0)
     try:
         folder = RunFolder.create(results_dir, protocol.model.name)
@@ -68,23 +88,23 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, assume_yes: bo
         **provenance.host(),
         "operator": operator_name or provenance.host()["user"],
         "seed": seed,
-        "start": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "start": now(),
         "end": None,
-        "status": "running",
+        "status": "starting",
         "simulated": bool(sim_roles),
         "simulated_roles": sim_roles,
         "simulation_note": (f"simulated {', '.join(sim_roles)}: pull forces are calibrated on the published means "
                             "of paper 000 (Tables I, II, Sec. V-D) with trial-to-trial scatter, scenes are rendered; "
                             "they are not measurements")
         if sim_roles else None,
-        "source": "measured",
+        "source": "simulated" if sim_roles else "measured",   # settled from the devices' answers once they open
         "procedure": protocol.model.procedure.kind,
         "n_trials": protocol.model.n_trials(),
     }
     with RunLock(folder.path), _storage_errors(folder):
         folder.write_manifest(manifest)
         folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
-        return continue_run(folder, protocol, rig, seed, assume_yes, console)
+        return continue_run(folder, protocol, rig, seed, options)
 
 
 #: what a full disk or a read-only folder raises when the run store writes
@@ -110,75 +130,104 @@ def _storage_errors(folder: RunFolder) -> Iterator[None]:
                          f"{folder.path}") from None
 
 
-def continue_run(folder: RunFolder, protocol, rig, seed: int, assume_yes: bool,
-                 console: Console | None = None, lenient: bool = False) -> RunResult:
-    console = console or Console(stderr=True, width=max(Console(stderr=True).width, 120))
+def run_source(rig, kind: str, procedure, devices: dict) -> str:
+    """Where the run's data comes from: simulated if a role it uses is simulated, else peer if one is a peer."""
+    sources = {(devices.get(role) or {}).get("source", "measured") if isinstance(devices.get(role), dict)
+               else "measured" for role in rig.model.used_roles(kind, procedure)}
+    if rig.model.simulated_roles(kind, procedure) or "simulated" in sources:
+        return "simulated"
+    return "peer" if "peer" in sources else "measured"
+
+
+def _open_bench(folder: RunFolder, rig, seed: int, options: RunOptions):
+    """The devices, or a manifest that says the run never started and why (the error goes on, one line)."""
+    try:
+        return build_bench(rig, seed, options.assume_yes, options.console)
+    except SureGripError as exc:
+        folder.update_manifest(status="failed_to_start", error=str(exc), end=now())
+        folder.append("run_failed_to_start", error=str(exc))
+        raise InputError(f"{exc} (the run did not start: {folder.path} holds no trial; fix it and run "
+                         "the protocol again)") from None
+
+
+def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOptions) -> RunResult:
     model = protocol.model
     trials = expand(model, seed)
     kind = model.procedure.kind
     columns = BASE_COLUMNS + [c for c in COLUMNS[kind]]
     columns += [f for f in list(model.factors) + list(model.fixed) if f not in columns]
-    done = folder.finished_rows_all(lenient)
-    bench = build_bench(rig, seed, assume_yes)
+    done = folder.finished_rows_all(options.lenient)
+    if options.retry_failed:
+        done = {t: rows for t, rows in done.items() if rows[0].get("status") != "failed"}
+    bench = _open_bench(folder, rig, seed, options)
     op = bench.operator
+    op.step_aside = options.step_aside
+    observe = Observers(options.observers, warn=op.note)
     me = writer()                         # pid and host of this process; the heartbeat is its last trial
-    folder.update_manifest(status="running", devices=bench.identities(), writer={**me, "heartbeat": None})
+    devices = bench.identities()
+    source = run_source(rig, kind, model.procedure, devices)
+    folder.update_manifest(status="running", devices=devices, source=source, writer={**me, "heartbeat": None})
     todo = [t for t in trials if t.trial not in done]
+    observe({"event": "run", "name": model.name, "title": model.title, "procedure": kind, "n_trials": len(trials),
+             "factors": {k: list(v) for k, v in model.factors.items()}, "folder": str(folder.path),
+             "source": source, "done": [r for rs in done.values() for r in rs]})
     if not todo:
-        return _finish(folder, done, columns, len(trials))
+        bench.close()
+        return _finish(folder, done, columns, len(trials), observe)
     _write_table(folder, done, columns)   # the table as the journal has it (a crash can leave it a trial behind)
     if model.instructions.setup and not done:
         op.confirm(_fill(model.instructions.setup, {}) or "")
     previous: dict | None = None
-    status = "complete"
-    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                        TimeRemainingColumn(), TextColumn("{task.fields[info]}"), console=console,
-                        transient=False)
-    with progress:
-        task = progress.add_task(model.name, total=len(trials), completed=len(trials) - len(todo), info="")
+    device_errors = 0                     # trials in a row that failed on a device
+    try:
         for trial in todo:
             cond = trial.condition(model)
-            label = ", ".join(f"{k}={v}" for k, v in trial.factors.items())
             try:
-                progress.update(task, info=f"trial {trial.trial}/{len(trials)} rep {trial.rep} {label}")
+                observe({"event": "trial_start", "trial": trial.trial, "rep": trial.rep, "factors": trial.factors,
+                         "n_trials": len(trials)})
                 _instruct(op, model, trial, cond, previous)
-                rows = _run_trial(folder, bench, rig, model, trial, cond, progress, task)
+                rows, device_failed = _run_trial(folder, bench, rig, model, trial, cond, observe)
                 folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
                 done[trial.trial] = rows
                 if not folder.append_trials(rows):
                     _write_table(folder, done, columns)
-                folder.update_manifest(writer={**me, "heartbeat": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+                folder.update_manifest(writer={**me, "heartbeat": now()})
             except KeyboardInterrupt:
                 # whatever this trial had reached, it counts as not done; resume runs it again
                 folder.append("trial_end", trial=trial.trial, row={"trial": trial.trial, "status": "aborted"})
                 done.pop(trial.trial, None)
-                folder.update_manifest(status="aborted", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+                folder.update_manifest(status="aborted", end=now())
                 _write_table(folder, done, columns)
-                bench.close()
                 raise RunInterrupted(f"interrupted at trial {trial.trial}; nothing recorded is lost. "
                                      f"Continue with: labrun resume {folder.path}") from None
+            observe({"event": "trial_end", "trial": trial.trial, "status": rows[0]["status"], "rows": rows})
             previous = cond
-            progress.advance(task)
+            device_errors = device_errors + 1 if device_failed else 0
             if rows[0]["status"] == "failed" and model.on_error == "abort":
-                status = "aborted"
                 op.note(f"trial {trial.trial} failed ({rows[0]['error']}); on_error: abort")
-                break
-    bench.close()
-    if status == "aborted":
-        folder.update_manifest(status="aborted", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
-        return _summary(folder, done, len(trials), "aborted")
-    return _finish(folder, done, columns, len(trials))
+                return _stop(folder, done, len(trials), "aborted", observe,
+                             f"stopped at trial {trial.trial} (on_error: abort); redo it and the rest with: "
+                             f"labrun resume {folder.path} --retry-failed")
+            if device_errors >= model.max_consecutive_errors:
+                return _stop(folder, done, len(trials), "stopped", observe,
+                             f"stopped after {device_errors} trials in a row failed on a device "
+                             f"({rows[0]['error']}); nothing recorded is lost: fix the device, then "
+                             f"labrun resume {folder.path} --retry-failed")
+    finally:
+        bench.close()
+    return _finish(folder, done, columns, len(trials), observe)
 
 
 def _instruct(op, model, trial: Trial, cond: dict, previous: dict | None) -> None:
     for factor, text in model.instructions.on_change.items():
         if previous is None or previous.get(factor) != cond.get(factor):
             op.confirm(_fill(text, cond) or "")
-    if model.instructions.trial and not op.assume_yes:   # with --yes the progress line says it already
+    if model.instructions.trial and not op.assume_yes:   # with --yes the live view says it already
         op.confirm(_fill(model.instructions.trial, cond) or "")
 
 
-def _run_trial(folder, bench, rig, model, trial: Trial, cond: dict, progress, task) -> list[dict]:
+def _run_trial(folder, bench, rig, model, trial: Trial, cond: dict, observe: Observers) -> tuple[list[dict], bool]:
+    """The trial's rows, and whether it failed on a device (not on its result)."""
     base = {"trial": trial.trial, "rep": trial.rep, **cond}
     folder.append("trial_start", trial=trial.trial, rep=trial.rep, factors=trial.factors)
     if bench.world is not None:
@@ -186,22 +235,22 @@ def _run_trial(folder, bench, rig, model, trial: Trial, cond: dict, progress, ta
         if rig.model.pace_s:
             time.sleep(rig.model.pace_s)
     ctx = Context(bench, folder, rig.gripper, model.procedure, trial.trial, cond,
-                  live=lambda text: progress.update(task, info=text))
+                  live=lambda text: observe({"event": "live", "trial": trial.trial, "text": text}), observe=observe)
     attempts = 0
     while True:
         attempts += 1
         try:
             rows = PROCEDURES[model.procedure.kind](ctx)
-            return [{**base, **r, "status": "ok", "error": None} for r in rows]
+            return [{**base, **r, "status": "ok", "error": None} for r in rows], False
         except TrialFailed as exc:
-            return [{**base, "status": "failed", "error": str(exc)}]
+            return [{**base, "status": "failed", "error": str(exc)}], False
         except (DeviceError, InputError) as exc:
             folder.append("trial_error", trial=trial.trial, attempt=attempts, error=str(exc))
             if model.on_error == "pause" and attempts == 1 and not bench.operator.assume_yes:
                 if bench.operator.confirm(f"trial {trial.trial}: {exc}. Fix it and press Enter to retry"):
                     continue
             bench.operator.note(f"trial {trial.trial} failed: {exc}")
-            return [{**base, "status": "failed", "error": str(exc)}]
+            return [{**base, "status": "failed", "error": str(exc)}], True
 
 
 def _write_table(folder: RunFolder, done: dict[int, list[dict]], columns: list[str]) -> None:
@@ -209,52 +258,28 @@ def _write_table(folder: RunFolder, done: dict[int, list[dict]], columns: list[s
     folder.write_trials([r for rs in done.values() for r in rs], columns)
 
 
-def _summary(folder: RunFolder, done: dict, n_total: int, status: str) -> RunResult:
+def _summary(folder: RunFolder, done: dict, n_total: int, status: str, message: str | None = None) -> RunResult:
     n_failed = sum(1 for rs in done.values() if rs[0].get("status") == "failed")
-    return RunResult(folder, status, len(done) - n_failed, n_failed, n_total)
+    return RunResult(folder, status, len(done) - n_failed, n_failed, n_total, message, done)
 
 
-def _finish(folder: RunFolder, done: dict, columns: list[str], n_total: int) -> RunResult:
+def _stop(folder: RunFolder, done: dict, n_total: int, status: str, observe: Observers, message: str) -> RunResult:
+    folder.update_manifest(status=status, end=now(), stop_reason=message)
+    folder.append("run_stop", status=status, reason=message)
+    result = _summary(folder, done, n_total, status, message)
+    observe({"event": "run_end", "status": status, "n_ok": result.n_ok, "n_failed": result.n_failed,
+             "n_total": n_total})
+    return result
+
+
+def _finish(folder: RunFolder, done: dict, columns: list[str], n_total: int, observe: Observers) -> RunResult:
     _write_table(folder, done, columns)
-    folder.update_manifest(status="complete", end=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+    folder.update_manifest(status="complete", end=now(), stop_reason=None)
     folder.append("run_end", status="complete")
-    return _summary(folder, done, n_total, "complete")
-
-
-def resume_run(path: str | Path, assume_yes: bool, force: bool, console: Console | None = None) -> RunResult:
-    """Continue a run as its only writer (RunLock): a run still going, or a second resume, is refused."""
-    folder = RunFolder.open(path)
-    with RunLock(folder.path), _storage_errors(folder):
-        folder.remove_stale_temps()
-        return _resume_locked(folder, assume_yes, force, console)
-
-
-def _resume_locked(folder: RunFolder, assume_yes: bool, force: bool, console: Console | None) -> RunResult:
-    from suregrip.protocol.loading import load_protocol, load_rig
-
-    m = folder.read_manifest()
-    if m.get("imported_from") is not None:
-        raise InputError(f"{folder.path}: an imported run (labrun import) cannot be resumed; run labrun import again")
-    if not folder.has_journal() and (folder.path / "trials.csv").is_file():
-        raise InputError(f"{folder.path / 'journal.jsonl'}: missing while trials.csv holds trials; resuming would "
-                         "run them again: restore the journal, or start a new run")
-    if m.get("status") == "complete":
-        raise InputError(f"{folder.path}: this run is already complete; start a new one with labrun PROTOCOL.yaml")
-    for key, kind in (("protocol", dict), ("rig", dict), ("seed", int)):
-        if not isinstance(m.get(key), kind) or isinstance(m.get(key), bool) or \
-                (kind is dict and not isinstance(m[key].get("path"), str)):
-            raise InputError(f"{folder.path / 'manifest.json'}: damaged manifest (no {key}); the run cannot be "
-                             "resumed: start a new one")
-    started = next((e for e in folder.events() if e.get("event") == "run_start"), None)
-    if started is not None and started.get("seed") != m["seed"]:
-        raise InputError(f"{folder.path / 'manifest.json'}: seed {m['seed']!r} is not the seed {started.get('seed')!r} "
-                         "the run started with (journal.jsonl); put it back, or start a new run")
-    protocol = load_protocol(m["protocol"]["path"])
-    if protocol.sha256 != m["protocol"]["sha256"] and not force:
-        raise InputError(f"{protocol.path}: the protocol changed since the run started; "
-                         "resume with --force to continue with the new file, or start a new run")
-    rig = load_rig(m["rig"]["path"])
-    if not force and rig.text != m["rig"]["text"]:
-        raise InputError(f"{rig.path}: the rig file changed since the run started; resume with --force to accept it")
-    folder.append("resume", pid=os.getpid())
-    return continue_run(folder, protocol, rig, int(m["seed"]), assume_yes, console, lenient=force)
+    result = _summary(folder, done, n_total, "complete")
+    if result.n_failed:
+        result.message = (f"{result.n_failed} trial(s) failed; redo them with: labrun resume {folder.path} "
+                          "--retry-failed")
+    observe({"event": "run_end", "status": "complete", "n_ok": result.n_ok, "n_failed": result.n_failed,
+             "n_total": n_total})
+    return result
