@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 from rich.console import Console
 from rich.markup import escape
+from rich.text import Text
 
 from suregrip.errors import SureGripError
 
@@ -32,8 +33,8 @@ class ConsoleOperator:
         if not sys.stdin or not sys.stdin.isatty():
             raise SureGripError("operator: no terminal to answer at; run with --yes, or from a terminal")
         with self.step_aside():
-            self.console.print(f"[bold]{escape(text)}[/]", soft_wrap=False)
-            return self.console.input(f"  {escape(keys)} > ").strip()
+            self.console.print(Text(text, style="bold"))
+            return self.console.input(Text(f"  {keys} > ")).strip()
 
     def prompt(self, text: str) -> str:
         """A free-text answer (a sample name, a note); empty with --yes."""
