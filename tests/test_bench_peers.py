@@ -101,7 +101,11 @@ def test_pull_protocol_on_a_mark10_and_dynamixel_rig(tmp_path, servo, sim_run):
     run = _run_dir(tmp_path / "out")
     manifest = json.loads((run / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["simulated"] is False
-    assert "Mark-10" in manifest["devices"]["gauge"] and "Dynamixel" in manifest["devices"]["servo"]
+    gauge_id, servo_id = manifest["devices"]["gauge"], manifest["devices"]["servo"]
+    assert "Mark-10" in gauge_id["identity"] and "Dynamixel" in servo_id["identity"]
+    assert gauge_id["source"] == servo_id["source"] == "peer"
+    assert gauge_id["model"] == "M5-100" and gauge_id["unit"] == "lbF" and "rate_hz" in gauge_id
+    assert servo_id["ids"] == [1] and servo_id["model"] == "XL330-M288" and servo_id["position_pulses"] is not None
     df = _same_results_as_sim(run, sim_run)
     assert (df["status"] == "ok").all(), df[["trial", "error"]]
     # the gauge spoke lbF with tension negative; the run holds positive newtons at the peer's 12 N peak: at

@@ -6,7 +6,7 @@ import pytest
 import serial
 
 from suregrip.devices.imada import ImadaGauge, parse_d, parse_xfc, parse_zt
-from suregrip.devices.interfaces import DeviceError, Gauge
+from suregrip.devices.interfaces import DeviceError, Gauge, is_peer_identity
 from suregrip.sim.peers.imada import ImadaPeer
 from suregrip.sim.peers.load import Constant
 from tests.gauge_loads import Counting, Ramp, Scripted, assert_every_line, collect
@@ -42,7 +42,7 @@ def ask(port: serial.Serial, command: bytes) -> bytes:
 def test_dst_and_ds2_peers_byte_exact(dst):
     with serial.Serial(dst.port, 19200, timeout=REPLY_S) as port:
         port.write(b"D\r")
-        assert port.read_until(b"\r") == b"Gauge Started.\r"         # first reply after connecting
+        assert port.read_until(b"\r") == b"Gauge Started. suregrip-peer\r"   # first reply: a peer says so
         assert port.read_until(b"\r") == b"-12.34NTO\r"
         assert ask(port, b"Z\r") == b"R\r"
         assert ask(port, b"O\r") == b"R\r"
@@ -52,14 +52,17 @@ def test_dst_and_ds2_peers_byte_exact(dst):
         assert ask(port, b"N\rE\r") == b"R\r"
         assert port.read_until(b"\r") == b"E99990000\r"
         assert ask(port, b"XYZ\r") == b"E\r"
-    with ImadaPeer("ds2", load=Constant(-3.5)) as ds2, serial.Serial(ds2.port, 19200, timeout=REPLY_S) as port:
+    ds2_peer = ImadaPeer("ds2", load=Constant(-3.5), banner=False)
+    with ds2_peer as ds2, serial.Serial(ds2.port, 19200, timeout=REPLY_S) as port:
         assert ask(port, b"D\r") == b"+3.50NT\r"                       # compression positive, no judgement
 
 
 def test_zt_peer_byte_exact(zt):
     """XAG streams whole value lines until XAS: every line the peer streamed arrives, none after the stop."""
     with serial.Serial(zt.port, 19200, timeout=REPLY_S) as port:
-        assert ask(port, b"XAR\r") == b"r-12.34,T,O,0000\r"
+        port.write(b"XAR\r")
+        assert port.read_until(b"\r") == b"Gauge Started. suregrip-peer\r"   # the peer's banner (assumed)
+        assert port.read_until(b"\r") == b"r-12.34,T,O,0000\r"
         assert ask(port, b"XFC\r") == b"XFC020811010710\r"
         assert ask(port, b"D\r") == b"E\r"
         zt.unit = "lbf"
@@ -108,7 +111,9 @@ def test_dst_connect_discards_banner_and_reads(dst):
         assert gauge.garbage_lines == 0                       # the banner is not garbage
         reading = gauge.read()
         assert reading.force_N == pytest.approx(12.34)
-        assert gauge.identify() == f"IMADA DST gauge on {dst.port} (unit N, track mode)"
+        assert gauge.identify() == f"IMADA DST gauge on {dst.port} (unit N, track mode; " \
+                                   "banner 'Gauge Started. suregrip-peer')"
+        assert is_peer_identity(gauge.identify())
     finally:
         gauge.close()
 

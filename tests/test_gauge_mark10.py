@@ -47,7 +47,7 @@ def test_peer_answers_gcl2_byte_exact(peer):
         assert ask(port, b"AOUT3\r") == b"*21\r\n"
         assert ask(port, b"FLTC11\r") == b"*22\r\n"
         assert ask(port, b"RM\r") == b"M5-100\r\n"
-        assert ask(port, b"RS\r") == b"3456789\r\n"
+        assert ask(port, b"RS\r") == b"suregrip-peer\r\n"        # a peer says so (its serial)
         assert ask(port, b"RV\r") == b"1.07\r\n"
         assert ask(port, b"LIST\r").startswith(b"V1.07;N;CUR;")
         peer.load = Constant(-4.2)                                     # compression: no sign
@@ -109,7 +109,7 @@ def test_connect_identify_read_bytes(peer):
     try:
         assert isinstance(gauge, Gauge)
         assert bytes(peer.received) == b"AOUT0\rFULL\r?C\rN\r?C\r"
-        assert gauge.identify() == "Mark-10 M5-100 s/n 3456789 fw 1.07"
+        assert gauge.identify() == "Mark-10 M5-100 s/n suregrip-peer fw 1.07"
         reading = gauge.read()
         asked = peer.last_command_s                             # when the ?C reached the gauge (monotonic clock)
         assert reading.force_N == pytest.approx(12.3)

@@ -215,7 +215,7 @@ def test_identify_and_check(bench):
     with open_camera(ctx, SERIAL_A) as cam:
         identity = cam.identify()
         report = cam.check()
-    assert identity == f"Intel RealSense D435I s/n {SERIAL_A} fw 5.16.0.1" == report["identity"]
+    assert identity == f"Intel RealSense D435I (suregrip-peer) s/n {SERIAL_A} fw 5.16.0.1" == report["identity"]
     shares = [share_valid(f) for f in devices[SERIAL_A].frames]
     assert report["intrinsics"] == INTR_A.to_dict()
     assert min(shares) - 1e-4 <= report["valid_share"] <= max(shares) + 1e-4 and 0.9 < report["valid_share"] < 1

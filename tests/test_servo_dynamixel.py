@@ -179,7 +179,7 @@ def test_broadcast_scan_finds_every_id(bus):
 
 def test_gripper_setup_sequence(peer, servo):
     assert isinstance(servo, Servo)
-    assert servo.identify() == f"Dynamixel XL330-M288 id 1 fw 38 on {peer.port}"
+    assert servo.identify() == f"Dynamixel XL330-M288 id 1 fw 38 on {peer.port} (suregrip-peer)"
     assert peer.writes(1) == [(1, 64, b"\x00"), (1, 11, b"\x05"), (1, 102, (300).to_bytes(2, "little")),
                               (1, 64, b"\x01")]
     mode_write = encode_packet(1, WRITE, bytes([11, 0, 5]))
@@ -250,7 +250,7 @@ def test_negative_position_and_current_closing_downwards(peer):
 
 def test_xm430_current_unit_is_2_69_mA_and_two_servos_share_a_bus(peer, servo):
     xm = DynamixelServo(port=peer.port, id=2, bus=servo.bus)
-    assert xm.identify() == f"Dynamixel XM430-W350 id 2 fw 38 on {peer.port}"
+    assert xm.identify() == f"Dynamixel XM430-W350 id 2 fw 38 on {peer.port} (suregrip-peer)"
     assert peer.value(2, 102, 2) == round(300 / 2.69) == 112
     peer.obstacle_position[2] = 2500
     assert xm.close_grip() is True

@@ -34,6 +34,7 @@ class Item:
 #: X-series Protocol 2.0 control table (XL330-M288 and XM430-W350/W210 share these addresses), hardware.md B2
 CONTROL_TABLE: dict[str, Item] = {
     "model_number": Item(0, 2),
+    "model_information": Item(2, 4),
     "firmware_version": Item(6, 1),
     "id": Item(7, 1),
     "baud_rate": Item(8, 1),
@@ -67,6 +68,8 @@ CONTROL_TABLE: dict[str, Item] = {
     "present_input_voltage": Item(144, 2),
     "present_temperature": Item(146, 1),
 }
+#: Model Information bytes of a SureGrip peer (suregrip/sim/peers/dynamixel.py); no real servo has them
+PEER_MODEL_INFORMATION = b"SGPR"
 EEPROM_END = 64                     # items below this address can be written only with torque off
 MODE_CURRENT_BASED_POSITION = 5
 
@@ -298,6 +301,11 @@ class DynamixelBus:
         comm = self._call(device, f"sync-writing address {address}", send)
         self._check(device, f"sync write at address {address}", comm)
 
+    def peer_mark(self, dxl_id: int) -> str:
+        """" (suregrip-peer)" when the servo's Model Information (address 2) is a SureGrip peer's, else ""."""
+        item = CONTROL_TABLE["model_information"]
+        return " (suregrip-peer)" if self.read_bytes(dxl_id, item.address, item.size) == PEER_MODEL_INFORMATION else ""
+
     def read_item(self, dxl_id: int, name: str) -> int:
         item = CONTROL_TABLE[name]
         return self.read(dxl_id, item.address, item.size, item.signed)
@@ -394,9 +402,24 @@ class DynamixelServo:
 
     # -- Servo role
     def identify(self) -> str:
+        """`Dynamixel XL330-M288 id 1 fw 38 on PORT`, from ping; a SureGrip peer adds ` (suregrip-peer)`."""
         self._ready()
         assert self.model is not None
-        return f"Dynamixel {self.model.name} id {self.id} fw {self.firmware} on {self.port}"
+        mark = self.bus.peer_mark(self.id)
+        return f"Dynamixel {self.model.name} id {self.id} fw {self.firmware} on {self.port}{mark}"
+
+    def settings(self) -> dict:
+        """The servo's set-up as configured (no I/O) and its present position (one read; None if it fails)."""
+        try:
+            position: int | None = self.bus.read_item(self.id, "present_position")
+        except DeviceError:
+            position = None
+        return {"driver": "dynamixel", "port": self.port, "baudrate": self.bus.baudrate, "ids": [self.id],
+                "model": self.model.name if self.model else None, "firmware": self.firmware,
+                "operating_mode": MODE_CURRENT_BASED_POSITION, "open_position": self.open_position,
+                "close_position": self.close_position, "grip_current_mA": self.grip_current_mA,
+                "grip_detect_mA": self.grip_detect_mA, "position_pulses": position,
+                "position_deg": None if position is None else round(position * DEG_PER_PULSE, 2)}
 
     def open(self) -> None:
         """Drive to open_position and wait until it stops there (DeviceError after move_timeout_s)."""

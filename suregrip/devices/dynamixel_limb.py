@@ -192,7 +192,25 @@ class DynamixelLimb:
     def identify(self) -> str:
         self._ready()
         joints = ", ".join(f"id {i} {self.models[i].name} fw {self.firmware[i]}" for i in self.ids)
-        return f"Dynamixel limb of {len(self.ids)} joints ({joints}) on {self.port}, operating mode {self.mode}"
+        try:
+            mark = self.bus.peer_mark(self.ids[0])
+        except DeviceError as exc:
+            raise self._fault(exc) from None
+        return (f"Dynamixel limb of {len(self.ids)} joints ({joints}) on {self.port}, operating mode "
+                f"{self.mode}{mark}")
+
+    def settings(self) -> dict:
+        """The joints' set-up as configured (no I/O) and their present positions (one Sync Read; None if it fails)."""
+        try:
+            pulses: list[int] | None = [int(p) for p in self._read_pulses()]
+        except DeviceError:
+            pulses = None
+        return {"driver": "dynamixel", "port": self.port, "baudrate": self.bus.baudrate, "ids": list(self.ids),
+                "models": {str(i): m.name for i, m in self.models.items()},
+                "firmware": {str(i): fw for i, fw in self.firmware.items()}, "operating_mode": self.mode,
+                "zero_position": [int(z) for z in self.zero], "direction": [int(d) for d in self.direction],
+                "position_pulses": pulses,
+                "position_deg": None if pulses is None else [round(float(a), 3) for a in self._angles(pulses)]}
 
     def joint_angles_deg(self) -> np.ndarray:
         """The measured joint angles (one Sync Read)."""

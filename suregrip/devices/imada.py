@@ -98,6 +98,8 @@ class ImadaGauge:
         self._zt_index = 0
         self.unit: str | None = None
         self.mode: str | None = None
+        self.rate_hz: float | None = None    # lines (or polls) per second of the last stream()
+        self.banner: str | None = None       # the connect banner, when the gauge sent one (a DST does)
         self._peak_N = 0.0
         self._per_unit: dict[str, float] = {}
         self._line = SerialLine(self.device, port, baudrate, timeout_s, rtscts=rtscts, on_reopen=self._setup)
@@ -110,13 +112,24 @@ class ImadaGauge:
     # --- the Gauge role -------------------------------------------------------------------------------
 
     def identify(self) -> str:
-        """IMADA gauges report no model or serial number: series, port, unit and mode, from one reading."""
+        """IMADA gauges report no model or serial number: series, port, unit and mode, from one reading.
+
+        A connect banner other than the plain `Gauge Started.` is quoted (a SureGrip peer's says so).
+        """
         self.read()
+        said = f"; banner {self.banner!r}" if self.banner and self.banner != BANNER else ""
         if self.series == "zt":
             units = ", ".join(self.zt_units)
-            return f"IMADA ZT gauge on {self.port} (unit {self.unit}; units listed: {units})"
+            return f"IMADA ZT gauge on {self.port} (unit {self.unit}; units listed: {units}{said})"
         mode = {"T": "track", "P": "peak"}.get(self.mode or "", "?")
-        return f"IMADA {self.series.upper()} gauge on {self.port} (unit {self.unit}, {mode} mode)"
+        return f"IMADA {self.series.upper()} gauge on {self.port} (unit {self.unit}, {mode} mode{said})"
+
+    def settings(self) -> dict:
+        """What the driver knows of the gauge's set-up, without asking it."""
+        return {"driver": "imada", "series": self.series, "port": self.port, "baudrate": self._line.baudrate,
+                "model": None, "unit": self.unit, "mode": {"T": "track", "P": "peak"}.get(self.mode or ""),
+                "zt_units": list(self.zt_units) or None, "rate_hz": self.rate_hz, "banner": self.banner,
+                "timeout_s": self.timeout_s}
 
     def zero(self) -> None:
         """Zero the gauge (`Z`, or `XFZ` on ZT) and restart the driver's peak."""
@@ -148,9 +161,11 @@ class ImadaGauge:
         ends. DS2 / DST have no auto output command here: `D` is polled at rate_hz.
         """
         if self.series != "zt":
+            self.rate_hz = rate_hz
             yield from poll_stream(lambda: self.read().force_N, duration_s, rate_hz)
             return
         cmd = "XAg" if rate_hz <= ZT_LINES_PER_S["XAg"] else "XAG"
+        self.rate_hz = ZT_LINES_PER_S[cmd]
         self._line.flush()
         self._line.write(f"{cmd}\r".encode())
         try:
@@ -194,6 +209,7 @@ class ImadaGauge:
                 raise DeviceError(self.device, self.port, f"no reply to {cmd} within timeout_s ({self.timeout_s} s); "
                                   "is the gauge on, at this baud rate and flow control, and in its measuring screen?")
             if line.strip().startswith(BANNER[:-1]):
+                self.banner = line.strip()
                 continue
             yield line
 
@@ -245,7 +261,9 @@ class ImadaGauge:
         text = line.strip()
         if text == "E":
             raise DeviceError(self.device, self.port, f"gauge refused {cmd} (answered E)")
-        if text != "R" and not text.startswith(BANNER[:-1]):
+        if text.startswith(BANNER[:-1]):
+            self.banner = text
+        elif text != "R":
             self.garbage_lines += 1
         return None
 

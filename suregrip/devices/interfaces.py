@@ -6,6 +6,7 @@ Drivers need not inherit from anything: a class that has these methods plays the
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -14,6 +15,15 @@ import numpy as np
 
 from suregrip.errors import SureGripError
 from suregrip.geometry import CameraPose, Intrinsics
+
+#: the token every SureGrip peer (suregrip/sim/peers) puts in its identity reply; no real device sends it
+PEER_TOKEN = "suregrip-peer"
+_PEER_TOKEN_RE = re.compile(r"(?<![\w/.-])suregrip-peer(?![\w/.-])", re.IGNORECASE)
+
+
+def is_peer_identity(identity: str) -> bool:
+    """Whether a device identity string comes from a SureGrip protocol peer (it carries `suregrip-peer`)."""
+    return _PEER_TOKEN_RE.search(str(identity)) is not None
 
 
 class DeviceError(SureGripError):

@@ -50,6 +50,9 @@ UNIT_STRINGS = ("lbF", "ozF", "gF", "kgF", "N", "kN", "mN")     # as the gauge p
 #: AOUTn -> lines per second; AOUT1 is 50/s (legacy BGI compatibility, A1), so it is never chosen
 AOUT_LINES_PER_S: dict[int, float] = {2: 2.0, 5: 5.0, 10: 10.0, 25: 25.0, 50: 50.0, 125: 125.0, 250: 250.0}
 
+#: what an `RM` reply of a Mark-10 looks like: a model name such as M5-100, M7-500, M5I, 7i or "Series 5"
+#: (A1 gives only "model"; the form is [unverified]); a reading, an error code or other text is not one
+MODEL_RE = re.compile(r"(?i)\s*(mark-?10\s+)?(M\d[\w.-]*|\d+i|series\s*\d\w*)(\s.*)?")
 READING_RE = re.compile(r"\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+))\s?(lbF|ozF|gF|kgF|N|kN|mN)?\s*")
 ERROR_RE = re.compile(r"\s*(\*\d\d)\s*")
 
@@ -272,6 +275,10 @@ class Mark10Gauge:
         self._unit_cmd = unit_command(unit, self.device, port) if unit else None
         self.unit: str | None = None         # as the gauge prints it; learned from its replies
         self.garbage_lines = 0
+        self.model: str | None = None
+        self.serial_number: str | None = None
+        self.firmware: str | None = None
+        self.rate_hz: float | None = None    # lines (or polls) per second of the last stream()
         self._per_unit = {u: tension_N(1.0, u, tension_sign) for u in UNIT_STRINGS}
         self._line = SerialLine(self.device, port, baudrate, timeout_s, on_reopen=self._setup)
         try:
@@ -283,11 +290,26 @@ class Mark10Gauge:
     # --- the Gauge role -------------------------------------------------------------------------------
 
     def identify(self) -> str:
-        """`Mark-10 M5-100 s/n 3456789 fw 1.07`, from RM, RS and RV; what the gauge does not report is `?`."""
+        """`Mark-10 M5-100 s/n 3456789 fw 1.07`, from RM, RS and RV; what the gauge does not report is `?`.
+
+        A port whose answer to RM is not a Mark-10 model name (a reading streamed by some other
+        device, other text) is a DeviceError naming the port and what answered.
+        """
         model, serial_no, firmware = (self._text(cmd) for cmd in ("RM", "RS", "RV"))
         if model is None and serial_no is None and firmware is None:
             return f"Mark-10 gauge on {self.port} (model, serial and firmware not reported)"
+        if model is not None and (parse_reading(model) is not None or MODEL_RE.fullmatch(model) is None):
+            raise DeviceError(self.device, self.port, f"not a Mark-10: RM (model) was answered with {model!r}, "
+                              "not a Mark-10 model name; check that this port is the gauge's (ls /dev/serial/by-id)")
+        self.model, self.serial_number, self.firmware = model, serial_no, firmware
         return f"Mark-10 {model or '?'} s/n {serial_no or '?'} fw {firmware or '?'}"
+
+    def settings(self) -> dict:
+        """What the driver knows of the gauge's set-up, without asking it (model after identify())."""
+        return {"driver": "mark10", "port": self.port, "baudrate": self._line.baudrate, "model": self.model,
+                "serial_number": self.serial_number, "firmware": self.firmware,
+                "unit": self.unit, "format": "FULL", "stream": self.stream_enabled,
+                "rate_hz": self.rate_hz, "timeout_s": self.timeout_s}
 
     def zero(self) -> None:
         """Zero the display and clear the peaks (`Z`, then `CLR`)."""
@@ -311,9 +333,11 @@ class Mark10Gauge:
         arrival, never before the previous reading, so t_s is strictly increasing.
         """
         if not self.stream_enabled:
+            self.rate_hz = rate_hz
             yield from poll_stream(lambda: self._query("?C"), duration_s, rate_hz)
             return
         n, lines_hz = aout_for(rate_hz)
+        self.rate_hz = lines_hz
         self._line.flush()
         self._line.write(f"AOUT{n}\r".encode())
         try:

@@ -84,6 +84,7 @@ class ModbusGauge:
         self._decimals = 0
         self._offset_N = 0.0
         self._peak_N: float | None = None
+        self._device_info: dict[str, str] | None = None
         self._t0_s = time.monotonic()
         self.achieved_rate_hz: float | None = None   # of the last stream()
         self._connect()
@@ -102,7 +103,39 @@ class ModbusGauge:
         parts.append(self.unit)
         parts.append(f"tare 0x{self.tare_value:04X} -> HR {self.tare_address}" if self.tare_address is not None
                      else "software tare")
+        info = self.device_information()
+        if info:
+            parts.append("device " + " ".join(info[k] for k in ("VendorName", "ProductCode", "MajorMinorRevision")
+                                              if info.get(k)))
         return ", ".join(parts)
+
+    def device_information(self) -> dict[str, str]:
+        """FC43 / MEI 14 basic identification (VendorName, ProductCode, MajorMinorRevision), asked once.
+
+        Many transmitters do not implement it (exception 1) or stay silent: then {} and nothing fails.
+        """
+        if self._device_info is None:
+            self._ensure_connected()
+            info: dict[str, str] = {}
+            try:
+                response = self._client.read_device_information(read_code=1, object_id=0, device_id=self.device_id)
+                if not isinstance(response, ExceptionResponse) and not response.isError():
+                    names = {0: "VendorName", 1: "ProductCode", 2: "MajorMinorRevision"}
+                    for key, value in (getattr(response, "information", None) or {}).items():
+                        if key in names and isinstance(value, bytes):
+                            info[names[key]] = value.decode("latin-1").strip()
+            except (ModbusException, OSError):
+                self.close()                  # a silent or lost device: the next call reconnects
+            self._device_info = info
+        return self._device_info
+
+    def settings(self) -> dict:
+        """What the driver knows of the transmitter's set-up, without asking it (FC43 objects once asked)."""
+        return {"driver": "modbus", "transport": self.transport, "port": self.port, "device_id": self.device_id,
+                "register_kind": self.register_kind, "address": self.address, "data_type": self.data_type,
+                "word_order": self.word_order, "decimals": self._decimals, "scale": self.scale, "unit": self.unit,
+                "tare_address": self.tare_address, "rate_hz": self.achieved_rate_hz,
+                "model": (self._device_info or {}).get("ProductCode"), "timeout_s": self.timeout_s}
 
     def zero(self) -> None:
         """Tare: on the device when tare_address is set, else in software; resets the peak either way."""

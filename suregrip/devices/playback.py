@@ -20,6 +20,11 @@ class PlaybackCamera:
     def identify(self) -> str:
         return f"playback of {len(self.files)} file(s) from {self.files[0].parent}"
 
+    def settings(self) -> dict:
+        intr = self.intrinsics
+        return {"driver": "playback", "files": [str(f) for f in self.files], "width": int(intr.width),
+                "height": int(intr.height), "intrinsics": intr.to_dict(), "depth_units_m": float(intr.depth_units)}
+
     def capture(self, n: int) -> list[DepthFrame]:
         out = []
         for _ in range(n):

@@ -243,6 +243,12 @@ class RealSenseCamera:
             parts.append(f"USB {usb}")
         return " ".join(parts)
 
+    def settings(self) -> dict:
+        """Serial, mode, intrinsics and depth units as started (no I/O)."""
+        return {"driver": "realsense", "serial": self.serial, "width": self.width, "height": self.height,
+                "fps": self.fps, "format": "z16", "color": self.color, "intrinsics": self.intrinsics.to_dict(),
+                "depth_units_m": float(self.intrinsics.depth_units)}
+
     def check(self) -> dict:
         """What the rig check prints: identity, intrinsics and the share of valid pixels of one frame."""
         frame = self.capture(1)[0]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 
-from suregrip.devices.interfaces import DeviceError
+from suregrip.devices.interfaces import DeviceError, is_peer_identity
 from suregrip.devices.operator import ConsoleOperator
 from suregrip.errors import SureGripError
 from suregrip.geometry import CameraPose
@@ -38,18 +38,40 @@ class Bench:
     operator: ConsoleOperator
     world: SimWorld | None
 
-    def identities(self) -> dict[str, str]:
-        out = {}
+    def identities(self) -> dict[str, dict]:
+        """Per role `{"identity": str, "source": "measured" | "peer" | "simulated", **settings}` (contracts §4.3).
+
+        `source` is "simulated" for the in-process simulated devices, "peer" when the device's identity
+        reply carries the peer token (is_peer_identity), else "measured"; the settings are the driver's
+        settings() (gauge model, rate, unit; servo ids and position; camera serial, mode, intrinsics,
+        depth units). A device that does not answer gets identity "(did not answer: ...)".
+        """
+        out: dict[str, dict] = {}
         for role in ROLES:
+            device = getattr(self, role)
             try:
-                out[role] = getattr(self, role).identify()
+                identity = str(device.identify())
             except SureGripError as exc:
-                out[role] = f"(did not answer: {exc})"
+                identity = f"(did not answer: {exc})"
+            try:
+                settings = dict(device.settings()) if hasattr(device, "settings") else {}
+            except SureGripError:
+                settings = {}
+            settings.pop("identity", None)
+            settings.pop("source", None)
+            out[role] = {"identity": identity, "source": device_source(device, identity), **settings}
         return out
 
     def close(self) -> None:
         for role in ROLES:
             close_quietly(getattr(self, role, None))
+
+
+def device_source(device: object, identity: str) -> str:
+    """"simulated" (an in-process simulated device), "peer" (its identity carries the peer token) or "measured"."""
+    if getattr(device, "simulated", False) is True:
+        return "simulated"
+    return "peer" if is_peer_identity(identity) else "measured"
 
 
 def close_quietly(device: object) -> None:

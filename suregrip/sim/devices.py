@@ -12,6 +12,8 @@ from suregrip.sim.world import SimWorld
 
 
 class SimCamera:
+    simulated = True
+
     def __init__(self, world: SimWorld) -> None:
         self.world = world
         self._t = 0.0
@@ -26,6 +28,12 @@ class SimCamera:
 
     def identify(self) -> str:
         return "simulated D435i (640x480 z16, 1 mm units)"
+
+    def settings(self) -> dict:
+        intr = self.world.intr
+        return {"driver": "sim", "serial": None, "width": int(intr.width), "height": int(intr.height), "fps": 30,
+                "format": "z16", "intrinsics": intr.to_dict(), "depth_units_m": float(intr.depth_units),
+                "distance_mm": float(self.world.distance_mm), "noise": self.world.noise is not None}
 
     def move_to(self, pose: CameraPose) -> None:
         """Put the camera at a camera-to-world pose (a map trial's view): later frames show the scene from there."""
@@ -45,12 +53,18 @@ class SimCamera:
 class SimGauge:
     """A force gauge on the simulated bench; stream() is simulated time, not wall time."""
 
+    simulated = True
+
     def __init__(self, world: SimWorld) -> None:
         self.world = world
         self._peak = 0.0
 
     def identify(self) -> str:
         return "simulated force gauge (calibrated on published means)"
+
+    def settings(self) -> dict:
+        return {"driver": "sim", "model": None, "unit": "N", "rate_hz": None,
+                "scatter": float(self.world.scatter), "noise_N": float(self.world.gauge_noise_N)}
 
     def zero(self) -> None:
         self._peak = 0.0
@@ -75,11 +89,16 @@ class SimGauge:
 
 
 class SimServo:
+    simulated = True
+
     def __init__(self, world: SimWorld) -> None:
         self.world = world
 
     def identify(self) -> str:
         return "simulated gripper servo"
+
+    def settings(self) -> dict:
+        return {"driver": "sim", "ids": None, "position_deg": self.position_deg()}
 
     def open(self) -> None:
         self.world.gripper_closed = False
@@ -100,6 +119,8 @@ class SimServo:
 class SimLimb:
     """A limb that follows its command with a lag when free and stays within a compliance when caught."""
 
+    simulated = True
+
     def __init__(self, world: SimWorld, lag_s: float = 0.1, compliance_mm: float = 0.3,
                  vo_noise_mm: float = 0.05) -> None:
         self.world, self.lag_s, self.compliance_mm, self.vo_noise_mm = world, lag_s, compliance_mm, vo_noise_mm
@@ -107,6 +128,10 @@ class SimLimb:
 
     def identify(self) -> str:
         return "simulated limb with hand-eye visual odometry"
+
+    def settings(self) -> dict:
+        return {"driver": "sim", "ids": None, "lag_s": self.lag_s, "compliance_mm": self.compliance_mm,
+                "vo_noise_mm": self.vo_noise_mm, "pose_mm": [float(x) for x in self._pose]}
 
     def caught(self) -> bool:
         case = str(self.world.condition.get("case", ""))

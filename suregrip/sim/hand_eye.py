@@ -20,6 +20,8 @@ REACH_MM = 40.0
 
 
 class SimHandEyeCamera:
+    simulated = True
+
     def __init__(self, world: SimWorld, distance_mm: float = 300.0, noise: bool = True) -> None:
         self.world = world
         self.intrinsics: Intrinsics = world.intr
@@ -42,6 +44,12 @@ class SimHandEyeCamera:
 
     def identify(self) -> str:
         return "simulated hand-eye D435i (640x480 z16 + colour aligned to depth, textured hold wall)"
+
+    def settings(self) -> dict:
+        intr = self.intrinsics
+        return {"driver": "sim", "serial": None, "width": int(intr.width), "height": int(intr.height), "fps": 30,
+                "format": "z16 + rgb8", "intrinsics": intr.to_dict(), "depth_units_m": float(intr.depth_units),
+                "hand_eye": True, "noise": self._noise is not None}
 
     def capture(self, n: int) -> list[DepthFrame]:
         frames = []

@@ -19,8 +19,10 @@ from suregrip.geometry import Intrinsics
 
 #: firmware string a D435i of 2024 reports; only shown by identify()
 D435I_FIRMWARE = "5.16.0.1"
-#: what librealsense names a D435i
-D435I_NAME = "Intel RealSense D435I"
+#: what librealsense names a D435i (camera_info.name), plus the peer token: camera_info is free text that
+#: a software_device sets itself (hardware.md C), and a peer says there that it is one (ASSUMED: no real
+#: camera's name holds `suregrip-peer`)
+D435I_NAME = "Intel RealSense D435I (suregrip-peer)"
 
 
 def rendered_frames(n: int = 4, seed: int = 0, scene=None) -> list[np.ndarray]:

@@ -2,6 +2,14 @@
 
 The control table and motor model here are written from the e-manual (hardware.md B1/B2), not
 imported from the driver, so a wrong address in the driver shows up as a failing test.
+
+Identity [doc, B1/B2]: a servo identifies itself only by numbers: Ping answers model number and
+firmware version, and the control table has Model Number (0, 2 bytes), Model Information (2, 4 bytes,
+read-only, its content not documented by the e-manual) and Firmware Version (6); there is no name or
+serial field. The peer says it is a peer in Model Information: the four ASCII bytes `SGPR`
+(PEER_MODEL_INFORMATION; ASSUMED: no real servo holds them there), which the driver reports as
+`suregrip-peer`. Model Number and firmware stay those of the emulated model, so the driver's model
+check is the real one.
 """
 
 from __future__ import annotations
@@ -122,6 +130,9 @@ MODELS: dict[str, ServoModel] = {m.name: m for m in (
     ServoModel("XM430-W210", 1030, 2.69, 1193, 350, 800),   # velocity limit as the W350 [unverified]
 )}
 
+#: Model Information (address 2, 4 bytes) of every emulated servo: marks the peer (module docstring)
+PEER_MODEL_INFORMATION = b"SGPR"
+ADDR_MODEL_INFORMATION = 2
 TABLE_SIZE = 662                                # up to the end of the indirect data area
 EEPROM_END = 64
 ADDR_MODEL, ADDR_FIRMWARE, ADDR_ID, ADDR_BAUD = 0, 6, 7, 8
@@ -159,6 +170,7 @@ class EmulatedServo:
             (ADDR_PRESENT_POSITION, 4, 2048), (ADDR_VOLTAGE, 2, 50), (ADDR_TEMPERATURE, 1, 28),
         ):
             self.set(address, size, value)
+        self.table[ADDR_MODEL_INFORMATION:ADDR_MODEL_INFORMATION + 4] = PEER_MODEL_INFORMATION
         self.position = 2048.0              # fractional pulses; the table holds the rounded value
         self.load = 0.0                     # 0..1 of the stall current, ramps while pressing on the obstacle
         self.contact_dir = 0                # +1 / -1 while pressing on the obstacle from that side

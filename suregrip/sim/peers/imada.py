@@ -12,6 +12,12 @@ list; `XAR` one line, `XAG` 2000 lines/s and `XAg` 10 lines/s until `XAS`, `XFC`
 `XFZ` zero (no reply, assumed), anything else `E` (assumed). A value too wide for its 6 characters
 is sent with judgement E (overload).
 
+Identity: IMADA gauges have no identity command (A2: no model or serial number is reported); the only
+free text one sends is the DST's connect banner `Gauge Started.` [code: fdmysterious/dstdsv, which reads
+and discards it]. The peer says it is a peer there: its banner is `Gauge Started. suregrip-peer`, and
+it sends it for every series (ASSUMED: a real DS2 / ZTA / ZTS sends no banner, and no real banner
+carries that token), before its first reply after start or a replug; banner=False leaves it out.
+
 Streams run on an absolute schedule and go out in batches from on_idle, so the average rate holds.
 """
 
@@ -29,7 +35,7 @@ D_SMALL_UNIT_NAMES = {"N": "N", "K": "gf", "O": "ozf"}
 ZT_CODES = {"none": "00", "mN": "01", "N": "02", "kN": "03", "g": "04", "kg": "05", "gf": "07", "kgf": "08",
             "ozf": "10", "lbf": "11", "klbf": "12"}
 ZT_LINES_PER_S = {"XAG": 2000.0, "XAg": 10.0}
-BANNER = b"Gauge Started.\r"
+BANNER = b"Gauge Started. suregrip-peer\r"        # the DST banner, plus the peer token
 GARBAGE = b"\x00\xfe#~?\xff\x13\r"
 _LIMITS = re.compile(r"E(\d{4})(\d{4})")
 
@@ -60,7 +66,7 @@ class ImadaPeer(LinePeer):
         self.unit = unit or "N"                   # D series: N / K / O; ZT: a name from zt_units
         self.decimals = decimals
         self.judgement = series != "ds2" if judgement is None else judgement
-        self.banner = series == "dst" if banner is None else banner
+        self.banner = True if banner is None else banner
         self._unit_names = D_SMALL_UNIT_NAMES if small_units else D_UNIT_NAMES
         self.zt_units = tuple(zt_units)
         self.sample_hz = sample_hz

@@ -12,6 +12,12 @@ place of a value; `AOUTn` starts the output at once; decimals per unit are those
 (100 lbF / 500 N capacity); the peaks are sampled from the load at about sample_hz (the gauge's own
 7 kHz capture, coarser) and at every output line; `Z` restarts the load (the load models give force
 since zero) instead of subtracting a tare.
+
+Identity [doc, A1 "Identity": `RN RM RV RS` = product name, model, firmware version, serial number, free
+text]: the peer says it is a peer in the serial number, which the GCL2 table leaves free: `RS` answers
+`suregrip-peer` (ASSUMED: no real gauge's serial number contains that token), so a run on this peer is
+marked `source: peer` (suregrip.devices.interfaces.is_peer_identity). `RM` answers a Mark-10 model name
+(`M5-100`); that a real gauge answers `RM` with its model name in this form is [unverified].
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ TORQUE_COMMANDS = {"LBFT", "LBIN", "OZIN", "KGM", "KGMM", "GCM", "NM", "NCM", "N
 M5_100_DECIMALS = {"lbF": 2, "ozF": 1, "kgF": 2, "gF": 0, "N": 1, "kN": 4, "mN": 0}
 AOUT_LINES_PER_S = {0: 0.0, 1: 50.0, 2: 2.0, 5: 5.0, 10: 10.0, 25: 25.0, 50: 50.0, 125: 125.0, 250: 250.0}
 MAX_COMMAND = 25
+PEER_SERIAL = "suregrip-peer"        # the RS reply: the identity token of every SureGrip peer
 GARBAGE = b"\x00\xfe#~?\xff\x13\r\n"
 OVERLOAD = b"OVERLOAD\r\n"
 
@@ -47,7 +54,7 @@ class Mark10Peer(LinePeer):
     garbage = GARBAGE
     name = "mark10"
 
-    def __init__(self, load=None, model: str = "M5-100", serial_number: str = "3456789", firmware: str = "1.07",
+    def __init__(self, load=None, model: str = "M5-100", serial_number: str = PEER_SERIAL, firmware: str = "1.07",
                  unit: str = "lbF", decimals: int | dict[str, int] | None = None, fmt: str = "FULL",
                  invalid_specifier: str = "*21", sample_hz: float = 1000.0, garbage_every: int = 0,
                  overload_above_N: float | None = None, mute: bool = False, split_replies: bool = False,

@@ -2,6 +2,12 @@
 
 The driver talks to it through the real pymodbus client, so frames, CRCs, exception responses and
 timeouts are the library's own; the registers follow hardware.md A3's suggested simulator default.
+
+Identity: the vendor maps of A3 have no common identity register; Modbus itself has Read Device
+Identification (FC43 / MEI type 14, Modbus Application Protocol Specification V1.1b3 §6.21), whose basic
+objects VendorName, ProductCode and MajorMinorRevision are free ASCII. The peer answers it (pymodbus's
+server does) with ProductCode `suregrip-peer` (ASSUMED: no real transmitter's product code is that);
+many real transmitters do not implement FC43 and answer exception 1, which the driver accepts.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Protocol, TypeVar
 
-from pymodbus import FramerType
+from pymodbus import FramerType, ModbusDeviceIdentification
 from pymodbus.client.mixin import ModbusClientMixin
 from pymodbus.constants import ExcCodes
 from pymodbus.pdu import ExceptionResponse, ModbusPDU
@@ -31,6 +37,7 @@ from suregrip.sim.peers.pty_link import PtyLink
 _DT = ModbusClientMixin.DATATYPE
 T = TypeVar("T")
 READ_FCS = {3: "holding", 4: "input"}
+PEER_PRODUCT_CODE = "suregrip-peer"          # the FC43 ProductCode: the identity token of every SureGrip peer
 WRITE_FCS = {6, 16}
 
 
@@ -292,14 +299,26 @@ class ModbusPeer:
         device = SimDevice(id=self.device_id, simdata=self._simdata(), action=self._on_access)
         if self.transport == "tcp":
             server: ModbusTcpServer | ModbusSerialServer = ModbusTcpServer(
-                device, address=("127.0.0.1", self.tcp_port or 0), trace_pdu=self._trace_pdu)
+                device, address=("127.0.0.1", self.tcp_port or 0), trace_pdu=self._trace_pdu,
+                identity=self._identity())
         else:
             server = ModbusSerialServer(device, framer=FramerType.RTU, port=self.bridge.server_path,
-                                        baudrate=self.baudrate, trace_pdu=self._trace_pdu)
+                                        baudrate=self.baudrate, trace_pdu=self._trace_pdu,
+                                        identity=self._identity())
         await server.serve_forever(background=True)
         if self.transport == "tcp" and not self.tcp_port:
             self.tcp_port = server.transport.sockets[0].getsockname()[1]
         self._server = server
+
+    @staticmethod
+    def _identity() -> ModbusDeviceIdentification:
+        """FC43 / MEI 14 basic objects (Modbus Application Protocol V1.1b3 §6.21); the token in ProductCode.
+
+        pymodbus keeps one identity per process (its control block is a singleton), so every peer has it.
+        """
+        return ModbusDeviceIdentification(info_name={
+            "VendorName": "SureGrip Lab", "ProductCode": PEER_PRODUCT_CODE, "MajorMinorRevision": "1.0",
+            "ProductName": "simulated Modbus load-cell transmitter", "ModelName": "suregrip-peer load cell"})
 
     def _simdata(self) -> list[SimData] | tuple[list[SimData], list[SimData], list[SimData], list[SimData]]:
         value = [SimData(address=a, count=len(r), values=0, datatype=DataType.REGISTERS, readonly=True)

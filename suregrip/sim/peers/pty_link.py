@@ -23,7 +23,7 @@ class PtyLink:
 
     def __init__(self, name: str, directory: str | Path | None = None) -> None:
         self._own_dir = directory is None
-        self._dir = Path(directory) if directory else Path(tempfile.mkdtemp(prefix="suregrip-peer-"))
+        self._dir = Path(directory) if directory else Path(tempfile.mkdtemp(prefix="suregrip-pty-"))
         self.path = str(self._dir / name)
         self.master = -1
         self._slave = -1
