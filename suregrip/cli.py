@@ -473,6 +473,10 @@ def rig_check(
         from suregrip.report.console import print_rig_check
 
         print_rig_check(result)
+        peers = [d["role"] for d in result["devices"] if d.get("source") == "peer"]
+        if peers:
+            typer.echo(f"peers (they identify as suregrip-peer): {', '.join(peers)}; runs on this rig are "
+                       "source: peer, not measurements")
     failed = [d for d in result["devices"] if not d["ok"]]
     for d in failed:
         typer.echo(f"labrun: {d['role']} ({d['driver']}) failed: {d['error']}", err=True)
@@ -511,6 +515,11 @@ def peer(
 
     from suregrip.sim.peers.launch import start_peers
 
+    def hang_up(signum: int, frame: object) -> None:
+        raise typer.Exit(128 + signum)       # the finally below stops the peers and removes their port links
+
+    for sig in (signal.SIGHUP, signal.SIGTERM):
+        signal.signal(sig, hang_up)
     running = start_peers(names, folder, tcp_port, seed)
     try:
         for name, _, where in running:

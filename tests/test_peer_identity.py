@@ -87,7 +87,8 @@ def test_dynamixel_peer_identifies_as_a_peer():
             settings = servo.settings()
             assert settings["ids"] == [1] and settings["model"] == "XL330-M288"
             assert settings["position_pulses"] == 2048 and settings["position_deg"] == 180.0
-            assert limb.settings()["ids"] == [2] and limb.settings()["position_pulses"] == [2048]
+            assert limb.settings()["ids"] == [2] and limb.settings()["position_pulses"] == [2048] == limb.joint_pulses()
+            assert servo.position_pulses() == 2048
             # a servo whose Model Information is not the peer's is not taken for a peer
             peer.poke(1, 2, 4, 0)
             assert not is_peer_identity(servo.identify())

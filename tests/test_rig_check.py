@@ -72,7 +72,9 @@ def test_peer_command_serves_a_bench_that_rig_check_reaches(tmp_path):
         assert r.returncode == 0, r.stdout + r.stderr
         devices = {d["role"]: d for d in json.loads(r.stdout)["devices"]}
         assert devices["gauge"]["driver"] == "mark10" and "force_N" in devices["gauge"]["reading"]
-        assert devices["servo"]["reading"]["position_deg"] == 180.0           # the open position, 2048
+        assert devices["servo"]["reading"]["position_pulses"] == 2048          # the open position, in the
+        assert devices["servo"]["reading"]["position_deg"] == 180.0           # rig file's unit and in degrees
+        assert "suregrip-peer" in devices["gauge"]["identity"] and "suregrip-peer" in devices["servo"]["identity"]
         assert json.loads(r.stdout)["simulated"] is True                      # camera and limb are sim
     finally:
         proc.send_signal(signal.SIGINT)

@@ -456,8 +456,12 @@ class DynamixelServo:
         return abs(self.current_mA()) >= self.grip_detect_mA
 
     def position_deg(self) -> float:
+        return self.position_pulses() * DEG_PER_PULSE
+
+    def position_pulses(self) -> int:
+        """Present Position (132) in pulses, the unit of the rig file's open_position / close_position."""
         self._ready()
-        return self.bus.read_item(self.id, "present_position") * DEG_PER_PULSE
+        return self.bus.read_item(self.id, "present_position")
 
     def current_mA(self) -> float:
         self._ready()

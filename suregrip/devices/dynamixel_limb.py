@@ -212,6 +212,14 @@ class DynamixelLimb:
                 "position_pulses": pulses,
                 "position_deg": None if pulses is None else [round(float(a), 3) for a in self._angles(pulses)]}
 
+    def joint_pulses(self) -> list[int]:
+        """Present Position of each joint in pulses (one Sync Read), the unit of the rig file's zero_position."""
+        self._ready()
+        try:
+            return [int(p) for p in self._read_pulses()]
+        except DeviceError as exc:
+            raise self._fault(exc) from None
+
     def joint_angles_deg(self) -> np.ndarray:
         """The measured joint angles (one Sync Read)."""
         self._ready()

@@ -278,6 +278,7 @@ class Mark10Gauge:
         self.model: str | None = None
         self.serial_number: str | None = None
         self.firmware: str | None = None
+        self._last_garbage: str | None = None
         self.rate_hz: float | None = None    # lines (or polls) per second of the last stream()
         self._per_unit = {u: tension_N(1.0, u, tension_sign) for u in UNIT_STRINGS}
         self._line = SerialLine(self.device, port, baudrate, timeout_s, on_reopen=self._setup)
@@ -384,9 +385,14 @@ class Mark10Gauge:
     def _reply(self, cmd: str, accept_overload: bool = False) -> float | None:
         """The first reading that comes back, in N of tension; garbage is skipped and counted."""
         deadline = time.monotonic() + self.timeout_s
+        self._last_garbage = None
         while True:
             line = self._line.next_line(deadline)
             if line is None:
+                if self._last_garbage is not None:
+                    raise DeviceError(self.device, self.port, f"no reading in reply to {cmd} within timeout_s "
+                                      f"({self.timeout_s} s), only lines such as {self._last_garbage!r}: not a "
+                                      "Mark-10? check that this port is the gauge's (ls /dev/serial/by-id)")
                 raise DeviceError(self.device, self.port, f"no reply to {cmd} within timeout_s ({self.timeout_s} s); "
                                   "is the gauge on, at this baud rate, and in its main screen (not a menu)?")
             if accept_overload and "OVER" in line.upper():
@@ -399,6 +405,7 @@ class Mark10Gauge:
         """Tension in N from one reply line; error codes and overload raise, garbage counts and gives None."""
         parsed = parse_reading(line)
         if parsed is not None:
+            self._last_garbage = None
             value, unit = parsed
             unit = unit or self.unit
             if unit is None:
@@ -408,6 +415,7 @@ class Mark10Gauge:
             return value * self._per_unit[unit]
         self._fault(line, cmd)
         self.garbage_lines += 1
+        self._last_garbage = line.strip()[:40]
         return None
 
     def _fault(self, line: str, cmd: str) -> None:

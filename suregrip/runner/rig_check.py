@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from suregrip.errors import SureGripError
-from suregrip.runner.bench import ROLES, build_device, close_quietly, make_world
+from suregrip.runner.bench import ROLES, build_device, close_quietly, device_source, make_world
 
 
 @dataclass
@@ -21,6 +21,7 @@ class DeviceCheck:
     identity: str | None = None
     reading: dict = field(default_factory=dict)
     error: str | None = None
+    source: str | None = None       # measured | peer | simulated (Bench.identities), when it answered
 
 
 def _reading(role: str, device) -> dict:
@@ -35,9 +36,16 @@ def _reading(role: str, device) -> dict:
     if role == "gauge":
         return {"force_N": round(float(device.read().force_N), 4), "unit": "N (tension positive)"}
     if role == "servo":
-        return {"position_deg": round(float(device.position_deg()), 2),
-                "current_mA": round(float(device.current_mA()), 1)}
-    return {"pose_mm": [round(float(x), 3) for x in np.asarray(device.pose_mm(), float)]}
+        out: dict = {}
+        if hasattr(device, "position_pulses"):      # the rig file gives its positions in pulses
+            out["position_pulses"] = int(device.position_pulses())
+        out["position_deg"] = round(float(device.position_deg()), 2)
+        out["current_mA"] = round(float(device.current_mA()), 1)
+        return out
+    out = {"pose_mm": [round(float(x), 3) for x in np.asarray(device.pose_mm(), float)]}
+    if hasattr(device, "joint_pulses"):             # the rig file's zero_position is in pulses
+        out["joint_pulses"] = device.joint_pulses()
+    return out
 
 
 def check_device(role: str, rig, world) -> DeviceCheck:
@@ -46,7 +54,7 @@ def check_device(role: str, rig, world) -> DeviceCheck:
     try:
         device = build_device(role, rig, world)
         identity = device.identify()
-        return DeviceCheck(role, driver, True, identity, _reading(role, device))
+        return DeviceCheck(role, driver, True, identity, _reading(role, device), source=device_source(device, identity))
     except SureGripError as exc:
         return DeviceCheck(role, driver, False, error=str(exc))
     except Exception as exc:  # noqa: BLE001 - a driver bug must still end as one line per device
