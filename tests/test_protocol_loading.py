@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from suregrip.errors import InputError
+from suregrip.protocol.design import expand
 from suregrip.protocol.fingers import FingersError, format_fingers, parse_fingers
 from suregrip.protocol.loading import (
     REPO_ROOT,
@@ -73,12 +74,26 @@ def test_pull_cone_levels():
 
 def test_finger_combinations_are_table_ii_in_canonical_form():
     m = load_protocol(PROTOCOLS / "finger_combinations.yaml").model
-    assert m.factors == {"fingers": TABLE_II}
-    assert [parse_fingers(s, 10) for s in m.factors["fingers"]] == TABLE_II_SETS
+    assert sorted(m.factors["fingers"]) == sorted(TABLE_II) and len(m.factors["fingers"]) == len(TABLE_II)
+    assert sorted(parse_fingers(s, 10) for s in m.factors["fingers"]) == sorted(TABLE_II_SETS)
     assert [format_fingers(s) for s in TABLE_II_SETS] == TABLE_II
     assert m.fixed == {"surface": "cone", "surface_incline_deg": 60, "pull_angle_deg": 0}
-    assert m.repetitions == 4 and (m.order.kind, m.order.seed) == ("randomised", 2)
+    assert m.repetitions == 4 and (m.order.kind, m.order.by, m.order.seed) == ("blocked", "fingers", 2)
     assert set(m.instructions.on_change) == {"fingers"}
+
+
+def test_finger_combinations_refit_fingers_once_per_set():
+    """The operator fits each finger set once: 44 trials, 11 fittings, each set's 4 pulls in a row."""
+    m = load_protocol(PROTOCOLS / "finger_combinations.yaml").model
+    trials = expand(m)
+    sets = [t.factors["fingers"] for t in trials]
+    fittings = 1 + sum(a != b for a, b in zip(sets, sets[1:], strict=False))
+    assert len(trials) == 44 and fittings == 11
+    assert sorted(sets) == sorted(TABLE_II * 4)
+    assert sorted(t.rep for t in trials[:4]) == [1, 2, 3, 4]
+    # the table's order (n_f rising) is not the run order, so wear does not climb with n_f
+    n_f = [len(parse_fingers(s, 10)) for s in dict.fromkeys(sets)]
+    assert n_f != sorted(n_f)
 
 
 def test_detect_slope_evaluate_grip_state_levels():

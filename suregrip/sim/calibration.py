@@ -32,8 +32,43 @@ TABLE_II_N = {
 SAMPLES_N = {"cone50": 5.35, "pu_hold": 6.47, "limestone": 60.1}
 
 
+#: the range of Table I's levels: the only inclines and pull angles the simulated gauge is calibrated on
+CALIBRATED_INCLINES_DEG = (min(TABLE_I_N), max(TABLE_I_N))
+CALIBRATED_PULL_ANGLES_DEG = (min(TABLE_I_N[50]), max(TABLE_I_N[50]))
+
+
+def calibration_note(incline_deg: float, pull_angle_deg: float) -> str | None:
+    """A one-line note when a pull lies outside Table I's levels (its force is then held at the edge), else None."""
+    out = []
+    lo, hi = CALIBRATED_INCLINES_DEG
+    if not lo <= incline_deg <= hi:
+        out.append(f"incline {incline_deg:g}° is outside the {lo:g}-{hi:g}° of Table I")
+    lo, hi = CALIBRATED_PULL_ANGLES_DEG
+    if not lo <= pull_angle_deg <= hi:
+        out.append(f"pull angle {pull_angle_deg:g}° is outside the {lo:g}-{hi:g}° of Table I")
+    if not out:
+        return None
+    return (f"simulated gauge: {' and '.join(out)}, the only levels it is calibrated on; its mean pull force "
+            "there is held at the nearest calibrated level, not modelled (treat those forces as placeholders)")
+
+
+def protocol_calibration_note(factors: dict, fixed: dict) -> str | None:
+    """The note for a pull protocol whose levels reach outside Table I (for a run's simulation_note), else None."""
+    def levels(name: str, default: float) -> list[float]:
+        if name in factors:
+            return [float(v) for v in factors[name]]
+        return [float(fixed.get(name, default))]
+
+    inclines, angles = levels("surface_incline_deg", 60.0), levels("pull_angle_deg", 0.0)
+    outside_i = [i for i in inclines if calibration_note(i, 0.0)]
+    outside_a = [a for a in angles if calibration_note(60.0, a)]
+    if not outside_i and not outside_a:
+        return None
+    return calibration_note(outside_i[0] if outside_i else 60.0, outside_a[0] if outside_a else 0.0)
+
+
 def table_i_mean_N(incline_deg: float, pull_angle_deg: float) -> float:
-    """Bilinear in Table I, clamped to its range (the paper tested only these levels)."""
+    """Bilinear in Table I, clamped to its range (the paper tested only these levels; calibration_note says so)."""
     inc = np.array(sorted(TABLE_I_N))
     ang = np.array(sorted(TABLE_I_N[50]))
     grid = np.array([[TABLE_I_N[i][a] for a in ang] for i in inc])

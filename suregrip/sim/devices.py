@@ -8,6 +8,7 @@ import numpy as np
 
 from suregrip.devices.interfaces import DepthFrame, GaugeReading, LimbSample
 from suregrip.geometry import CameraPose, Intrinsics
+from suregrip.sim.calibration import CALIBRATED_INCLINES_DEG, CALIBRATED_PULL_ANGLES_DEG
 from suregrip.sim.world import SimWorld
 
 
@@ -64,7 +65,9 @@ class SimGauge:
 
     def settings(self) -> dict:
         return {"driver": "sim", "model": None, "unit": "N", "rate_hz": None,
-                "scatter": float(self.world.scatter), "noise_N": float(self.world.gauge_noise_N)}
+                "scatter": float(self.world.scatter), "noise_N": float(self.world.gauge_noise_N),
+                "calibrated_inclines_deg": list(CALIBRATED_INCLINES_DEG),
+                "calibrated_pull_angles_deg": list(CALIBRATED_PULL_ANGLES_DEG), "notes": list(self.world.notes)}
 
     def zero(self) -> None:
         self._peak = 0.0

@@ -8,12 +8,13 @@ simulated run reproduces the papers' shape, it does not measure anything.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from suregrip.geometry import CameraPose, Intrinsics
-from suregrip.sim.calibration import SAMPLES_N, finger_set_share, table_i_mean_N
+from suregrip.sim.calibration import SAMPLES_N, calibration_note, finger_set_share, table_i_mean_N
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Hold, Rock, Scene, SphericalCap, TruncatedCone
 from suregrip.sim.scenes import RenderedScene, render_scene
@@ -25,6 +26,7 @@ SAMPLE_SCENES: dict[str, Hold] = {
     "limestone": TruncatedCone(0.0, 0.0, 120.0, 55.0, 72.0),
 }
 FIG7_KINDS = ("cone60", "cap", "rock", "cone70")
+log = logging.getLogger(__name__)
 
 
 def _climblab(which: str) -> Scene:
@@ -84,6 +86,7 @@ class SimWorld:
     limb_offset_mm: np.ndarray = field(default_factory=lambda: np.zeros(3))   # where SimLimb really is
     _cache: dict = field(default_factory=dict)
     map_scene: str | None = None                  # a map trial's terrain (MAP_SCENES), rendered from move_to poses
+    notes: list[str] = field(default_factory=list)  # said once each: simulated pulls outside the calibration
 
     def stage(self, trial: int, condition: dict, procedure) -> None:
         """Set the bench up for one trial; the trial's randomness depends only on (seed, trial)."""
@@ -148,8 +151,15 @@ class SimWorld:
             return SAMPLES_N.get(str(c["sample"]), 5.0)
         incline = float(c.get("surface_incline_deg", 60.0))
         angle = float(c.get("pull_angle_deg", 0.0))
+        self._note(calibration_note(incline, angle))
         fingers = tuple(c.get("_fingers", tuple(range(1, 11))))
         return table_i_mean_N(incline, angle) * finger_set_share(fingers)
+
+    def _note(self, text: str | None) -> None:
+        """Warn once (a log line on stderr the operator sees, and `notes` for the run) per distinct note."""
+        if text and text not in self.notes:
+            self.notes.append(text)
+            log.warning("%s", text)
 
     def force_curve(self) -> ForceCurve:
         peak = self.mean_peak_N() * float(np.exp(self.rng.normal(0.0, self.scatter)))
