@@ -84,12 +84,32 @@ def detect(
         if debug_dir is not None:
             write_stages(det, debug_dir)
     result = det.to_json(model)
+    near = _slopes_to_two_decimals(det, result, theta_min_deg)
     if table:
         from suregrip.report.console import print_detection
 
         print_detection(result, path, thresholds)
+        if near:
+            typer.echo(f"below θ_s,min = {theta_min_deg:g}° although shown rounded to it: {'; '.join(near)}")
     else:
         typer.echo(json.dumps(result, indent=1))
+
+
+def _slopes_to_two_decimals(det, result: dict, theta_min_deg: float) -> list[str]:
+    """Give each contact slope in `result` two decimals; name the observed contacts that fall short of
+    θ_s,min by less than the table's whole-degree rounding shows ("handhold 1 f3 59.96°")."""
+    import numpy as np
+
+    near = []
+    for h, out in zip(det.handholds, result["handholds"], strict=True):
+        for k, finger in enumerate(out["fingers"]):
+            slope = float(h.fit.slope_deg[k])
+            if finger["slope_deg"] is None or not np.isfinite(slope):
+                continue
+            finger["slope_deg"] = round(slope, 2)
+            if finger["observed"] and not finger["qualifies"] and round(slope) >= theta_min_deg > slope:
+                near.append(f"handhold {out['id']} f{finger['finger']} {slope:.2f}°")
+    return near
 
 
 def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None, depth_units: float | None,
