@@ -183,7 +183,7 @@ def test_gauge_unplugged_mid_pull(tmp_path, servo, on_error):
     events = [json.loads(line) for line in (run / "journal.jsonl").read_text().splitlines()]
     assert sum(e["event"] == "trial_end" for e in events) == len(df)
     if on_error == "skip":
-        assert r.returncode == 0, r.stderr[-2000:]
+        assert r.returncode == 1 and "--retry-failed" in r.stderr, r.stderr[-2000:]   # a trial failed: exit 1
         assert manifest["status"] == "complete" and len(df) == 12
         assert (df[df["trial"] > failed["trial"].max()]["status"] == "ok").all()   # the driver reconnected
     else:

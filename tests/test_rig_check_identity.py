@@ -69,8 +69,12 @@ def test_identify_refuses_a_model_reply_that_is_not_a_model():
             with pytest.raises(DeviceError, match=r"not a Mark-10: RM \(model\) was answered with '12.5 N'") as err:
                 gauge.identify()
             assert peer.port in str(err.value) and "\n" not in str(err.value)
-            peer.model = "M7-200"
-            assert gauge.identify().startswith("Mark-10 M7-200 ")
+            peer.model = "hello"
+            with pytest.raises(DeviceError, match="not a Mark-10"):
+                gauge.identify()
+            for model in ("M7-200", "M5I", "Series 7", "MR01-500"):
+                peer.model = model
+                assert gauge.identify().startswith(f"Mark-10 {model} ")
         finally:
             gauge.close()
 

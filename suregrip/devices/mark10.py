@@ -50,9 +50,10 @@ UNIT_STRINGS = ("lbF", "ozF", "gF", "kgF", "N", "kN", "mN")     # as the gauge p
 #: AOUTn -> lines per second; AOUT1 is 50/s (legacy BGI compatibility, A1), so it is never chosen
 AOUT_LINES_PER_S: dict[int, float] = {2: 2.0, 5: 5.0, 10: 10.0, 25: 25.0, 50: 50.0, 125: 125.0, 250: 250.0}
 
-#: what an `RM` reply of a Mark-10 looks like: a model name such as M5-100, M7-500, M5I, 7i or "Series 5"
-#: (A1 gives only "model"; the form is [unverified]); a reading, an error code or other text is not one
-MODEL_RE = re.compile(r"(?i)\s*(mark-?10\s+)?(M\d[\w.-]*|\d+i|series\s*\d\w*)(\s.*)?")
+#: what an `RM` reply of a Mark-10 looks like: a model name such as M5-100, M7-500, M5I, 7i or "Series 5",
+#: i.e. printable text with a letter and a digit (A1 gives only "model"; the exact form is [unverified], so
+#: the check is loose); a reading (another gauge's stream) or plain words are not one
+MODEL_RE = re.compile(r"(?=[^\d]*\d)(?=[^A-Za-z]*[A-Za-z])[ -~]{2,25}")
 READING_RE = re.compile(r"\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+))\s?(lbF|ozF|gF|kgF|N|kN|mN)?\s*")
 ERROR_RE = re.compile(r"\s*(\*\d\d)\s*")
 
@@ -299,7 +300,8 @@ class Mark10Gauge:
         model, serial_no, firmware = (self._text(cmd) for cmd in ("RM", "RS", "RV"))
         if model is None and serial_no is None and firmware is None:
             return f"Mark-10 gauge on {self.port} (model, serial and firmware not reported)"
-        if model is not None and (parse_reading(model) is not None or MODEL_RE.fullmatch(model) is None):
+        streamed = model is not None and model == serial_no == firmware     # one line answering every query
+        if model is not None and (parse_reading(model) is not None or MODEL_RE.fullmatch(model) is None or streamed):
             raise DeviceError(self.device, self.port, f"not a Mark-10: RM (model) was answered with {model!r}, "
                               "not a Mark-10 model name; check that this port is the gauge's (ls /dev/serial/by-id)")
         self.model, self.serial_number, self.firmware = model, serial_no, firmware
