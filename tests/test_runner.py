@@ -67,7 +67,10 @@ def test_same_seed_same_order_and_data(tmp_path):
     c = tmp_path / "c"
     labrun(str(REPO / "protocols" / "finger_combinations.yaml"), "--yes", "--seed", "6", "--out", str(c))
     dc = pd.read_csv(_run_dir(c) / "trials.csv")
-    assert da["fingers"].tolist() != dc["fingers"].tolist()
+    # blocked by finger set: the sets run in the protocol's order whatever the seed; the seed shuffles the
+    # repetitions within each block
+    assert da["fingers"].tolist() == dc["fingers"].tolist()
+    assert da["rep"].tolist() != dc["rep"].tolist()
 
 
 @pytest.mark.parametrize("kill_after", [1, 9, 23, 40])
