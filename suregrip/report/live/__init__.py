@@ -1,0 +1,1 @@
+"""The --live page's parts: the run's state (state.py), the web app (app.py), frame pictures (frame.py)."""
