@@ -362,3 +362,26 @@ def _running(seen: list, dom: str, done: dict[int, float]) -> bool:
         assert _peaks(dom) == pytest.approx(done), (_peaks(dom), done)
         return True
     return False
+
+
+def test_ctrl_c_ends_the_run_and_the_page(tmp_path):
+    out = tmp_path / "out"
+    child = PromptedRun([str(_live_protocol(tmp_path)), "--seed", "3", "--out", str(out), "--live"], cwd=REPO)
+    try:
+        wait_until(lambda: re.search(r"http://127\.0\.0\.1:\d+/", child.output) or child.child.poll() is not None,
+                   "the live page's URL")
+        url = re.search(r"http://127\.0\.0\.1:\d+/", child.output)[0]
+        child.answer_until(lambda: trial_ends(out) >= 1, "one trial done")
+        state = json.loads(_get(url + "state"))
+        assert state["run"]["source"] == "simulated" and [r["trial"] for r in state["rows"]] == [1]
+        assert 'class="banner simulated">SIMULATED' in _get(url).decode()
+        stream = _Stream(url)                         # a browser still attached when the run ends
+        stream.next()
+        assert child.interrupt() == 130, child.output[-2000:]
+    finally:
+        if child.child.poll() is None:
+            child.kill()
+    assert stream.response.read() == b""
+    port = int(url.rsplit(":", 1)[1].strip("/"))
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection(("127.0.0.1", port), timeout=60)

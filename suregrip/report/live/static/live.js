@@ -39,6 +39,7 @@
     state.rows.forEach(function (r) { done[r.trial] = r.status; });
     var n = Object.keys(done).length, failed = Object.keys(done).filter(function (k) { return done[k] === "failed"; });
     var text = state.run ? n + " of " + run.n_trials + " trials done" + (failed.length ? ", " + failed.length + " failed" : "") : "";
+    if (src) text = "source: " + src + (text ? " · " + text : "");
     if (state.end) text = "run " + state.end.status + ": " + state.end.n_ok + " ok, " + state.end.n_failed + " failed of " + state.end.n_total;
     $("progress").textContent = text;
   }
@@ -119,8 +120,10 @@
       box.textContent = "";
       resultChart = new uPlot({
         width: width(box), height: 200, legend: { show: false }, cursor: { show: false },
-        scales: { x: { time: false } },
-        axes: [{ label: "trial" }, { label: res.name + unit }],
+        scales: { x: { time: false, range: function () { return [0.5, ((state.run || {}).n_trials || vals.length) + 0.5]; } },
+          y: { range: function (u, lo, hi) { return [Math.min(0, lo), Math.max(1, hi * 1.1)]; } } },
+        axes: [{ label: "trial", incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000] },
+          { label: res.name + unit }],
         series: [{}, { stroke: "#c0392b", width: 0, paths: function () { return null; },
           points: { show: true, size: 8, fill: "#c0392b", stroke: "#c0392b" } }],
       }, data, box);
