@@ -106,11 +106,23 @@ def test_the_state_holds_the_run_so_far(page):
     assert s["result"]["column"] == "peak_force_N"
     assert [(v["trial"], v["value"]) for v in s["result"]["values"]] == [(1, 9.5), (2, 11.6), (3, None)]
     assert s["current"]["trial"] == 3 and s["current"]["n_samples"] == 1
+    assert s["last"]["trial"] == 2 and s["last"]["y"][-1] == pytest.approx(11.6)    # shown until trial 3 has samples
     assert s["notes"] == ["trial 3 failed: gauge unplugged"]
     text = _get(page.url).decode()
     assert "PEER" in text and "Pull-off &lt;force&gt;" in text and "<force>" not in text.split('id="state"')[0]
     # the embedded state cannot close its script element
     assert "</script>" not in text.split('id="state"')[1].split("</script>")[0]
+
+
+def test_grip_state_samples_before_the_baseline_are_gaps(page):
+    page({**_run_event(source="simulated"), "procedure": "grip_state"})
+    page({"event": "trial_start", "trial": 1, "rep": 1, "factors": {"case": "grasp_success"}, "n_trials": 4})
+    for i, w in enumerate([float("nan"), float("nan"), 0.4, 0.95]):
+        page({"event": "w", "trial": 1, "t_s": 0.1 * i, "W": w, "decision": "grasp_success" if i == 3 else None})
+    s = _state(page)
+    assert s["current"]["y"] == [None, None, 0.4, 0.95] and s["current"]["decision"] == "grasp_success"
+    assert s["current"]["kind"] == "w" and s["result"]["column"] == "W_min"
+    assert "SIMULATED" in _get(page.url).decode()
 
 
 def test_a_retried_trial_replaces_its_failed_row(page):

@@ -15,20 +15,15 @@ import threading
 from collections import deque
 from typing import Any
 
+# one definition of "the result of a trial" for both live views (the terminal's running table and this page):
+# per procedure kind the trials.csv column, its short name and unit; detect's is the centroid error in mm
+from suregrip.report.live_terminal import RESPONSE as RESULT
+from suregrip.report.live_terminal import _value as result_of
+
 MAX_SAMPLES = 20_000          # of the running trial; a 30 s pull at 100 Hz is 3,000
 LOG_EVENTS = 4_096            # events kept for clients that are a little behind
 MAX_NOTES = 20
 MAX_FRAMES = 64
-
-#: per procedure kind: the trials.csv column that is each trial's result, its short name and unit
-RESULT: dict[str, tuple[str, str, str]] = {
-    "pull": ("peak_force_N", "F_p", "N"),
-    "evaluate": ("peak_force_N", "F_p", "N"),
-    "slope": ("slope_deg", "slope", "°"),
-    "detect": ("error_mm", "error", "mm"),
-    "grip_state": ("W_min", "W_min", ""),
-    "map": ("GR", "GR", ""),
-}
 
 
 def clean(value: Any) -> Any:
@@ -47,15 +42,14 @@ def clean(value: Any) -> Any:
         return str(value)
 
 
-def result_of(kind: str, row: dict) -> float | None:
-    """One number per row for the 'result of each trial' chart (detect: distance of found from true centroid)."""
-    if kind == "detect":
-        try:
-            return math.dist([row["x_mm"], row["y_mm"], row["z_mm"]], [row["gt_x_mm"], row["gt_y_mm"], row["gt_z_mm"]])
-        except (KeyError, TypeError):
-            return None
-    v = row.get(RESULT.get(kind, ("",))[0])
-    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) else None
+def results(kind: str, rows: list[dict]) -> list[dict]:
+    """Each row's result for the page's chart and list, with the row's handhold or plane side where it has one."""
+    out = []
+    for r in rows:
+        part = r.get("handhold") if r.get("handhold") is not None else f"{r.get('plane', '')}{r.get('side', '')}"
+        out.append({"trial": r.get("trial"), "value": result_of(kind, r), "status": r.get("status"),
+                    "part": None if part in ("", None) else str(part)})
+    return out
 
 
 class RunState:
@@ -68,6 +62,7 @@ class RunState:
         self._run: dict | None = None
         self._rows: dict[int, list[dict]] = {}       # trial -> its rows, in the order trials finished
         self._current: dict | None = None
+        self._last: dict | None = None            # the last trial that had samples
         self._frames: deque[dict] = deque(maxlen=MAX_FRAMES)
         self._frame_index = 0
         self._notes: deque[str] = deque(maxlen=MAX_NOTES)
@@ -85,12 +80,14 @@ class RunState:
 
     def _on_run(self, ev: dict) -> dict:
         self._run = clean({k: v for k, v in ev.items() if k != "done"})
-        self._rows, self._current, self._end = {}, None, None
+        self._rows, self._current, self._last, self._end = {}, None, None, None
         for row in ev.get("done") or []:
             self._rows.setdefault(int(row.get("trial", 0)), []).append(clean(row))
         return {"event": "reset"}            # the stream sends a whole snapshot for this one
 
     def _on_trial_start(self, ev: dict) -> dict:
+        if self._current is not None and self._current["kind"] is not None:
+            self._last = self._current           # shown until the new trial's first sample
         self._current = {"trial": ev.get("trial"), "rep": ev.get("rep"), "factors": clean(ev.get("factors") or {}),
                          "kind": None, "t_s": [], "y": [], "n_samples": 0, "decision": None, "text": ""}
         return clean(ev)
@@ -101,8 +98,9 @@ class RunState:
             self._on_trial_start({"trial": ev.get("trial"), "rep": None, "factors": {}})
             cur = self._current
         cur["kind"] = kind
-        cur["t_s"].append(float(ev["t_s"]))
-        cur["y"].append(float(value))
+        t_s, y = float(ev["t_s"]), float(value)
+        cur["t_s"].append(t_s if math.isfinite(t_s) else None)
+        cur["y"].append(y if math.isfinite(y) else None)      # W_n is NaN until its baseline is in: a gap
         cur["n_samples"] += 1
         if len(cur["t_s"]) > MAX_SAMPLES:       # thin the kept trace by two; the count stays exact
             cur["t_s"], cur["y"] = cur["t_s"][::2], cur["y"][::2]
@@ -135,8 +133,7 @@ class RunState:
         self._rows[int(ev.get("trial", 0))] = rows
         kind = (self._run or {}).get("procedure", "pull")
         return {"event": "trial_end", "trial": ev.get("trial"), "status": ev.get("status"), "rows": rows,
-                "results": [{"trial": r.get("trial"), "value": result_of(kind, r), "status": r.get("status")}
-                            for r in rows]}
+                "results": results(kind, rows)}
 
     def _on_note(self, ev: dict) -> dict:
         self._notes.append(str(ev.get("text", "")))
@@ -153,19 +150,16 @@ class RunState:
     def snapshot(self) -> dict:
         """The whole picture, JSON-able, with the sequence number of the last event it includes."""
         with self._lock:
-            cur = None
-            if self._current is not None:
-                cur = {**self._current, "t_s": list(self._current["t_s"]), "y": list(self._current["y"])}
+            cur, last = (None if c is None else {**c, "t_s": list(c["t_s"]), "y": list(c["y"])}
+                         for c in (self._current, self._last))
             run = dict(self._run) if self._run else None
             rows = [r for rs in self._rows.values() for r in rs]
-            snap = {"seq": self._seq, "run": run, "rows": rows, "current": cur,
+            snap = {"seq": self._seq, "run": run, "rows": rows, "current": cur, "last": last,
                     "frames": [{"index": f["index"], "trial": f["trial"]} for f in self._frames],
                     "notes": list(self._notes), "end": self._end}
         kind = (run or {}).get("procedure", "pull")
         name, short, unit = RESULT.get(kind, ("", "result", ""))
-        snap["result"] = {"column": name, "name": short, "unit": unit,
-                          "values": [{"trial": r.get("trial"), "value": result_of(kind, r), "status": r.get("status")}
-                                     for r in rows]}
+        snap["result"] = {"column": name, "name": short, "unit": unit, "values": results(kind, rows)}
         return snap
 
     def since(self, seq: int) -> tuple[int, list[dict]] | None:

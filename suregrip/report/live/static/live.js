@@ -20,6 +20,11 @@
     if (cls) e.className = cls;
     return e;
   }
+  function peak(y) {
+    var m = null;
+    y.forEach(function (v) { if (v !== null && (m === null || v > m)) m = v; });
+    return m;
+  }
   function width(node) { return Math.max(320, (node.clientWidth || 800) - 8); }
   function procedure() { return (state.run || {}).procedure || "pull"; }
 
@@ -69,7 +74,7 @@
       $("trial-title").textContent = "trial " + cur.trial + of + (cur.rep ? " rep " + cur.rep : "") + "   " + f + (ended ? "   (finished)" : "");
       var y = cur.y, last = y.length ? y[y.length - 1] : null, now = "";
       if (cur.kind === "force") {
-        now = "F = " + fmt(last) + " N   peak so far " + fmt(y.length ? Math.max.apply(null, y) : null) + " N";
+        now = "F = " + fmt(last) + " N   peak so far " + fmt(peak(y)) + " N";
       } else if (cur.kind === "w") {
         now = "W_n = " + fmt(last) + "   decision: " + (cur.decision || "not yet");
       } else {
@@ -77,19 +82,19 @@
       }
       $("trial-now").textContent = now + (cur.n_samples ? "   (" + cur.n_samples + " samples)" : "");
     }
-    var chartBox = $("trace-chart");
-    if (!cur || !cur.kind) {          // no samples (yet): keep the last trace, or no chart at all
-      chartBox.hidden = !traceChart;
-      return;
-    }
-    chartBox.hidden = false;
-    if (!traceChart || traceKind !== cur.kind) {
+    // until the running trial's first sample, the last trial that had samples stays on the chart
+    var shown = cur && cur.kind ? cur : state.last, chartBox = $("trace-chart");
+    $("trace-caption").textContent = shown && shown !== cur ? "the chart shows trial " + shown.trial +
+      ", the last one with samples" + (shown.kind === "force" ? " (peak " + fmt(peak(shown.y)) + " N)" : " (decision: " + (shown.decision || "none") + ")") : "";
+    chartBox.hidden = !shown;
+    if (!shown) return;
+    if (!traceChart || traceKind !== shown.kind) {
       if (traceChart) traceChart.destroy();
       chartBox.textContent = "";
-      traceChart = new uPlot(traceOptions(cur.kind, width(chartBox)), [cur.t_s, cur.y], chartBox);
-      traceKind = cur.kind;
+      traceChart = new uPlot(traceOptions(shown.kind, width(chartBox)), [shown.t_s, shown.y], chartBox);
+      traceKind = shown.kind;
     } else {
-      traceChart.setData([cur.t_s, cur.y]);
+      traceChart.setData([shown.t_s, shown.y]);
     }
   }
 
@@ -106,7 +111,7 @@
     var list = $("peaks");
     list.textContent = "";
     vals.forEach(function (v) {
-      var li = el("li", "#" + v.trial + "  " + (v.value === null ? v.status : fmt(v.value) + (res.unit ? " " + res.unit : "")),
+      var li = el("li", "#" + v.trial + (v.part ? " " + v.part : "") + "  " + (v.value === null ? v.status : fmt(v.value) + (res.unit ? " " + res.unit : "")),
         v.status === "ok" ? "" : "failed");
       li.dataset.trial = v.trial;
       li.dataset.value = v.value === null ? "" : v.value;
@@ -190,6 +195,7 @@
     var cur = state.current;
     switch (ev.event) {
       case "trial_start":
+        if (cur && cur.kind) state.last = cur;
         state.current = { trial: ev.trial, rep: ev.rep, factors: ev.factors || {}, kind: null, t_s: [], y: [],
           n_samples: 0, decision: null, text: "" };
         break;
