@@ -166,6 +166,7 @@ def test_a_stalled_or_closed_browser_costs_the_run_nothing(page):
     s = _state(page)                               # another browser still gets the whole picture
     assert s["current"]["n_samples"] == n and len(s["current"]["t_s"]) <= 20_000
     assert max(s["current"]["y"]) == 7.0
+    page.close()                                   # returns with the stalled browser still connected
     stalled.close()
 
 
@@ -347,6 +348,7 @@ servo: {{driver: dynamixel, port: {servo.port}, id: 1, open_position: 2048, clos
                 assert banner[1] is not None
             load.hold.clear()                               # let go: the pull detaches, the run ends
             assert child.finish() == 0, child.output[-2000:]
+            assert "Traceback" not in child.output and "ERROR" not in child.output, child.output[-3000:]
         finally:
             load.hold.clear()
             if child.child.poll() is None:
