@@ -50,6 +50,7 @@ def build_app(state: RunState, closing: threading.Event) -> Starlette:
     env = Environment(loader=FileSystemLoader(TEMPLATES), autoescape=True)
     page = env.get_template("live.html.j2")
     pictures: OrderedDict[int, bytes] = OrderedDict()       # the last few frames drawn
+    drawing = threading.Lock()                               # frame() runs in starlette's thread pool
 
     async def index(request: Request) -> Response:
         snap = state.snapshot()
@@ -88,17 +89,19 @@ def build_app(state: RunState, closing: threading.Event) -> Starlette:
 
     def frame(request: Request) -> Response:          # sync: starlette draws it in its thread pool
         index = int(request.path_params["index"])
-        if index not in pictures:
-            paths = state.frame_paths(index)
-            if paths is None:
-                return Response("no such frame (the page keeps the last 64)", status_code=404)
-            try:
-                pictures[index] = frame_png(*paths)
-            except (OSError, ValueError) as exc:
-                return Response(f"frame {index} cannot be drawn: {exc}", status_code=404)
-            while len(pictures) > 8:
-                pictures.popitem(last=False)
-        return Response(pictures[index], media_type="image/png", headers={"Cache-Control": "max-age=3600"})
+        with drawing:
+            png = pictures.get(index)
+            if png is None:
+                paths = state.frame_paths(index)
+                if paths is None:
+                    return Response("no such frame (the page keeps the last 64)", status_code=404)
+                try:
+                    png = pictures[index] = frame_png(*paths)
+                except (OSError, ValueError) as exc:
+                    return Response(f"frame {index} cannot be drawn: {exc}", status_code=404)
+                while len(pictures) > 8:
+                    pictures.popitem(last=False)
+        return Response(png, media_type="image/png", headers={"Cache-Control": "max-age=3600"})
 
     routes = [
         Route("/", index, methods=["GET"]),
