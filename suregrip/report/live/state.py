@@ -46,7 +46,7 @@ def results(kind: str, rows: list[dict]) -> list[dict]:
     """Each row's result for the page's chart and list, with the row's handhold or plane side where it has one."""
     out = []
     for r in rows:
-        part = r.get("handhold") if r.get("handhold") is not None else f"{r.get('plane', '')}{r.get('side', '')}"
+        part = f"h{r['handhold']}" if r.get("handhold") is not None else f"{r.get('plane') or ''}{r.get('side') or ''}"
         out.append({"trial": r.get("trial"), "value": result_of(kind, r), "status": r.get("status"),
                     "part": None if part in ("", None) else str(part)})
     return out

@@ -47,6 +47,9 @@
     if (src) text = "source: " + src + (text ? " · " + text : "");
     if (state.end) text = "run " + state.end.status + ": " + state.end.n_ok + " ok, " + state.end.n_failed + " failed of " + state.end.n_total;
     $("progress").textContent = text;
+    // detect-like trials have frames and no trace: the picture takes the wide column
+    var traced = (state.current && state.current.kind) || state.last;
+    document.querySelector("main").classList.toggle("frames-first", !!((state.frames || []).length && !traced));
   }
 
   // the running trial: its trace (force or W_n) -------------------------------------------------------------
