@@ -238,3 +238,48 @@ def test_on_error_pause_asks_the_operator_and_retries(tmp_path, servo):
     events = [json.loads(line) for line in (run / "journal.jsonl").read_text().splitlines()]
     errors = [e for e in events if e["event"] == "trial_error"]
     assert [e["trial"] for e in errors] == [2] and "disconnect" in errors[0]["error"]
+
+
+def test_a_gauge_that_stays_gone_stops_the_run_and_retry_failed_redoes_its_trials(tmp_path, servo):
+    """Three trials in a row failing on the gauge stop the run (exit 1, how to go on); once the gauge is back,
+    `resume --retry-failed` redoes exactly those trials and the rest, and the journal keeps the failed attempts."""
+    with Mark10Peer(load=PullCycle(peak_N=12.0, rise_s=0.6, seed=9)) as gauge:
+        rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}}}", servo.port)
+        _unplug_during_pull(gauge, nth_zero=3, out=None)         # the cable stays out until replugged
+        r = labrun("run", str(_protocol(tmp_path, "skip")), "--rig", str(rig), "--yes", "--seed", "3",
+                   "--out", str(tmp_path / "out"))
+        run = _run_dir(tmp_path / "out")
+        assert r.returncode == 1, r.stderr[-2000:]
+        assert "3 trials in a row failed on a device" in r.stderr and f"labrun resume {run} --retry-failed" in r.stderr
+        manifest = json.loads((run / "manifest.json").read_text())
+        assert manifest["status"] == "stopped" and manifest["source"] == "peer"
+        stopped = pd.read_csv(run / "trials.csv")
+        assert list(stopped["trial"]) == [1, 2, 3, 4, 5], stopped[["trial", "status"]]
+        assert list(stopped["status"]) == ["ok", "ok", "failed", "failed", "failed"]
+        still_out = labrun("resume", str(run), "--yes")      # the gauge is still gone: nothing changes
+        assert still_out.returncode == 2 and len(still_out.stderr.strip().splitlines()) == 1, still_out.stderr
+        assert "the run is as it was" in still_out.stderr
+        gauge.link.replug()
+        plain = labrun("resume", str(run), "--yes")          # without --retry-failed the failed trials stay failed
+        assert plain.returncode == 1 and "--retry-failed" in plain.stderr, plain.stderr[-2000:]
+        assert list(pd.read_csv(run / "trials.csv")["status"]).count("failed") == 3
+        r = labrun("resume", str(run), "--yes", "--retry-failed")
+    assert r.returncode == 0, r.stderr[-2000:]
+    df = pd.read_csv(run / "trials.csv")
+    assert list(df["trial"]) == list(range(1, 13)) and (df["status"] == "ok").all(), df[["trial", "status", "error"]]
+    events = [json.loads(line) for line in (run / "journal.jsonl").read_text().splitlines()]
+    ends = [e for e in events if e["event"] == "trial_end"]
+    ok = [e["trial"] for e in ends if e["row"]["status"] == "ok"]
+    assert sorted(ok) == list(range(1, 13))                               # each trial ok exactly once
+    failed = [e["trial"] for e in ends if e["row"]["status"] == "failed"]
+    assert failed[:3] == [3, 4, 5] and set(failed) <= {3, 4, 5}          # the failed attempts are kept
+    assert json.loads((run / "manifest.json").read_text())["status"] == "complete"
+
+
+def test_a_gauge_that_cannot_open_leaves_a_run_that_says_it_never_started(tmp_path):
+    rig = _rig(tmp_path, f"{{driver: mark10, port: {tmp_path / 'no-such-port'}}}", str(tmp_path / "no-servo"))
+    r = labrun("run", str(_protocol(tmp_path)), "--rig", str(rig), "--yes", "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "did not start" in r.stderr, r.stderr
+    manifest = json.loads((_run_dir(tmp_path / "out") / "manifest.json").read_text())
+    assert manifest["status"] == "failed_to_start" and "no-such-port" in manifest["error"]

@@ -27,11 +27,10 @@ def _run_dir(out: Path) -> Path:
 @pytest.mark.parametrize("protocol", PROTOCOLS, ids=[p.stem for p in PROTOCOLS])
 def test_each_protocol_runs_on_the_sim_rig(tmp_path, protocol):
     r = labrun(str(protocol), "--yes", "--seed", "7", "--out", str(tmp_path))
-    assert r.returncode == 0, r.stderr[-2000:]
     run = _run_dir(tmp_path)
     manifest = json.loads((run / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["simulated"] is True and manifest["seed"] == 7
-    assert manifest["source"] == "measured" and manifest["software"]["version"]
+    assert manifest["source"] == "simulated" and manifest["software"]["version"]
     assert manifest["protocol"]["sha256"] and "git_commit" in manifest["software"]
     df = pd.read_csv(run / "trials.csv")
     kind = manifest["procedure"]
@@ -42,6 +41,10 @@ def test_each_protocol_runs_on_the_sim_rig(tmp_path, protocol):
     if protocol.stem in EXPECTED_TRIALS:
         assert n == EXPECTED_TRIALS[protocol.stem]
     assert (df["status"] == "ok").mean() >= 0.9, df[df["status"] != "ok"][["trial", "error"]]
+    # labrun exits 1 when a trial failed, and says how to redo it
+    assert r.returncode == (0 if (df["status"] == "ok").all() else 1), r.stderr[-2000:]
+    if r.returncode:
+        assert "--retry-failed" in r.stderr
     assert any((run / "samples").iterdir())
 
 

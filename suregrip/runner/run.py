@@ -97,6 +97,7 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, options: RunOp
                             "of paper 000 (Tables I, II, Sec. V-D) with trial-to-trial scatter, scenes are rendered; "
                             "they are not measurements")
         if sim_roles else None,
+        "calibration_note": _calibration_note(protocol.model, sim_roles),
         "source": "simulated" if sim_roles else "measured",   # settled from the devices' answers once they open
         "procedure": protocol.model.procedure.kind,
         "n_trials": protocol.model.n_trials(),
@@ -105,6 +106,15 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, options: RunOp
         folder.write_manifest(manifest)
         folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
         return continue_run(folder, protocol, rig, seed, options)
+
+
+def _calibration_note(model, sim_roles: list[str]) -> str | None:
+    """A simulated gauge pulled outside the levels it was calibrated on says so in the manifest."""
+    if "gauge" not in sim_roles:
+        return None
+    from suregrip.sim.calibration import protocol_calibration_note
+
+    return protocol_calibration_note(model.factors, model.fixed)
 
 
 #: what a full disk or a read-only folder raises when the run store writes
@@ -139,11 +149,14 @@ def run_source(rig, kind: str, procedure, devices: dict) -> str:
     return "peer" if "peer" in sources else "measured"
 
 
-def _open_bench(folder: RunFolder, rig, seed: int, options: RunOptions):
-    """The devices, or a manifest that says the run never started and why (the error goes on, one line)."""
+def _open_bench(folder: RunFolder, rig, seed: int, options: RunOptions, resuming: bool):
+    """The devices; or, when they cannot open, one line — and a new run's manifest says it never started."""
     try:
         return build_bench(rig, seed, options.assume_yes, options.console)
     except SureGripError as exc:
+        if resuming:
+            folder.append("resume_failed", error=str(exc))
+            raise InputError(f"{exc} (the run is as it was; fix it, then labrun resume {folder.path})") from None
         folder.update_manifest(status="failed_to_start", error=str(exc), end=now())
         folder.append("run_failed_to_start", error=str(exc))
         raise InputError(f"{exc} (the run did not start: {folder.path} holds no trial; fix it and run "
@@ -159,7 +172,8 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOption
     done = folder.finished_rows_all(options.lenient)
     if options.retry_failed:
         done = {t: rows for t, rows in done.items() if rows[0].get("status") != "failed"}
-    bench = _open_bench(folder, rig, seed, options)
+    bench = _open_bench(folder, rig, seed, options, resuming=any(e.get("event") == "resume" for e in
+                                                                 folder.events(options.lenient)))
     op = bench.operator
     op.step_aside = options.step_aside
     observe = Observers(options.observers, warn=op.note)
