@@ -46,6 +46,25 @@ def test_each_protocol_runs_on_the_sim_rig(tmp_path, protocol):
     if r.returncode:
         assert "--retry-failed" in r.stderr
     assert any((run / "samples").iterdir())
+    if kind in ("detect", "slope", "evaluate", "map"):
+        _stored_frames_read_back(run)
+
+
+def _stored_frames_read_back(run: Path) -> None:
+    """`labrun detect` reads a stored frame (or map) as it is, without flags, and finds what the trial found."""
+    stored = sorted((run / "samples").glob("*.handholds.json"))
+    assert stored, "a detect-type trial stores what it found beside its frame"
+    for found in (stored[0], stored[-1]):
+        doc = json.loads(found.read_text())
+        frame = found.with_name(doc["frame"])
+        r = labrun("detect", str(frame))
+        assert r.returncode == 0, r.stderr[-2000:]
+        again = json.loads(r.stdout)
+        assert len(again["handholds"]) == len(doc["handholds"])
+        key = "centroid_world_mm" if doc["handholds"] and doc["handholds"][0].get("centroid_world_mm") else \
+            "centroid_camera_mm"
+        for a, b in zip(again["handholds"], doc["handholds"], strict=True):
+            assert a[key] == pytest.approx(b[key], abs=0.5)
 
 
 def test_pull_cone_follows_table_one(tmp_path):
