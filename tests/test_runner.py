@@ -27,11 +27,10 @@ def _run_dir(out: Path) -> Path:
 @pytest.mark.parametrize("protocol", PROTOCOLS, ids=[p.stem for p in PROTOCOLS])
 def test_each_protocol_runs_on_the_sim_rig(tmp_path, protocol):
     r = labrun(str(protocol), "--yes", "--seed", "7", "--out", str(tmp_path))
-    assert r.returncode == 0, r.stderr[-2000:]
     run = _run_dir(tmp_path)
     manifest = json.loads((run / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["simulated"] is True and manifest["seed"] == 7
-    assert manifest["source"] == "measured" and manifest["software"]["version"]
+    assert manifest["source"] == "simulated" and manifest["software"]["version"]
     assert manifest["protocol"]["sha256"] and "git_commit" in manifest["software"]
     df = pd.read_csv(run / "trials.csv")
     kind = manifest["procedure"]
@@ -42,7 +41,30 @@ def test_each_protocol_runs_on_the_sim_rig(tmp_path, protocol):
     if protocol.stem in EXPECTED_TRIALS:
         assert n == EXPECTED_TRIALS[protocol.stem]
     assert (df["status"] == "ok").mean() >= 0.9, df[df["status"] != "ok"][["trial", "error"]]
+    # labrun exits 1 when a trial failed, and says how to redo it
+    assert r.returncode == (0 if (df["status"] == "ok").all() else 1), r.stderr[-2000:]
+    if r.returncode:
+        assert "--retry-failed" in r.stderr
     assert any((run / "samples").iterdir())
+    if kind in ("detect", "slope", "evaluate", "map"):
+        _stored_frames_read_back(run)
+
+
+def _stored_frames_read_back(run: Path) -> None:
+    """`labrun detect` reads a stored frame (or map) as it is, without flags, and finds what the trial found."""
+    stored = sorted((run / "samples").glob("*.handholds.json"))
+    assert stored, "a detect-type trial stores what it found beside its frame"
+    for found in (stored[0], stored[-1]):
+        doc = json.loads(found.read_text())
+        frame = found.with_name(doc["frame"])
+        r = labrun("detect", str(frame))
+        assert r.returncode == 0, r.stderr[-2000:]
+        again = json.loads(r.stdout)
+        assert len(again["handholds"]) == len(doc["handholds"])
+        key = "centroid_world_mm" if doc["handholds"] and doc["handholds"][0].get("centroid_world_mm") else \
+            "centroid_camera_mm"
+        for a, b in zip(again["handholds"], doc["handholds"], strict=True):
+            assert a[key] == pytest.approx(b[key], abs=0.5)
 
 
 def test_pull_cone_follows_table_one(tmp_path):
@@ -67,7 +89,10 @@ def test_same_seed_same_order_and_data(tmp_path):
     c = tmp_path / "c"
     labrun(str(REPO / "protocols" / "finger_combinations.yaml"), "--yes", "--seed", "6", "--out", str(c))
     dc = pd.read_csv(_run_dir(c) / "trials.csv")
-    assert da["fingers"].tolist() != dc["fingers"].tolist()
+    # blocked by finger set: the sets run in the protocol's order whatever the seed; the seed shuffles the
+    # repetitions within each block
+    assert da["fingers"].tolist() == dc["fingers"].tolist()
+    assert da["rep"].tolist() != dc["rep"].tolist()
 
 
 @pytest.mark.parametrize("kill_after", [1, 9, 23, 40])
