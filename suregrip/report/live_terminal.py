@@ -119,7 +119,9 @@ class TerminalView:
     def _on_run(self, ev: dict) -> None:
         self.kind, self.factors, self.n_trials = ev["procedure"], list(ev["factors"]), ev["n_trials"]
         done = {r.get("trial") for r in ev["done"]}
-        self.task = self.progress.add_task(escape(ev["name"]), total=ev["n_trials"], completed=len(done))
+        source = str(ev.get("source") or "measured")
+        label = escape(ev["name"]) + ("" if source == "measured" else f" [reverse] {source.upper()} [/]")
+        self.task = self.progress.add_task(label, total=ev["n_trials"], completed=len(done))
         for row in ev["done"]:
             self._add(row)
         self._start()
@@ -149,8 +151,8 @@ class TerminalView:
             self._add(row)
         if self.task is not None:
             self.progress.advance(self.task)
-        self.console.print(self._result_line(ev["trial"], ev["status"], rows))
         self.now = ""
+        self.console.print(self._result_line(ev["trial"], ev["status"], rows))
 
     def _on_run_end(self, ev: dict) -> None:
         self.close()
