@@ -31,7 +31,7 @@ SPARK = "▁▂▃▄▅▆▇█"
 MAX_CELL_ROWS = 12            # the running table shows the cells seen last, at most this many
 
 
-def _value(kind: str, row: dict) -> float | None:
+def trial_result(kind: str, row: dict) -> float | None:
     """The trial's result as one number (detect: distance of the found centroid from the true one)."""
     if kind == "detect":
         try:
@@ -160,7 +160,7 @@ class TerminalView:
     def _add(self, row: dict) -> None:
         if row.get("status") != "ok":
             return
-        value = _value(self.kind, row)
+        value = trial_result(self.kind, row)
         key = tuple(row.get(f) for f in self.factors)
         self.cells.setdefault(key, [])
         if value is not None:
@@ -171,7 +171,7 @@ class TerminalView:
         if status != "ok":
             return f"{head}  [red]failed[/]: {escape(str(rows[0].get('error')))}"
         col, name, unit = RESPONSE.get(self.kind, ("", "result", ""))
-        values = [v for v in (_value(self.kind, r) for r in rows) if v is not None]
+        values = [v for v in (trial_result(self.kind, r) for r in rows) if v is not None]
         if not values:
             return f"{head}  [green]ok[/]"
         shown = f"{values[0]:.2f}" if len(values) == 1 else f"{min(values):.2f}–{max(values):.2f} ({len(values)} rows)"

@@ -18,7 +18,7 @@ from typing import Any
 # one definition of "the result of a trial" for both live views (the terminal's running table and this page):
 # per procedure kind the trials.csv column, its short name and unit; detect's is the centroid error in mm
 from suregrip.report.live_terminal import RESPONSE as RESULT
-from suregrip.report.live_terminal import _value as result_of
+from suregrip.report.live_terminal import trial_result as result_of
 
 MAX_SAMPLES = 20_000          # of the running trial; a 30 s pull at 100 Hz is 3,000
 LOG_EVENTS = 4_096            # events kept for clients that are a little behind
