@@ -501,29 +501,6 @@ def runs(
     typer.echo(f"{len(rows)} row(s)", err=True)
 
 
-def _runs_fast(args: list[str]) -> int | None:
-    """`labrun runs` parsed with argparse, past typer: typer builds a pydantic adapter per parameter (~0.3 s of a
-    1,000-run listing's ~0.9 s). Anything it does not take plainly (--help, an unknown or malformed option) returns
-    None, and typer parses it as usual, with its messages and its exit codes."""
-    import argparse
-
-    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False, exit_on_error=False)
-    parser.add_argument("dirs", nargs="*", type=Path)
-    for name in ("protocol", "operator", "rig", "status", "source", "since", "sql"):
-        parser.add_argument(f"--{name}")
-    parser.add_argument("--json", action="store_true", dest="as_json")
-    if any(a in ("-h", "--help") or (a.startswith("-") and not a.startswith("--")) for a in args):
-        return None
-    try:
-        ns, extra = parser.parse_known_args(args)
-    except (argparse.ArgumentError, SystemExit):
-        return None
-    if extra:
-        return None
-    runs(ns.dirs or None, ns.protocol, ns.operator, ns.rig, ns.status, ns.source, ns.since, ns.as_json, ns.sql)
-    return 0
-
-
 @app.command()
 def note(
     run: Annotated[Path, typer.Argument(help="A run folder (results/<protocol>/<run>/).")],
@@ -641,8 +618,6 @@ def main(argv: list[str] | None = None) -> int:
     if args and not args[0].startswith("-") and args[0] not in COMMANDS and args[0].endswith((".yaml", ".yml")):
         args.insert(0, "run")            # `labrun PROTOCOL.yaml` is `labrun run PROTOCOL.yaml`
     try:
-        if args[:1] == ["runs"] and (fast := _runs_fast(args[1:])) is not None:
-            return fast
         code = app(args=args, prog_name="labrun", standalone_mode=False)
         if isinstance(code, int) and code:
             if code == 130:          # typer turns a Ctrl-C outside the run loop into exit code 130
