@@ -17,7 +17,8 @@ from suregrip.devices.depth_files import load_depth, save_depth
 from suregrip.devices.terrain_files import load_map, save_map
 from suregrip.geometry import CameraPose, Intrinsics, deproject
 from suregrip.gripper.evaluate import detect
-from suregrip.perception.terrain_map import DepthView, _fill_gaps, fuse_views, look_at
+from suregrip.perception.gap_fill import fill_gaps
+from suregrip.perception.terrain_map import DepthView, fuse_views, look_at
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Scene, TruncatedCone
 from suregrip.sim.scenes import render_scene
@@ -147,7 +148,7 @@ def test_small_gaps_are_filled_but_occlusion_edges_are_not():
     z[2, 0:2] = 0.0
     z[2, 3] = 4.0            # one-cell gap, 2 mm/cell: a flank, filled
     z[2, 6:9] = 60.0         # two-cell gap up 56 mm: an occlusion edge, not filled
-    out = _fill_gaps(z, 2, np.tan(np.deg2rad(80.0)))
+    out = fill_gaps(z, 2, np.tan(np.deg2rad(80.0)))
     assert out[2, 2] == pytest.approx(2.0)
     assert np.isnan(out[2, 4:6]).all() and np.isnan(out[0]).all()
     # pixel pitch (1.17 mm at 450 mm) coarser than a 1 mm cell: gap cells are interpolated, views 0

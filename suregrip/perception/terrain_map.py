@@ -6,7 +6,7 @@ and binned into square cells of the wall plane (docs/contracts.md §4.7): row 0 
 (largest y), column 0 the left (smallest x), `origin_mm` is the world (x, y) of the centre of cell
 [0, 0], relief is world z in mm (NaN where no view saw the cell).
 
-Per cell all samples are reduced with one sort of composite (cell, height) keys, no Python loop:
+Per cell all samples are reduced at once (cell_bins.cell_top_medians):
 
 - a heightfield cell of a steep flank holds samples spread over cell * tan(slope) of height
   (3.7 mm per mm of cell on a 75° flank); they are all the same surface, so the cell keeps their
@@ -18,7 +18,8 @@ Per cell all samples are reduced with one sort of composite (cell, height) keys,
 `views` counts the frames that put a sample in a cell; `spread_mm` is max - min of its samples.
 Gaps of at most `fill_gap_cells` cells between seen cells of one row or column (the camera's
 pixel pitch is coarser than the cell) are interpolated linearly, but only where the two ends are
-no steeper apart than `max_fill_slope_deg` (a steeper jump is an occlusion edge: left unseen).
+no steeper apart than `max_fill_slope_deg` (a steeper jump is an occlusion edge: left unseen;
+gap_fill.fill_gaps).
 Such cells keep views = 0 with a finite relief.
 
 `as_depth_frame` turns a map back into a depth frame of a virtual, almost orthographic camera
@@ -37,6 +38,8 @@ import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics
+from suregrip.perception.cell_bins import cell_top_medians
+from suregrip.perception.gap_fill import fill_gaps
 
 #: distance of the virtual camera that views a map (mm); lateral error <= half-width * relief / D
 VIRTUAL_DISTANCE_MM = 1.0e5
@@ -218,13 +221,9 @@ def fuse_points(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], zs: Sequence
     inv = np.float32(1.0 / cell_mm)
     n_cells = rows * cols
     z_lo = min(float(z.min()) for z in zs if z.size)
-    z_hi = max(float(z.max()) for z in zs if z.size)
-    z_bits = max(int(round((z_hi - z_lo) / _Z_QUANTUM_MM)).bit_length(), 1)
-    if z_bits + max(n_cells.bit_length(), 1) > 62:
-        raise InputError("terrain map: relief range too large for the cell count; give bounds")
-    # one int64 key per sample, (cell, quantised height): one sort groups cells and orders heights
+    # per sample its cell and its height in whole quanta above the lowest
     views = np.zeros(n_cells, np.uint16)
-    keys = []
+    cell_parts, height_parts = [], []
     for fx, fy, fz in zip(xs, ys, zs, strict=True):
         col = np.rint((fx - np.float32(ox)) * inv).astype(np.int32)
         row = np.rint((np.float32(oy) - fy) * inv).astype(np.int32)
@@ -238,51 +237,30 @@ def fuse_points(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], zs: Sequence
         c *= cols
         c += col
         views[c] += 1            # views: once per cell this frame hit (a repeated index adds once)
-        c <<= z_bits
-        c |= np.rint((fz - np.float32(z_lo)) * np.float32(1.0 / _Z_QUANTUM_MM)).astype(np.int64)
-        keys.append(c)
-    keys = np.concatenate(keys)
-
-    relief = np.full(n_cells, np.nan, np.float32)
-    spread = np.full(n_cells, np.nan, np.float32)
-    if keys.size:
-        keys.sort()
-        cell_s = keys >> z_bits
-        zq_s = keys & ((1 << z_bits) - 1)
-        new = np.empty(keys.size, bool)
-        new[0] = True
-        np.not_equal(cell_s[1:], cell_s[:-1], out=new[1:])
-        first = np.flatnonzero(new)
-        last = np.empty_like(first)
-        last[:-1] = first[1:] - 1
-        last[-1] = keys.size - 1
-        cells_u = cell_s[first]
-        z_min, z_max = zq_s[first], zq_s[last]
-        # top cluster: samples within band of the highest one; all of them unless the column is wide
-        band_q = int(round(band / _Z_QUANTUM_MM))
-        lo = first.copy()
-        wide = np.flatnonzero(z_max - z_min > band_q)
-        if wide.size:
-            lo[wide] = np.searchsorted(keys, (cells_u[wide] << z_bits) | (z_max[wide] - band_q))
-        n_top = last + 1 - lo
-        med = 0.5 * (zq_s[lo + (n_top - 1) // 2] + zq_s[lo + n_top // 2])
-        relief[cells_u] = (z_lo + med * _Z_QUANTUM_MM).astype(np.float32)
-        spread[cells_u] = ((z_max - z_min) * _Z_QUANTUM_MM).astype(np.float32)
+        cell_parts.append(c)
+        height_parts.append(np.rint((fz - np.float32(z_lo)) * np.float32(1.0 / _Z_QUANTUM_MM)).astype(np.int64))
+    cells, heights_q = np.concatenate(cell_parts), np.concatenate(height_parts)
+    med_q, spread_q = cell_top_medians(cells, heights_q, n_cells, int(round(band / _Z_QUANTUM_MM)))
+    relief = (z_lo + med_q * _Z_QUANTUM_MM).astype(np.float32)
+    spread = (spread_q * _Z_QUANTUM_MM).astype(np.float32)
     relief = relief.reshape(rows, cols)
     if fill_gap_cells > 0:
-        relief = _fill_gaps(relief, fill_gap_cells, cell_mm * math.tan(math.radians(max_fill_slope_deg)))
+        relief = fill_gaps(relief, fill_gap_cells, cell_mm * math.tan(math.radians(max_fill_slope_deg)))
     return TerrainMap(relief, views.reshape(rows, cols), spread.reshape(rows, cols), (float(ox), float(oy)),
                       float(cell_mm))
 
 
 def view_cell_mm(view: DepthView) -> float:
-    """A single view's map cell: the sensor's footprint where the optical axis meets the wall (one
-    pixel there, at least 1 mm, in 0.5 mm steps), so the grid neither drops nor invents detail."""
+    """A single view's map cell: the sensor's footprint where the optical axis meets the wall (the side
+    of a square of one pixel's area there: a pixel's width times its length, stretched by 1 / cos of
+    the view's tilt; at least 1 mm, in 0.5 mm steps), so the grid neither drops nor invents detail."""
     axis_world = view.pose.rotation[:, 2]
     height = float(view.pose.position_mm[2])
     along = -float(axis_world[2])
-    reach = height / along if along > 1e-6 and height > 0 else height
-    pixel = abs(reach) / view.intr.fx
+    if along > 1e-6 and height > 0:
+        pixel = height / along / math.sqrt(along) / view.intr.fx
+    else:
+        pixel = abs(height) / view.intr.fx
     return max(1.0, 0.5 * round(2.0 * pixel))
 
 
@@ -293,68 +271,16 @@ def single_view_map(view: DepthView, cell_mm: float | None = None, max_range_fac
     The grid spans what the camera saw within max_range_factor times the median measured range
     (an oblique camera also sees the wall far up, where a pixel covers centimetres).
     """
-    x, y, _ = _world_points(view)
+    x, y, z = _world_points(view)
     if x.size == 0:
         raise InputError("depth frame has no valid pixels (all zero or NaN)")
     depth = np.asarray(view.depth)
     valid = depth > 0 if depth.dtype.kind in "iu" else np.isfinite(depth) & (depth > 0)
-    rng = depth[valid].astype(np.float64)
-    near = rng <= max_range_factor * np.median(rng)
+    rng = depth[valid].astype(np.float32)
+    near = rng <= np.float32(max_range_factor) * np.median(rng)
     bounds = (float(x[near].min()), float(x[near].max()), float(y[near].min()), float(y[near].max()))
     cell = view_cell_mm(view) if cell_mm is None else cell_mm
-    return fuse_views([view], cell_mm=cell, bounds_mm=bounds)
-
-
-def _fill_gaps_axis(a: np.ndarray, seen: np.ndarray, axis: int, max_gap: int,
-                    max_step_mm: float) -> tuple[np.ndarray, np.ndarray]:
-    """Linear interpolation across runs of <= max_gap unseen cells between two seen cells of a line.
-
-    The runs are found with shifted boolean slices over the grid (cheap byte arithmetic), values
-    computed at those cells only. Returns (flat indices, values) of the filled cells.
-    """
-    size = a.shape[axis]
-    cols = a.shape[1]
-    stride = cols if axis == 0 else 1
-    flat = a.reshape(-1)
-    idx, val = [], []
-
-    def part(arr: np.ndarray, start: int, stop: int) -> np.ndarray:
-        return arr[start:stop] if axis == 0 else arr[:, start:stop]
-
-    for n in range(1, max_gap + 1):          # a run of n unseen cells between lines i and i + n + 1
-        w = size - n - 1
-        if w <= 0:
-            break
-        run = part(seen, 0, w) & part(seen, n + 1, size)
-        for k in range(1, n + 1):
-            run &= ~part(seen, k, k + w)
-        i, j = np.nonzero(run)
-        if not i.size:
-            continue
-        start = i * cols + j                 # flat index of the seen cell before the run
-        zl, zr = flat[start], flat[start + (n + 1) * stride]
-        step = zr - zl
-        good = np.abs(step) <= np.float32(max_step_mm * (n + 1))    # steeper: an occlusion edge, left unseen
-        start, zl, step = start[good], zl[good], step[good]
-        for k in range(1, n + 1):
-            idx.append(start + k * stride)
-            val.append(zl + np.float32(k / (n + 1)) * step)
-    if not idx:
-        return np.zeros(0, np.int64), np.zeros(0, np.float32)
-    return np.concatenate(idx), np.concatenate(val)
-
-
-def _fill_gaps(relief: np.ndarray, max_gap: int, max_step_mm: float) -> np.ndarray:
-    """Small gaps between seen cells, interpolated along rows and columns (mean where both apply)."""
-    seen = np.isfinite(relief)
-    out = relief.copy()
-    flat = out.reshape(-1)
-    h_idx, h_val = _fill_gaps_axis(relief, seen, 1, max_gap, max_step_mm)
-    v_idx, v_val = _fill_gaps_axis(relief, seen, 0, max_gap, max_step_mm)
-    flat[h_idx] = h_val                       # a cell lies in at most one run per direction
-    cur = flat[v_idx]
-    flat[v_idx] = np.where(np.isnan(cur), v_val, np.float32(0.5) * (cur + v_val))
-    return out
+    return fuse_points([x], [y], [z], cell_mm=cell, bounds_mm=bounds)
 
 
 def look_at(eye_mm, target_mm, up=(0.0, 1.0, 0.0)) -> CameraPose:
