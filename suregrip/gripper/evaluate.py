@@ -182,7 +182,7 @@ def map_params(params: DetectParams, cell_mm: float) -> DetectParams:
 
 def _map_pose(tmap: TerrainMap) -> CameraPose:
     """The pose of the virtual camera a map is detected through (TerrainMap.as_depth_frame)."""
-    return tmap.as_depth_frame()[2]
+    return tmap.virtual_camera()[1]
 
 
 def _on_map(params: DetectParams) -> DetectParams:

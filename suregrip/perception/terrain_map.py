@@ -110,6 +110,12 @@ class TerrainMap:
         pinhole puts a point of relief r at pixel offset d from the centre back at d * cell * (1 - r/D)
         from the map centre: see `orthographic_error_mm`.
         """
+        intr, pose = self.virtual_camera(distance_mm)
+        depth = (np.float32(distance_mm) - self.relief_mm.astype(np.float32)).astype(np.float32)
+        return depth, intr, pose
+
+    def virtual_camera(self, distance_mm: float = VIRTUAL_DISTANCE_MM) -> tuple[Intrinsics, CameraPose]:
+        """The intrinsics and camera-to-world pose of as_depth_frame's camera."""
         rows, cols = self.shape
         if rows < 8 or cols < 8:
             raise InputError(f"terrain map is {cols}x{rows} cells; at least 8x8 are needed to detect on it")
@@ -120,9 +126,7 @@ class TerrainMap:
         intr = Intrinsics(cols, rows, d / self.cell_mm, d / self.cell_mm, ppx, ppy, 0.001)
         x_c = self.origin_mm[0] + ppx * self.cell_mm
         y_c = self.origin_mm[1] - ppy * self.cell_mm
-        pose = CameraPose.square_to_wall(x_c, y_c, d)
-        depth = (np.float32(d) - self.relief_mm.astype(np.float32)).astype(np.float32)
-        return depth, intr, pose
+        return intr, CameraPose.square_to_wall(x_c, y_c, d)
 
     def orthographic_error_mm(self, distance_mm: float = VIRTUAL_DISTANCE_MM) -> float:
         """Largest lateral misplacement the virtual pinhole causes: half-diagonal * max |relief| / D."""
@@ -277,7 +281,7 @@ def single_view_map(view: DepthView, cell_mm: float | None = None, max_range_fac
     depth = np.asarray(view.depth)
     valid = depth > 0 if depth.dtype.kind in "iu" else np.isfinite(depth) & (depth > 0)
     rng = depth[valid].astype(np.float32)
-    near = rng <= np.float32(max_range_factor) * np.median(rng)
+    near = rng <= np.float32(max_range_factor) * np.median(rng[::4])     # a sample's median is as good
     bounds = (float(x[near].min()), float(x[near].max()), float(y[near].min()), float(y[near].max()))
     cell = view_cell_mm(view) if cell_mm is None else cell_mm
     return fuse_points([x], [y], [z], cell_mm=cell, bounds_mm=bounds)
