@@ -121,24 +121,6 @@ def _plain_coordinate(rays: hh.WallRays, axis: int) -> np.ndarray:
     return out
 
 
-def _relief_of_source(src, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A ReliefSource read at frame-flat pixels as the sections' compiled loop reads it, in numpy."""
-    def at(img):
-        return img.reshape(-1)[flat]
-
-    t_h = at(src.t_h) if src.use_table else src.t_h_const
-    h = at(src.z) * t_h - src.k_h
-    if src.use_wall:
-        h = h - at(src.wall)
-    if src.use_rel:
-        rel = at(src.rel)
-        seen = rel != -np.inf
-        h = np.where(seen, rel, h)
-    else:
-        seen = at(src.measured)
-    return h, seen
-
-
 @pytest.mark.parametrize("wall", ["mode", "plane", "local"])
 def test_wall_coordinates_and_sampled_relief_are_the_plain_formula(wall: str) -> None:
     rs = climblab("testfield")
@@ -150,15 +132,12 @@ def test_wall_coordinates_and_sampled_relief_are_the_plain_formula(wall: str) ->
         got = rays.coordinate(axis, 0, height, 0, width)
         assert np.array_equal(got, _plain_coordinate(rays, axis))
         assert np.array_equal(rays.coordinate(axis, 10, 50, 20, 90), got[10:50, 20:90])
-    flat = np.arange(0, raw.size, 7)
-    h, observed = _relief_of_source(rays.relief_source(), flat)
-    want = _plain_coordinate(rays, 2).reshape(-1)[flat]
+    x0, y0, x1, y1 = rays.span
+    want = _plain_coordinate(rays, 2)
     if rays.wall_h_mm is not None:
-        want = want - rays.wall_h_mm.reshape(-1)[flat]
-    assert np.array_equal(h, want)
-    assert np.array_equal(observed, raw.reshape(-1)[flat] > 0)
-    if wall == "local":
-        assert rays.relief_source().use_rel and not observed.all()   # both branches ran
+        want = want - rays.wall_h_mm
+    assert np.array_equal(rays.h_mm[y0:y1, x0:x1], want[y0:y1, x0:x1])
+    assert np.array_equal(rays.band_points().measured, raw > 0)
 
 
 @pytest.mark.parametrize("scene", ["fig7", "testfield", "testfield_far"])
@@ -167,7 +146,7 @@ def test_region_near_depth_and_top_are_the_plain_extremes(scene: str) -> None:
           "testfield_far": lambda: climblab("testfield", 800.0)}[scene]()
     raw = rs.frame(D435iNoise(), 2)
     geom = hh.analyse_frame(raw, rs.intr, hh.DetectParams(wall="local"), 77.0, rs.pose)
-    above = geom.rays.measured_relief_mm
+    above = geom.above_wall_mm
     regions = [(c.region.box, c.region.mask) for c in geom.candidates]
     # and a region on a hole of the frame (nothing measured: no near depth, no top)
     hole = np.argwhere(raw == 0)

@@ -1,8 +1,8 @@
-"""The compiled band test and binning (perception/band_bins.py) against a plain numpy oracle.
+"""The compiled band test and binning (perception/band_bins.py) against its plain numpy twin.
 
 The sections only look at a pixel rectangle per (hold, plane) that bounds the band and the reach
 at the window's depths (sections._band_rects), and on a square wall only at the part of each row
-the band's image can reach at those depths. The oracle tests every pixel of the whole window in
+the band's image can reach at those depths. The twin tests every pixel of the whole window in
 numpy float32 and bincounts the points: the bins must be the same, to the last bit, on flat
 boards and on natural terrain, and the profiles built on them must be the plain definitions.
 """
@@ -14,7 +14,7 @@ import pytest
 
 from suregrip.gripper.evaluate import _section_args
 from suregrip.perception import sections
-from suregrip.perception.band_bins import bin_bands
+from suregrip.perception.band_bins import Bands, Bins, RowCuts, bin_bands, bin_bands_numpy
 from suregrip.perception.handholds import DetectParams, analyse_frame
 from suregrip.sim.noise import D435iNoise
 from tests.conftest import climblab, cone, fig7
@@ -34,43 +34,14 @@ def _setup(gripper, scene: str, seed: int):
     return geom, args, cos, sin, n_half
 
 
-def _oracle_bins(geom, windows, centres, cos, sin, half_band, reach, bin_mm, n_half):
-    """Every pixel of every window, tested in numpy float32; relief by the plain formula."""
-    rays = geom.rays
-    stride = sections._bin_stride(n_half)
-    n_rows = len(windows) * len(cos)
-    count = np.zeros(n_rows * stride, np.int64)
-    count_obs = np.zeros(n_rows * stride)
-    sums = np.zeros(n_rows * stride)
-    col, row = rays.tables[2]
-    table = ((0 if col is None else col[:, None]) + (0 if row is None else row[None, :])).astype(np.float32)
-    relief = rays.z_mm * np.broadcast_to(table, rays.z_mm.shape) - np.float32(rays.offsets_mm[2])
-    if rays.wall_h_mm is not None:
-        relief = relief - rays.wall_h_mm
-    seen = geom.raw > 0
-    for i, (x0, y0, x1, y1) in enumerate(windows.tolist()):
-        x = rays.a_mm[y0:y1, x0:x1] - centres[i, 0]
-        y = rays.b_mm[y0:y1, x0:x1] - centres[i, 1]
-        for p, (c, s) in enumerate(zip(cos, sin, strict=True)):
-            within = (np.abs(c * y - s * x) <= np.float32(half_band)) & (x * x + y * y <= np.float32(reach * reach))
-            along = (c * x + s * y)[within]
-            k = np.rint(along / np.float32(bin_mm)).astype(np.int64) + (i * len(cos) + p) * stride + n_half
-            count += np.bincount(k, minlength=count.size)
-            count_obs += np.bincount(k, weights=seen[y0:y1, x0:x1][within].astype(float), minlength=count.size)
-            sums += np.bincount(k, weights=relief[y0:y1, x0:x1][within].astype(float), minlength=count.size)
-    return count, count_obs, sums
+def _bands(rects, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half) -> Bands:
+    return Bands(np.ascontiguousarray(rects.reshape(-1, 4)), z_range, centres, cos, sin, np.float32(half_band),
+                 reach, np.float32(bin_mm), n_half, sections._bin_stride(n_half))
 
 
-def _kernel_bins(geom, rects, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half, square):
-    rays = geom.rays
-    stride = sections._bin_stride(n_half)
-    size = rects.shape[0] * rects.shape[1] * stride
-    count, count_obs, sums = np.zeros(size, np.int64), np.zeros(size), np.zeros(size)
-    camera, is_square = rays.square_camera()
-    bin_bands(rays.a_mm, rays.b_mm, rays.relief_source(), rects.reshape(-1, 4), z_range, camera,
-              square and is_square, centres, cos, sin, np.float32(half_band), reach, np.float32(reach * reach),
-              np.float32(bin_mm), n_half, stride, count, count_obs, sums)
-    return count, count_obs, sums
+def _empty_bins(bands: Bands) -> Bins:
+    size = bands.rects.shape[0] * bands.stride
+    return Bins(np.zeros(size, np.int64), np.zeros(size), np.zeros(size))
 
 
 @pytest.mark.parametrize("scene", list(SCENES))
@@ -90,10 +61,16 @@ def test_compiled_bins_are_the_plain_band_points(gripper, scene, seed):
     # the rectangles are real cuts (else this test proves little) and stay inside the windows
     assert area(rects).sum() < 0.8 * area(whole).sum()
     assert (rects[..., :2] >= whole[..., :2]).all() and (rects[..., 2:] <= whole[..., 2:]).all()
-    want = _oracle_bins(geom, windows, centres, cos, sin, half_band, reach, bin_mm, n_half)
-    assert want[0].sum() > 100 * len(geom.candidates)
-    for square in (True, False):       # the row cuts of a square wall, and the whole rectangles
-        got = _kernel_bins(geom, rects, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half, square)
+    # the numpy twin tests every pixel of each whole window; the compiled loop only the cut rectangles
+    points = geom.rays.band_points()
+    want = _empty_bins(_bands(whole, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half))
+    bin_bands_numpy(points, _bands(whole, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half), want)
+    assert want.count.sum() > 100 * len(geom.candidates)
+    cuts = geom.rays.row_cuts()
+    for enabled in (True, False):       # the row cuts of a square wall, and the whole rectangles
+        bands = _bands(rects, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half)
+        got = _empty_bins(bands)
+        bin_bands(points, bands, RowCuts(cuts.camera, cuts.enabled and enabled), got)
         for g, w in zip(got, want, strict=True):
             np.testing.assert_array_equal(g, w)
 
@@ -132,7 +109,10 @@ def test_profiles_are_the_plain_definitions(gripper, scene):
     reach = n_half * bin_mm + bin_mm / 2
     windows = np.array([c.window for c in cands], np.int64)
     centres = np.array([c.centroid_ab_mm for c in cands], np.float32)
-    count, count_obs, sums = _oracle_bins(geom, windows, centres, cos, sin, half_band, reach, bin_mm, n_half)
+    whole = np.repeat(windows[:, None, :], len(cos), axis=1)
+    bands = _bands(whole, np.zeros((len(cands), 2)), centres, cos, sin, half_band, reach, bin_mm, n_half)
+    count, count_obs, sums = bins = _empty_bins(bands)
+    bin_bands_numpy(geom.rays.band_points(), bands, bins)
     n_rows = len(cands) * len(cos)
     mean, smooth, covered = _plain_profiles(count, count_obs, sums, n_rows, n_half,
                                             int(round(args["smooth_mm"] / 2 / bin_mm)),

@@ -11,6 +11,9 @@ ray, so along an image row a point's distance across the line is z * L(x) - K wi
 bounds x in closed form; the exact test (numpy's float32 arithmetic, no fused multiply-add) runs
 branch-free on the pixels left, and each point in the band adds to its bin at once. Off a square
 wall every pixel of the rectangle is tested.
+
+`bin_bands_numpy` is bin_bands' plain numpy twin (every pixel of each rectangle, bincounts), which
+the tests hold it to bit for bit.
 """
 
 from __future__ import annotations
@@ -21,21 +24,76 @@ import numpy as np
 from numba import njit, uint64
 
 
-class ReliefSource(NamedTuple):
-    """A pixel's relief: rel where the camera measured it (use_rel; -inf marks the rest), else
-    z * T_h - k_h - wall (T_h the table or one number, the wall only with use_wall); measured is
-    read only without use_rel. Arrays not used may be 1 x 1 placeholders."""
+class BandPoints(NamedTuple):
+    """The frame's points in the wall frame: (H, W) float32 a (right), b (up), h (relief; hole-filled
+    pixels too), and (H, W) bool measured (the camera saw the pixel, not the hole fill)."""
 
-    z: np.ndarray
-    t_h: np.ndarray
-    t_h_const: np.float32
-    k_h: np.float32
-    wall: np.ndarray
+    a_mm: np.ndarray
+    b_mm: np.ndarray
+    h_mm: np.ndarray
     measured: np.ndarray
-    rel: np.ndarray
-    use_table: bool
-    use_wall: bool
-    use_rel: bool
+
+
+class Bands(NamedTuple):
+    """The section bands of n holds and P planes: where to look and how to bin.
+
+    rects: (n * P, 4) int64 pixel rectangles x0, y0, x1, y1 (exclusive) that hold band (i, p);
+    z_range: (n, 2) float64 depths of hold i's window; centres: (n, 2) float32 wall (a, b) of each
+    hold; cos, sin: (P,) float32 of each plane's angle; half_band_mm: float32; reach_mm: a point
+    counts within reach_mm of the centre; bin_mm: float32; n_half: bins each side of the centre;
+    stride: bins a plane takes in the output (2 n_half + 1 and a spare).
+    """
+
+    rects: np.ndarray
+    z_range: np.ndarray
+    centres: np.ndarray
+    cos: np.ndarray
+    sin: np.ndarray
+    half_band_mm: np.float32
+    reach_mm: float
+    bin_mm: np.float32
+    n_half: int
+    stride: int
+
+
+class Bins(NamedTuple):
+    """Flat (n * P * stride,) outputs, added to in place: points, measured points, summed relief."""
+
+    count: np.ndarray
+    count_observed: np.ndarray
+    sums: np.ndarray
+
+
+class RowCuts(NamedTuple):
+    """On a wall square to the camera, how a row's band pixels are bounded in closed form: camera =
+    m00, m01, m10, m11, k_a, k_b, fx, fy, ppx, ppy (wall axes and offsets); enabled False elsewhere."""
+
+    camera: np.ndarray
+    enabled: bool
+
+
+def bin_bands_numpy(points: BandPoints, bands: Bands, bins: Bins) -> None:
+    """bin_bands in plain numpy: every pixel of every rectangle tested in float32, the band points
+    bincounted (no row cuts)."""
+    n_planes = len(bands.cos)
+    reach_sq = np.float32(bands.reach_mm * bands.reach_mm)
+    size = bins.count.size
+    for r, (x0, y0, x1, y1) in enumerate(bands.rects.tolist()):
+        if x1 <= x0 or y1 <= y0:
+            continue
+        i, p = divmod(r, n_planes)
+        c, s = bands.cos[p], bands.sin[p]
+        x = points.a_mm[y0:y1, x0:x1] - bands.centres[i, 0]
+        y = points.b_mm[y0:y1, x0:x1] - bands.centres[i, 1]
+        within = (np.abs(c * y - s * x) <= bands.half_band_mm) & (x * x + y * y <= reach_sq)
+        along = (c * x + s * y)[within]
+        k = np.rint(along / bands.bin_mm).astype(np.int64) + r * bands.stride + bands.n_half
+        k[k < 0] = size - 1
+        bins.count[:] += np.bincount(k, minlength=size)
+        bins.count_observed[:] += np.bincount(k, weights=points.measured[y0:y1, x0:x1][within], minlength=size)
+        bins.sums[:] += np.bincount(k, weights=points.h_mm[y0:y1, x0:x1][within].astype(np.float64),
+                                    minlength=size)
+
 
 # the bounds are exact in float64; a float32 wall coordinate is off by ~1e-4 mm: widen by far more
 _SLACK_MM = 1e-2
@@ -77,20 +135,16 @@ def _row_span(z_lo: float, z_hi: float, xs: int, xe: int, lines: np.ndarray, hal
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
-def bin_bands(a: np.ndarray, b: np.ndarray, relief: ReliefSource, rects: np.ndarray, z_range: np.ndarray,
-              camera: np.ndarray, square: bool, centres: np.ndarray, cos: np.ndarray, sin: np.ndarray,
-              half_band: np.float32, reach: float, reach_sq: np.float32, bin_mm: np.float32, n_half: int, stride: int,
-              count: np.ndarray, count_obs: np.ndarray, sums: np.ndarray) -> None:
-    """Add every band point of rectangle (i, p) to bins row (i * P + p) of count, count_obs, sums.
-
-    a, b: (H, W) float32 wall coordinates; relief: where the relief of a pixel comes from (see
-    ReliefSource). rects: (n * P, 4) x0, y0, x1, y1; z_range: (n, 2) depths of hold i's window.
-    camera: m00, m01, m10, m11, k_a, k_b, fx, fy, ppx, ppy (wall axes and offsets of a square wall;
-    read with square only). count, count_obs, sums: flat (n * P * stride,), added to in place.
-    """
-    z, t_h, t_h_const, k_h, wall, measured, rel = (relief.z, relief.t_h, relief.t_h_const, relief.k_h, relief.wall,
-                                                   relief.measured, relief.rel)
-    use_table, use_wall, use_rel = relief.use_table, relief.use_wall, relief.use_rel
+def bin_bands(points: BandPoints, bands: Bands, cuts: RowCuts, bins: Bins) -> None:
+    """Add every band point of rectangle r = (i * P + p) to bins row r of bins (bin_bands_numpy,
+    compiled; with cuts enabled each row's pixels are first bounded in closed form)."""
+    a, b, rel, measured = points.a_mm, points.b_mm, points.h_mm, points.measured
+    rects, z_range, centres, cos, sin = bands.rects, bands.z_range, bands.centres, bands.cos, bands.sin
+    half_band, reach, bin_mm, n_half, stride = bands.half_band_mm, bands.reach_mm, bands.bin_mm, bands.n_half, \
+        bands.stride
+    reach_sq = np.float32(reach * reach)
+    count, count_obs, sums = bins.count, bins.count_observed, bins.sums
+    camera, square = cuts.camera, cuts.enabled
     n_planes = cos.shape[0]
     m00, m01, m10, m11, k_a, k_b, fx, fy, ppx, ppy = (camera[0], camera[1], camera[2], camera[3], camera[4],
                                                       camera[5], camera[6], camera[7], camera[8], camera[9])
@@ -141,19 +195,10 @@ def bin_bands(a: np.ndarray, b: np.ndarray, relief: ReliefSource, rects: np.ndar
                 # plane's spare bin (or, before the first plane, the last one's, as numpy's -1 would)
                 k = base + np.int64((along / bin_mm + _RINT) - _RINT)
                 k = uint64(k if k >= 0 else count.shape[0] - 1)
-                if use_rel:
-                    h = rel[uy, x]
-                    seen = h != -np.inf
-                else:
-                    seen = measured[uy, x]
-                if not (seen and use_rel):
-                    h = z[uy, x] * (t_h[uy, x] if use_table else t_h_const) - k_h
-                    if use_wall:
-                        h -= wall[uy, x]
                 count[k] += 1
-                if seen:
+                if measured[uy, x]:
                     count_obs[k] += 1.0
-                sums[k] += np.float64(h)
+                sums[k] += np.float64(rel[uy, x])
 
 
 @njit(cache=True, nogil=True, boundscheck=False)

@@ -1,18 +1,11 @@
-"""Depth image -> handhold candidates: wall, mask, regions, filled depth, wall-frame points, centroids.
-
-The frame is converted and hole-filled once (not per window). Every wall coordinate is linear in
-the camera point, and the camera point is depth times a per-pixel ray, so coordinate_i =
-z * T_i(u, v) - k_i with T_i the sum of a column table and a row table, cached per camera and pose
-(`WallRays`). Each stage evaluates only the coordinates it needs: the two in-wall ones once over
-the box around all windows (shared by the centroids and the band tests of overlapping holds), the
-relief only at the few points that fall into a section band.
-"""
+"""Depth image -> handhold candidates: wall, mask, regions, wall-frame points (wall_rays.WallRays),
+centroids."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import lru_cache
 from typing import Literal
 
 import cv2
@@ -20,8 +13,6 @@ import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
-from suregrip.perception.band_bins import ReliefSource
-from suregrip.perception.fill import hole_fill_values
 from suregrip.perception.local_wall import (
     LocalWall,
     above_wall,
@@ -40,6 +31,7 @@ from suregrip.perception.localize import (
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
+from suregrip.perception.wall_rays import Crop, WallRays, _measured, _placeholder
 
 
 @dataclass(frozen=True)
@@ -117,277 +109,6 @@ class DetectParams:
 
 
 @dataclass
-class Crop:
-    """Wall-frame points of an image window, with which of them the camera really measured."""
-
-    x0: int
-    y0: int
-    points_wall_mm: np.ndarray   # (h, w, 3)
-    observed: np.ndarray         # (h, w) bool
-
-
-@lru_cache(maxsize=16)
-def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.ndarray | None, ...], ...]:
-    """Per wall axis i, (column table (H,), row table (W,)) with T_i[v, u] = col[v] + row[u].
-
-    float32; a part that is zero everywhere is None (the axis does not depend on the image row,
-    or column), and at least the row table is kept.
-    Cached: the intrinsics and the wall axes (fixed by the pose in 'mode') repeat frame after frame.
-    """
-    m = np.asarray(matrix, dtype=np.float64).reshape(3, 3)
-    ru = (np.arange(intr.width, dtype=np.float64) - intr.ppx) / intr.fx
-    rv = (np.arange(intr.height, dtype=np.float64) - intr.ppy) / intr.fy
-    out = []
-    for i in range(3):
-        col = (m[i, 1] * rv).astype(np.float32)
-        row = (m[i, 0] * ru + m[i, 2]).astype(np.float32)
-        col.flags.writeable = row.flags.writeable = False
-        keep_row = row.any() or not col.any()
-        out.append((col if col.any() else None, row if keep_row else None))
-    return tuple(out)
-
-
-@lru_cache(maxsize=2)
-def _placeholder(dtype: type = np.float32) -> np.ndarray:
-    """A read-only 1 x 1 image: an argument of the compiled loop it does not read."""
-    out = np.zeros((1, 1), dtype)
-    out.flags.writeable = False
-    return out
-
-
-@lru_cache(maxsize=8)
-def _full_table(intr: Intrinsics, matrix: tuple[float, ...], axis: int) -> np.ndarray:
-    """T_axis as a whole (H, W) float32 image (read-only), the sum _ray_tables' parts stand for.
-
-    On a window narrower than the frame (a strided view) cv2.multiply by this table takes half the
-    time of numpy's broadcast of a row or column; same products.
-    """
-    col, row = _ray_tables(intr, matrix)[axis]
-    shape = (intr.height, intr.width)
-    if col is None:
-        out = np.ascontiguousarray(np.broadcast_to(row[None, :], shape))
-    elif row is None:
-        out = np.ascontiguousarray(np.broadcast_to(col[:, None], shape))
-    else:
-        out = col[:, None] + row[None, :]
-    out.flags.writeable = False
-    return out
-
-
-@dataclass(frozen=True)
-class WallRays:
-    """Hole-filled depth of a frame and the tables that turn it into wall-frame coordinates."""
-
-    raw: np.ndarray              # (H, W) the frame as given: what the camera measured
-    z_mm: np.ndarray             # (H, W) float32, holes filled (wall depth where nothing to fill from)
-    tables: tuple                # per axis (col (H,), row (W,)), see _ray_tables
-    offsets_mm: np.ndarray       # (3,) k_i = M_i . origin
-    relief_table: np.float32 | None = None   # T_h when it is the same for every pixel
-    # wall='local': (H, W) float32 height of the local wall in the frame's relief; relief is then
-    # measured above it (relief_source, crop), so the fit and min_height_mm see the wall behind each hold
-    wall_h_mm: np.ndarray | None = field(default=None, repr=False)
-    matrix: np.ndarray | None = field(default=None, repr=False)     # wall axes (rows e_x, e_y, e_z)
-    intr: Intrinsics | None = field(default=None, repr=False)
-    # x0, y0, x1, y1: the box around every window; z_mm is filled and a_mm, b_mm defined inside it
-    span: tuple[int, int, int, int] | None = None
-    # (H, W) float32: the relief (relief_source's formula) at the measured pixels (anything elsewhere), when the
-    # caller already has it (the local wall's relief above the wall): one gather instead of four
-    measured_relief_mm: np.ndarray | None = field(default=None, repr=False)
-
-    @classmethod
-    def build(cls, raw: np.ndarray, intr: Intrinsics, frame: WallFrame, wall_depth_mm: float,
-              windows: list[tuple[int, int, int, int]] | None = None,
-              wall_h_mm: np.ndarray | None = None, z_mm: np.ndarray | None = None,
-              measured_relief_mm: np.ndarray | None = None) -> WallRays:
-        """Depth in mm over the whole frame, hole-filled inside the windows (x0, y0, x1, y1), or
-        everywhere if None.
-
-        Outside the windows a hole may stay 0. The fill is the whole frame's either way (see
-        fill.py), so which windows were asked for never changes a value. Where there is nothing
-        to fill from, a hole takes the wall: wall_depth_mm, or the local wall when wall_h_mm is
-        given (only with a frame square to the camera, whose relief is wall_depth_mm - z).
-        z_mm: the frame already in float32 mm (raw * depth scale), if the caller has it; it is
-        hole-filled in place. measured_relief_mm: see the field.
-        """
-        scale = np.float32(intr.depth_scale_mm)
-        height, width = raw.shape
-        z = z_mm
-        if z is None:
-            z = raw.astype(np.float32)
-            if scale != 1:
-                z *= scale
-        missing = _missing(raw)
-        complete = windows is None
-        span = (0, 0, width, height)
-        if not complete:
-            span = (min(w[0] for w in windows), min(w[1] for w in windows),
-                    max(w[2] for w in windows), max(w[3] for w in windows))
-        sx0, sy0, sx1, sy1 = span
-        if complete or 2 * (sx1 - sx0) * (sy1 - sy0) >= raw.size:
-            holes = np.flatnonzero(missing)      # the inside test below picks the windows' holes
-            n_missing = holes.size
-        else:     # the windows' holes: only their bounding box can hold any
-            r, c = np.divmod(np.flatnonzero(missing[sy0:sy1, sx0:sx1]), sx1 - sx0)
-            holes = (r + sy0) * width + (c + sx0)
-            n_missing = np.count_nonzero(missing)
-        if not complete:
-            inside = np.zeros(raw.shape, bool)
-            for x0, y0, x1, y1 in windows:
-                inside[y0:y1, x0:x1] = True
-            wanted = inside.reshape(-1).take(holes)
-            # the windows' holes alone, unless they are most of the frame's (then all is cheaper)
-            complete = 2 * np.count_nonzero(wanted) >= n_missing
-            if not complete:
-                holes = holes[wanted]
-            elif holes.size < n_missing:
-                holes = np.flatnonzero(missing)
-        if holes.size:
-            z_flat = z.reshape(-1)
-            values = hole_fill_values(raw.reshape(-1), holes, raw.shape, float(scale), complete=complete)
-            lost = np.isnan(values)
-            if wall_h_mm is None:
-                values[lost] = wall_depth_mm
-            elif lost.any():
-                values[lost] = wall_depth_mm - wall_h_mm.reshape(-1).take(holes[lost])
-            z_flat[holes] = values
-        m = frame.matrix
-        tables = _ray_tables(intr, tuple(m.ravel().tolist()))
-        col, row = tables[2]
-        const = row[0] if col is None and row.min() == row.max() else None    # row is kept when col is None
-        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm, m, intr, span, measured_relief_mm)
-
-    @property
-    def _span(self) -> tuple[int, int, int, int]:
-        return self.span or (0, 0, self.z_mm.shape[1], self.z_mm.shape[0])
-
-    def _over_span(self, axis: int) -> np.ndarray:
-        """(H, W) wall coordinate `axis`, computed over the span only (undefined outside it)."""
-        x0, y0, x1, y1 = self._span
-        if (x0, y0, x1, y1) == (0, 0, self.z_mm.shape[1], self.z_mm.shape[0]):
-            return self.coordinate(axis, 0, y1, 0, x1)
-        out = np.empty(self.z_mm.shape, np.float32)
-        self.coordinate(axis, y0, y1, x0, x1, out=out[y0:y1, x0:x1])
-        return out
-
-    @cached_property
-    def a_mm(self) -> np.ndarray:
-        """(H, W) float32 wall coordinate a (right) over the span: one pass, shared by all holds."""
-        return self._over_span(0)
-
-    @cached_property
-    def b_mm(self) -> np.ndarray:
-        """(H, W) float32 wall coordinate b (up) over the span."""
-        return self._over_span(1)
-
-    def pixel_boxes(self, corners_ab_mm: np.ndarray, z_lo_mm: np.ndarray, z_hi_mm: np.ndarray) -> np.ndarray | None:
-        """(n, m, 4) int pixel bounds x0, y0, x1, y1 (exclusive, unclipped) of the pixels whose point
-        lies in the convex hull of the wall positions corners_ab_mm (n, m, K, 2) at a depth within
-        [z_lo[i], z_hi[i]] of item i.
-
-        Only for a wall square to the camera (None otherwise): there a pixel's (a, b) is z times a
-        rotation of its normalised ray, so a hull's image scales with 1/z and its extremes lie at
-        the ends of the depth range.
-        """
-        m = self.matrix
-        z_lo = np.asarray(z_lo_mm, dtype=np.float64)
-        if m is None or self.intr is None or m[0, 2] != 0 or m[1, 2] != 0 or not (z_lo > 0).all():
-            return None
-        ray = (np.asarray(corners_ab_mm, dtype=np.float64) + self.offsets_mm[:2]) @ m[:2, :2]   # R2^T (w + k)
-        # scaling by 1/z > 0 keeps the order (and so does rounding): each bound is the extreme corner
-        # at one end of the depth range
-        r_lo, r_hi = ray.min(axis=-2), ray.max(axis=-2)                                      # (n, m, 2)
-        inv_near = (1.0 / z_lo)[:, None, None]
-        inv_far = (1.0 / np.asarray(z_hi_mm, dtype=np.float64))[:, None, None]
-        lo = np.minimum(r_lo * inv_near, r_lo * inv_far)
-        hi = np.maximum(r_hi * inv_near, r_hi * inv_far)
-        i = self.intr
-        f, pp = np.array([i.fx, i.fy]), np.array([i.ppx, i.ppy])
-        lo *= f
-        lo += pp
-        hi *= f
-        hi += pp
-        # one pixel of slack against rounding; exclusive upper bounds
-        return np.concatenate([np.floor(lo) - 1, np.ceil(hi) + 2], axis=-1).astype(np.int64)
-
-    @property
-    def observed(self) -> np.ndarray:
-        """(H, W) bool: the camera measured the pixel (not hole-filled)."""
-        return _measured(self.raw)
-
-    def square_camera(self) -> tuple[np.ndarray, bool]:
-        """(m00, m01, m10, m11, k_a, k_b, fx, fy, ppx, ppy) float64 and whether the wall is square to the
-        camera (a and b then do not depend on the ray's third component; zeros when unknown)."""
-        m, i = self.matrix, self.intr
-        if m is None or i is None or m[0, 2] != 0 or m[1, 2] != 0:
-            return np.zeros(10), False
-        return np.array([m[0, 0], m[0, 1], m[1, 0], m[1, 1], self.offsets_mm[0], self.offsets_mm[1],
-                         i.fx, i.fy, i.ppx, i.ppy], np.float64), True
-
-    def relief_source(self) -> ReliefSource:
-        """How the sections' compiled loop gets a pixel's relief: the measured relief where the caller
-        gave it, else z * T_h - k_h - wall (T_h one number for a camera square to the wall)."""
-        none = _placeholder()
-        if self.relief_table is not None:
-            t_h, t_const, use_table = none, np.float32(self.relief_table), False
-        elif self.intr is None or self.matrix is None:
-            shape = self.z_mm.shape
-            t_h = np.ascontiguousarray(np.broadcast_to(self.table(2, 0, shape[0], 0, shape[1]), shape))
-            t_const, use_table = np.float32(0), True
-        else:
-            t_h = _full_table(self.intr, tuple(self.matrix.ravel().tolist()), 2)
-            t_const, use_table = np.float32(0), True
-        wall = none if self.wall_h_mm is None else self.wall_h_mm
-        rel = self.measured_relief_mm
-        measured = _placeholder(np.bool_) if rel is not None else _measured(self.raw)
-        return ReliefSource(self.z_mm, t_h, t_const, np.float32(self.offsets_mm[2]), wall, measured,
-                            none if rel is None else rel, use_table, self.wall_h_mm is not None, rel is not None)
-
-    def table(self, axis: int, y0: int, y1: int, x0: int, x1: int) -> np.ndarray:
-        """T_axis over a window, broadcastable to (y1 - y0, x1 - x0); 1-D parts stay 1-D."""
-        col, row = self.tables[axis]
-        if col is None:
-            return row[None, x0:x1]
-        if row is None:
-            return col[y0:y1, None]
-        return col[y0:y1, None] + row[None, x0:x1]
-
-    def coordinate(self, axis: int, y0: int, y1: int, x0: int, x1: int, shift_mm: float = 0.0,
-                   out: np.ndarray | None = None) -> np.ndarray:
-        """Wall coordinate `axis` minus shift_mm over a window, float32 (h, w) (into out if given)."""
-        if self.intr is None or self.matrix is None or (x0, x1) == (0, self.z_mm.shape[1]):
-            # whole rows are contiguous: there numpy's broadcast is as fast and reads less
-            out = np.multiply(self.z_mm[y0:y1, x0:x1], self.table(axis, y0, y1, x0, x1), out=out)
-        else:
-            table = _full_table(self.intr, tuple(self.matrix.ravel().tolist()), axis)
-            out = cv2.multiply(self.z_mm[y0:y1, x0:x1], table[y0:y1, x0:x1], dst=out)
-        k = self.offsets_mm[axis] + shift_mm
-        if k != 0:
-            cv2.subtract(out, float(np.float32(k)), dst=out)
-        return out
-
-    def crop(self, x0: int, y0: int, x1: int, y1: int) -> Crop:
-        """Wall-frame points of a window; the relief is above the local wall when there is one."""
-        pts = np.stack([self.coordinate(i, y0, y1, x0, x1) for i in range(3)], axis=-1)
-        if self.wall_h_mm is not None:
-            pts[..., 2] -= self.wall_h_mm[y0:y1, x0:x1]
-        return Crop(x0, y0, pts, _measured(self.raw[y0:y1, x0:x1]))
-
-
-def _measured(raw: np.ndarray) -> np.ndarray:
-    """Pixels with a depth: > 0 counts, or finite and > 0 for float frames."""
-    if raw.dtype.kind in "iu":
-        return raw > 0
-    return np.isfinite(raw) & (raw > 0)
-
-
-def _missing(raw: np.ndarray) -> np.ndarray:
-    """Holes: the complement of _measured."""
-    if raw.dtype.kind in "iu":
-        return raw <= 0
-    return ~(np.isfinite(raw) & (raw > 0))
-
-
-@dataclass
 class Candidate:
     """A region with its wall-frame centroid and the image window the gripper fit looks at."""
 
@@ -414,6 +135,8 @@ class FrameGeometry:
     rays: WallRays | None = None     # depth hole-filled over the candidates' windows
     wall: str = "mode"               # the wall estimate used ('auto' resolved: 'mode', 'plane' or 'local')
     local_wall: LocalWall | None = field(default=None, repr=False)
+    # wall='local': (H, W) float32 measured relief above the local wall, -inf where unmeasured
+    above_wall_mm: np.ndarray | None = field(default=None, repr=False)
 
 
 def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
@@ -571,76 +294,101 @@ def uses_wall_map(params: DetectParams, pose: CameraPose | None) -> bool:
     return off_normal > params.oblique_deg
 
 
-def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams, reach_mm: float,
-                  pose: CameraPose | None = None) -> FrameGeometry:
-    """Everything about a frame that does not depend on the gripper's fingers."""
-    raw = _check_layout(depth_raw, intr)
+@dataclass
+class WallEstimate:
+    """Stage 1 of a frame: the wall its relief is measured above, and the 0/255 mask of what stands
+    margin_mm proud of it (an image: `mask`)."""
+
+    wall: str                        # 'mode', 'plane' or 'local' ('auto' resolved)
+    plane: WallPlane
+    frame: WallFrame
+    depth_mm: float                  # where the optical axis meets the wall
+    mask: np.ndarray                 # (H, W) uint8 0/255
+    local: LocalWall | None = None   # wall='local'
+    above_mm: np.ndarray | None = None   # wall='local': relief above the local wall, -inf unmeasured
+    z_mm: np.ndarray | None = None   # the frame in float32 mm, when the estimate made it from raw counts
+
+
+def _square_frame(plane: WallPlane, up_camera: np.ndarray) -> WallFrame:
+    """The wall frame of a wall square to the camera (its axes depend on the pose only: cached)."""
+    return WallFrame(np.array([0.0, 0.0, plane.depth_on_axis_mm]), *_square_axes(tuple(up_camera.tolist())))
+
+
+def _wall_of_counts(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_camera: np.ndarray) -> WallEstimate:
+    """estimate_wall on uint16 counts without a plane: the mode, then one threshold for the mask (or
+    the local wall), straight on the counts."""
     scale = intr.depth_scale_mm
-    up_camera = np.array([0.0, -1.0, 0.0]) if pose is None else pose.rotation.T @ np.array([0.0, 1.0, 0.0])
-    frame = None
+    d_w, hist, mode_bin, bin_mm = _mode_hist(raw, scale)
     wall = params.wall
-    if wall == "pose":
+    if wall == "auto":
+        wall = "mode" if _is_flat(hist, mode_bin, bin_mm, params) else "local"
+    plane = WallPlane.square(d_w)
+    frame = _square_frame(plane, up_camera)
+    if wall == "mode":
+        return WallEstimate(wall, plane, frame, float(d_w), _below_mask(raw, d_w, scale, params.margin_mm))
+    z = raw.astype(np.float32)
+    if scale != 1:
+        z *= np.float32(scale)
+    # square to the camera: relief = d_w - z, which _local_mask works out from z itself
+    lw, above, mask = _local_mask(None, raw > 0, d_w, intr, params, z)
+    return WallEstimate(wall, plane, frame, float(d_w), mask, lw, above, z)
+
+
+def estimate_wall(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_camera: np.ndarray) -> WallEstimate:
+    """The wall of a frame: the paper's mode, a RANSAC plane, or the local wall (params.wall)."""
+    if params.wall == "pose":
         raise InputError("detect: wall 'pose' is a wall map's; resample the frame first (terrain_map.single_view_map)")
-    lw: LocalWall | None = None
-    above: np.ndarray | None = None
-    valid: np.ndarray | None = None
-    z_mm: np.ndarray | None = None      # the frame in float32 mm, when a path made it from raw
-    measured_relief: np.ndarray | None = None
-    if wall != "plane" and raw.dtype == np.uint16:
-        # fast path on raw counts: mode, then one threshold for the mask (or the local wall)
-        d_w, hist, mode_bin, bin_mm = _mode_hist(raw, scale)
-        if wall == "auto":
-            wall = "mode" if _is_flat(hist, mode_bin, bin_mm, params) else "local"
-        plane = WallPlane.square(d_w)
-        # the axes of a square camera depend on the pose only: derived once, not per frame
-        origin = np.array([0.0, 0.0, plane.depth_on_axis_mm])
-        frame = WallFrame(origin, *_square_axes(tuple(up_camera.tolist())))
-        if wall == "mode":
-            raw_mask = _below_mask(raw, d_w, scale, params.margin_mm)
-        else:
-            z = raw.astype(np.float32)
-            if scale != 1:
-                z *= np.float32(scale)
-            valid = raw > 0
-            # square to the camera: relief = d_w - z, which _local_mask works out from z itself
-            lw, above, raw_mask = _local_mask(None, valid, d_w, intr, params, z)
-            z_mm = z
-            measured_relief = above      # = d_w - z - wall where measured, as WallRays.relief_source's formula gives it
-    else:
-        z, valid = depth_to_mm(raw, intr)
-        if wall != "plane":
-            d_w = wall_depth_mode_mm(z)
-            if wall == "auto":
-                zi = np.floor(z[::2, ::2][valid[::2, ::2]] + 0.5).astype(np.int64)     # half up, as _mode_hist
-                wall = "mode" if _is_flat(np.bincount(zi), int(round(d_w)), 1.0, params) else "local"
-            plane = WallPlane.square(d_w)
-            if wall == "local":
-                relief = np.float32(d_w) - z
-                lw, above, raw_mask = _local_mask(relief, valid, d_w, intr, params)
-            else:
-                relief = np.where(valid, d_w - z, -np.inf)
-        else:
-            vv, uu = np.mgrid[0 : intr.height : 4, 0 : intr.width : 4]
-            zs = z[::4, ::4]
-            ok = zs > 0
-            plane = fit_wall_plane(deproject(uu[ok], vv[ok], zs[ok], intr))
-            vv, uu = np.mgrid[0 : intr.height, 0 : intr.width]
-            relief = np.where(valid, plane.relief_mm(deproject(uu, vv, z, intr)), -np.inf)
-            d_w = plane.depth_on_axis_mm
-        if lw is None:
-            raw_mask = (relief > params.margin_mm).astype(np.uint8) * 255
-    if frame is None:
-        frame = WallFrame.from_plane(plane, up_camera)
-    g = FrameGeometry(raw, intr, plane, frame, float(d_w), wall=wall, local_wall=lw)
-    if lw is None:
-        regions = clean_regions(raw_mask, params.median_ksize, params.close_ksize, params.min_area_px)
-    else:
-        regions = _local_regions(clean_binary_mask(raw_mask, params.median_ksize, params.close_ksize), lw, params)
-    if not regions:
-        return g
+    if params.wall != "plane" and raw.dtype == np.uint16:
+        return _wall_of_counts(raw, intr, params, up_camera)
+    z, valid = depth_to_mm(raw, intr)
+    wall = params.wall
+    if wall == "plane":
+        vv, uu = np.mgrid[0 : intr.height : 4, 0 : intr.width : 4]
+        zs = z[::4, ::4]
+        ok = zs > 0
+        plane = fit_wall_plane(deproject(uu[ok], vv[ok], zs[ok], intr))
+        vv, uu = np.mgrid[0 : intr.height, 0 : intr.width]
+        relief = np.where(valid, plane.relief_mm(deproject(uu, vv, z, intr)), -np.inf)
+        mask = (relief > params.margin_mm).astype(np.uint8) * 255
+        return WallEstimate(wall, plane, WallFrame.from_plane(plane, up_camera), plane.depth_on_axis_mm, mask)
+    d_w = wall_depth_mode_mm(z)
+    if wall == "auto":
+        zi = np.floor(z[::2, ::2][valid[::2, ::2]] + 0.5).astype(np.int64)     # half up, as _mode_hist
+        wall = "mode" if _is_flat(np.bincount(zi), int(round(d_w)), 1.0, params) else "local"
+    plane = WallPlane.square(d_w)
+    frame = WallFrame.from_plane(plane, up_camera)
+    if wall == "local":
+        lw, above, mask = _local_mask(np.float32(d_w) - z, valid, d_w, intr, params)
+        return WallEstimate(wall, plane, frame, float(d_w), mask, lw, above)
+    mask = (np.where(valid, d_w - z, -np.inf) > params.margin_mm).astype(np.uint8) * 255
+    return WallEstimate(wall, plane, frame, float(d_w), mask)
+
+
+def candidate_regions(est: WallEstimate, params: DetectParams) -> list[Region]:
+    """Stage 2: the mask cleaned (median, closing) into regions, touching holds split on a local wall."""
+    if est.local is None:
+        return clean_regions(est.mask, params.median_ksize, params.close_ksize, params.min_area_px)
+    return _local_regions(clean_binary_mask(est.mask, params.median_ksize, params.close_ksize), est.local, params)
+
+
+@dataclass
+class _Windows:
+    """Stage 3: the regions that stand proud enough, each with its window (the region and the
+    gripper's reach around it); every region's mask in one buffer, as the compiled loops read them."""
+
+    kept: list[tuple[Region, tuple[int, int, int, int]]]
+    kept_at: list[int]               # index of each kept region among all
+    masks: np.ndarray
+    boxes: np.ndarray
+    starts: np.ndarray
+
+
+def hold_windows(raw: np.ndarray, intr: Intrinsics, est: WallEstimate, regions: list[Region],
+                 params: DetectParams, reach_mm: float) -> _Windows:
+    """Drop regions less than min_height_mm proud of the wall (or never measured); a window each."""
+    scale, wall, d_w, above = intr.depth_scale_mm, est.wall, est.depth_mm, est.above_mm
     reach = reach_mm + params.reach_margin_mm
     width, height = intr.width, intr.height
-    # every region's pixels in one buffer: the compiled loops below read all regions in one call
     masks = np.concatenate([r.mask.ravel() for r in regions])
     starts = np.zeros(len(regions), np.int64)
     np.cumsum([r.mask.size for r in regions[:-1]], out=starts[1:])
@@ -657,17 +405,33 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
             continue
         if above is not None and not top >= params.min_height_mm:
             continue
-        # one window per hold: the region and the gripper's reach around it
         rx = max(math.ceil(reach * intr.fx / max(z_near, 1.0) - w / 2) + 2, 2)
         ry = max(math.ceil(reach * intr.fy / max(z_near, 1.0) - h / 2) + 2, 2)
         window = (max(x - rx, 0), max(y - ry, 0), min(x + w + rx, width), min(y + h + ry, height))
         kept.append((region, window))
         kept_at.append(i)
+    return _Windows(kept, kept_at, masks, boxes, starts)
+
+
+def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams, reach_mm: float,
+                  pose: CameraPose | None = None) -> FrameGeometry:
+    """Everything about a frame that does not depend on the gripper's fingers: the wall
+    (estimate_wall), the regions (candidate_regions), then per region its window and centroid."""
+    raw = _check_layout(depth_raw, intr)
+    up_camera = np.array([0.0, -1.0, 0.0]) if pose is None else pose.rotation.T @ np.array([0.0, 1.0, 0.0])
+    est = estimate_wall(raw, intr, params, up_camera)
+    wall, frame, d_w, lw, above = est.wall, est.frame, est.depth_mm, est.local, est.above_mm
+    g = FrameGeometry(raw, intr, est.plane, frame, float(d_w), wall=wall, local_wall=lw, above_wall_mm=above)
+    regions = candidate_regions(est, params)
+    if not regions:
+        return g
+    win = hold_windows(raw, intr, est, regions, params, reach_mm)
+    kept, kept_at, masks, boxes, starts = win.kept, win.kept_at, win.masks, win.boxes, win.starts
+    width, height = intr.width, intr.height
     if not kept:
         return g
     wall_h = None if lw is None else lw.wall_mm
-    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [win for _, win in kept], wall_h, z_mm,
-                                   measured_relief)
+    rays = g.rays = WallRays.build(raw, intr, frame, float(d_w), [window for _, window in kept], wall_h, est.z_mm)
     a_all, b_all = rays.a_mm, rays.b_mm
     if params.centroid in ("footprint", "outline"):
         centroids = footprint_centroids_ab(a_all, b_all, masks, boxes[kept_at], starts[kept_at])

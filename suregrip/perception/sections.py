@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from suregrip.perception.band_bins import bin_bands, finish_profiles
+from suregrip.perception.band_bins import Bands, Bins, bin_bands, finish_profiles
 
 if TYPE_CHECKING:
-    from suregrip.perception.handholds import WallRays
+    from suregrip.perception.wall_rays import WallRays
 
 
 @dataclass(frozen=True)
@@ -123,19 +123,16 @@ def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, i
     reach = n_half * bin_mm + bin_mm / 2
     cos, sin = _unit_cached(tuple(np.asarray(plane_angles_deg, dtype=np.float64).tolist()))
     n_planes = len(cos)
-    a_all, b_all = rays.a_mm, rays.b_mm
     centres = np.asarray(centres_ab_mm, dtype=np.float32).reshape(-1, 2)
     rects, z_range = _band_rects(rays, np.asarray(windows, dtype=np.int64).reshape(-1, 4), centres, cos, sin,
                                  band_mm / 2, reach)
     n_rows = n_planes * len(windows)
     stride = _bin_stride(n_half)
-    count = np.zeros(n_rows * stride, np.int64)
-    count_obs = np.zeros(n_rows * stride, np.float64)
-    sums = np.zeros(n_rows * stride, np.float64)
-    camera, square = rays.square_camera()
-    bin_bands(a_all, b_all, rays.relief_source(), rects.reshape(-1, 4), z_range, camera, square, centres, cos, sin,
-              np.float32(band_mm / 2), reach, np.float32(reach * reach), np.float32(bin_mm), n_half, stride,
-              count, count_obs, sums)
+    bins = Bins(np.zeros(n_rows * stride, np.int64), np.zeros(n_rows * stride), np.zeros(n_rows * stride))
+    bands = Bands(rects.reshape(-1, 4), z_range, centres, cos, sin, np.float32(band_mm / 2), reach,
+                  np.float32(bin_mm), n_half, stride)
+    bin_bands(rays.band_points(), bands, rays.row_cuts(), bins)
+    count, count_obs, sums = bins
     return _profiles(count, count_obs, sums, n_rows, n_half, bin_mm, smooth_mm, cover_mm)
 
 
