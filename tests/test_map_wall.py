@@ -124,7 +124,7 @@ def test_views_that_miss_the_hold_fail_the_trial_with_the_reason(tmp_path):
                    .replace("eye_mm: [0, -200, 420]", "eye_mm: [550, -200, 420]"))
     out = tmp_path / "out"
     r = labrun(str(bad), "--yes", "--out", str(out))
-    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.returncode == 1 and "--retry-failed" in r.stderr, r.stderr[-2000:]   # a trial failed: exit 1
     run = next(out.glob("*/*/manifest.json")).parent
     df = pd.read_csv(run / "trials.csv")
     assert df["status"].tolist() == ["failed"]
@@ -142,7 +142,7 @@ def test_a_camera_the_rig_cannot_move_needs_the_operator(run, tmp_path):
     bad.write_text(PROTOCOL.read_text().replace("repetitions: 2", "repetitions: 1"))
     out = tmp_path / "out"
     r = labrun(str(bad), "--rig", str(rig), "--yes", "--out", str(out))
-    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.returncode == 1 and "--retry-failed" in r.stderr, r.stderr[-2000:]   # a trial failed: exit 1
     df = pd.read_csv(next(out.glob("*/*/trials.csv")))
     assert df["status"].tolist() == ["failed"]
     assert "cannot be moved by the rig and --yes skips the operator" in df["error"].iloc[0]
