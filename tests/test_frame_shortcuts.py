@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from suregrip.perception import handholds as hh
 from suregrip.perception.local_wall import above_wall
-from suregrip.perception.localize import footprint_centroids_ab, region_near_and_top
+from suregrip.perception.localize import footprint_centroids_ab, region_near, region_top
 from suregrip.perception.mask import clean_binary_mask, clean_regions, find_regions
 from suregrip.sim.noise import D435iNoise
 from tests.conftest import climblab, fig7
@@ -155,7 +155,7 @@ def test_region_near_depth_and_top_are_the_plain_extremes(scene: str) -> None:
     boxes = np.array([box for box, _ in regions], np.int64)
     masks = np.concatenate([m.ravel() for _, m in regions])
     starts = np.concatenate([[0], np.cumsum([m.size for _, m in regions])[:-1]]).astype(np.int64)
-    near, top = region_near_and_top(raw, above, True, masks, boxes, starts)
+    near, top = region_near(raw, masks, boxes, starts), region_top(above, masks, boxes, starts)
     for ((x, y, w, h), inside), n, t in zip(regions, near, top, strict=True):
         box = raw[y : y + h, x : x + w][inside]
         seen = box[box > 0]

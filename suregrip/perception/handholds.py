@@ -25,13 +25,14 @@ from suregrip.perception.localize import (
     circle_centre_ab,
     footprint_centroids_ab,
     mean_centroid_ab,
-    region_near_and_top,
+    region_near,
+    region_top,
     seen_outline,
 )
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
-from suregrip.perception.wall_rays import Crop, WallRays, _measured, _placeholder
+from suregrip.perception.wall_rays import Crop, WallRays, _measured
 
 
 @dataclass(frozen=True)
@@ -395,8 +396,8 @@ def hold_windows(raw: np.ndarray, intr: Intrinsics, est: WallEstimate, regions: 
     boxes = np.array([r.box for r in regions], np.int64)
     # closest measured depth (raw counts), and the highest relief above the local wall (-inf where
     # unmeasured: a region the camera never saw is dropped)
-    near_raw, tops = region_near_and_top(raw, _placeholder() if above is None else above, above is not None, masks,
-                                         boxes, starts)
+    near_raw = region_near(raw, masks, boxes, starts)
+    tops = np.full(len(regions), np.inf) if above is None else region_top(above, masks, boxes, starts)
     kept, kept_at = [], []
     for i, (region, near, top) in enumerate(zip(regions, near_raw.tolist(), tops.tolist(), strict=True)):
         x, y, w, h = region.box

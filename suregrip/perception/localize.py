@@ -99,35 +99,45 @@ def mean_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> 
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
-def region_near_and_top(raw: np.ndarray, above: np.ndarray, use_above: bool, masks: np.ndarray, boxes: np.ndarray,
-                        starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def region_near(raw: np.ndarray, masks: np.ndarray, boxes: np.ndarray, starts: np.ndarray) -> np.ndarray:
     """Per region (masks, boxes, starts as in footprint_centroids_ab): the smallest measured raw depth
-    count (> 0; NaN where the camera measured none of it), and the highest value of `above` (read
-    only with use_above; -inf where there is none: NaN never counts)."""
+    count (> 0; NaN where the camera measured none of it)."""
     n = boxes.shape[0]
     near = np.full(n, np.nan)
+    for i in range(n):
+        x0, y0, w, h = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
+        o = starts[i]
+        low = np.inf
+        for r in range(h):
+            y, row = uint64(y0 + r), o + r * w
+            for c in range(w):          # unsigned indices: no wraparound test per access
+                if masks[uint64(row + c)]:
+                    d = raw[y, uint64(x0 + c)]
+                    if d > 0 and d < low:
+                        low = d
+        if low < np.inf:
+            near[i] = low
+    return near
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def region_top(values: np.ndarray, masks: np.ndarray, boxes: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Per region the highest of `values` (-inf where there is none: NaN never counts)."""
+    n = boxes.shape[0]
     top = np.full(n, -np.inf)
     for i in range(n):
         x0, y0, w, h = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
         o = starts[i]
-        low, high = np.inf, -np.inf
+        high = -np.inf
         for r in range(h):
             y, row = uint64(y0 + r), o + r * w
-            for c in range(w):          # unsigned indices: no wraparound test per access
-                if not masks[uint64(row + c)]:
-                    continue
-                x = uint64(x0 + c)
-                d = raw[y, x]
-                if d > 0 and d < low:
-                    low = d
-                if use_above:
-                    v = above[y, x]
+            for c in range(w):
+                if masks[uint64(row + c)]:
+                    v = values[y, uint64(x0 + c)]
                     if v > high:
                         high = v
-        if low < np.inf:
-            near[i] = low
         top[i] = high
-    return near, top
+    return top
 
 
 def seen_outline(mask: np.ndarray, observed: np.ndarray) -> tuple[np.ndarray, float]:

@@ -52,14 +52,6 @@ def _ray_tables(intr: Intrinsics, matrix: tuple[float, ...]) -> tuple[tuple[np.n
     return tuple(out)
 
 
-@lru_cache(maxsize=2)
-def _placeholder(dtype: type = np.float32) -> np.ndarray:
-    """A read-only 1 x 1 image: an argument of the compiled loop it does not read."""
-    out = np.zeros((1, 1), dtype)
-    out.flags.writeable = False
-    return out
-
-
 @lru_cache(maxsize=8)
 def _full_table(intr: Intrinsics, matrix: tuple[float, ...], axis: int) -> np.ndarray:
     """T_axis as a whole (H, W) float32 image (read-only), the sum _ray_tables' parts stand for.
