@@ -31,7 +31,7 @@ SPARK = "▁▂▃▄▅▆▇█"
 MAX_CELL_ROWS = 12            # the running table shows the cells seen last, at most this many
 
 
-def _value(kind: str, row: dict) -> float | None:
+def trial_result(kind: str, row: dict) -> float | None:
     """The trial's result as one number (detect: distance of the found centroid from the true one)."""
     if kind == "detect":
         try:
@@ -119,7 +119,9 @@ class TerminalView:
     def _on_run(self, ev: dict) -> None:
         self.kind, self.factors, self.n_trials = ev["procedure"], list(ev["factors"]), ev["n_trials"]
         done = {r.get("trial") for r in ev["done"]}
-        self.task = self.progress.add_task(escape(ev["name"]), total=ev["n_trials"], completed=len(done))
+        source = str(ev.get("source") or "measured")
+        label = escape(ev["name"]) + ("" if source == "measured" else f" [reverse] {source.upper()} [/]")
+        self.task = self.progress.add_task(label, total=ev["n_trials"], completed=len(done))
         for row in ev["done"]:
             self._add(row)
         self._start()
@@ -149,8 +151,8 @@ class TerminalView:
             self._add(row)
         if self.task is not None:
             self.progress.advance(self.task)
-        self.console.print(self._result_line(ev["trial"], ev["status"], rows))
         self.now = ""
+        self.console.print(self._result_line(ev["trial"], ev["status"], rows))
 
     def _on_run_end(self, ev: dict) -> None:
         self.close()
@@ -158,7 +160,7 @@ class TerminalView:
     def _add(self, row: dict) -> None:
         if row.get("status") != "ok":
             return
-        value = _value(self.kind, row)
+        value = trial_result(self.kind, row)
         key = tuple(row.get(f) for f in self.factors)
         self.cells.setdefault(key, [])
         if value is not None:
@@ -169,7 +171,7 @@ class TerminalView:
         if status != "ok":
             return f"{head}  [red]failed[/]: {escape(str(rows[0].get('error')))}"
         col, name, unit = RESPONSE.get(self.kind, ("", "result", ""))
-        values = [v for v in (_value(self.kind, r) for r in rows) if v is not None]
+        values = [v for v in (trial_result(self.kind, r) for r in rows) if v is not None]
         if not values:
             return f"{head}  [green]ok[/]"
         shown = f"{values[0]:.2f}" if len(values) == 1 else f"{min(values):.2f}–{max(values):.2f} ({len(values)} rows)"
