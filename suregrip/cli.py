@@ -312,7 +312,9 @@ def _report_run(result) -> None:
         title, table = run_summary(manifest["procedure"], result.folder.read_trials())
         roles = manifest.get("simulated_roles") or []
         note = (f"SIMULATED {', '.join(roles) or 'rig'}: these values come from the simulated bench, not measured."
-                if manifest.get("simulated") else None)
+                if manifest.get("simulated") else
+                "PEER rig: these values come from protocol peers (labrun peer), not from instruments."
+                if manifest.get("source") == "peer" else None)
         print_frame(title, table, note)
     typer.echo(f"{result.folder.path}: {result.status}, {result.n_ok} ok, {result.n_failed} failed "
                f"of {result.n_total} trials")

@@ -113,6 +113,15 @@ def test_pull_protocol_on_a_mark10_and_dynamixel_rig(tmp_path, servo, sim_run):
     assert df["peak_force_N"].between(11.4, 12.1).all(), df["peak_force_N"]
     assert b"AOUT" in gauge.received and b"Z\r" in gauge.received
     assert servo.value(1, 116, 4) == 2048                    # goal position: let go after the last pull
+    assert "PEER rig" in r.stdout                            # the run's own summary says where its values came from
+    # the report banners it as PEER (HTML, PDF header, LaTeX) and never as a measurement or a simulation
+    rep = labrun("report", str(run), "--out", str(tmp_path / "report"), "--format", "html,tex")
+    assert rep.returncode == 0, rep.stderr
+    html = (tmp_path / "report" / "report.html").read_text()
+    assert 'id="banner-peer"' in html and ">PEER<" in html and 'id="banner-simulated"' not in html
+    assert "PEER DATA" in html                               # weasyprint's page header
+    tex = (tmp_path / "report" / "latex" / "report.tex").read_text()
+    assert "PEER data from protocol peers" in tex and "SIMULATED" not in tex
 
 
 def test_pull_protocol_on_a_modbus_rig(tmp_path, servo, sim_run):

@@ -63,5 +63,10 @@ class AnalysisResult:
         return any(r.simulated for r in self.runs)
 
     @property
+    def peer(self) -> bool:
+        """Some runs were made on protocol peers (labrun peer): real bytes, but no instrument measured anything."""
+        return any(r.kind == "peer" for r in self.runs)
+
+    @property
     def published(self) -> bool:
         return any(r.source == "published" for r in self.runs)

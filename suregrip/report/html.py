@@ -136,6 +136,7 @@ def run_view(run: RunData) -> dict:
         "rig": _short(rig.get("name"), 60),
         "simulated": run.simulated,
         "source": run.source,
+        "kind": run.kind,
         "version": _short(sw.get("version"), 20),
         "commit": _short(commit, 10),
         "commit_full": commit or "",
@@ -229,8 +230,10 @@ def _describe(result: AnalysisResult) -> str:
     kinds = []
     if result.published:
         kinds.append("published values (papers)")
-    if any(r.source != "published" and not r.simulated for r in result.runs):
+    if any(r.kind == "measured" for r in result.runs):
         kinds.append("measured runs")
+    if result.peer:
+        kinds.append("peer runs")
     if result.simulated:
         kinds.append("simulated runs")
     names = ", ".join(sorted({f"{Path(r.path).parent.name}/{Path(r.path).name}" for r in result.runs})[:6])
@@ -274,6 +277,7 @@ def render_html(result: AnalysisResult, compare: AnalysisResult | None = None,
         comparison = {
             "label": _describe(compare),
             "simulated": compare.simulated,
+            "peer": compare.peer,
             "published": compare.published,
             "tables": [compare_table(k, result.tables.get(k), compare.tables.get(k)) for k in keys],
             "thresholds": compare_thresholds(result, compare, THRESHOLD_LABELS, THRESHOLD_ORDER),
@@ -286,7 +290,9 @@ def render_html(result: AnalysisResult, compare: AnalysisResult | None = None,
         "css": Markup(css),
         "simulated": result.simulated,
         "published": result.published,
+        "peer": result.peer,
         "simulated_runs": [run_view(r)["name"] for r in result.runs if r.simulated],
+        "peer_runs": [run_view(r)["name"] for r in result.runs if r.kind == "peer"],
         "published_runs": [run_view(r)["name"] for r in result.runs if r.source == "published"],
         "runs": [run_view(r) for r in result.runs],
         "tables": tables,

@@ -39,6 +39,8 @@ def _banner(result: AnalysisResult) -> str:
     kinds = []
     if result.simulated:
         kinds.append("SIMULATED data (suregrip.sim), not measurements")
+    if result.peer:
+        kinds.append("PEER data from protocol peers (labrun peer), not instruments")
     if result.published:
         kinds.append("PUBLISHED values transcribed from the papers")
     if result.incomplete:
