@@ -11,7 +11,7 @@ from suregrip.analysis.model import AnalysisResult
 from suregrip.report.figure_style import RC, Figure
 from suregrip.report.figures import fig_table_i, fig_table_ii, fig_table_iii, fig_table_iv
 from suregrip.report.overlays import fig_detection, fig_map
-from suregrip.report.traces import fig_force_cells, fig_force_traces, fig_grip_state
+from suregrip.report.traces import fig_force_cells, fig_force_traces, fig_grip_state, force_cells
 
 PERCEPTION_PROCEDURES = ("detect", "slope", "evaluate")
 
@@ -35,19 +35,37 @@ def _safe_list(make: Callable[[], list[Figure]]) -> list[Figure]:
         return []
 
 
+def _read_cells(result: AnalysisResult, key: str) -> tuple[dict, str] | Exception:
+    """The force traces by factor cell, read once for the page's figure and the per-cell files; the error, if a
+    sample file cannot be read, for the page's figure to name."""
+    try:
+        return force_cells(result, key)
+    except Exception as exc:  # noqa: BLE001 - a bad sample file must not cost the whole report
+        return exc
+
+
+def _cells_or_raise(read: tuple[dict, str] | Exception) -> tuple[dict, str]:
+    if isinstance(read, Exception):
+        raise read
+    return read
+
+
 def make_figures(result: AnalysisResult, compare: AnalysisResult | None = None) -> list[Figure]:
     """Every figure the report can draw from this result; absent data gives a note instead."""
+    traces = {key: _read_cells(result, key) for key in ("table_i", "table_ii")}
     figures = [
         _safe(lambda: fig_table_i(result, compare), "table_i", "Table I figure"),
-        _safe(lambda: fig_force_traces(result, "table_i"), "table_i", "Table I force traces"),
+        _safe(lambda: fig_force_traces("table_i", *_cells_or_raise(traces["table_i"])), "table_i",
+              "Table I force traces"),
         _safe(lambda: fig_table_ii(result, compare), "table_ii", "Table II figure"),
-        _safe(lambda: fig_force_traces(result, "table_ii"), "table_ii", "Table II force traces"),
+        _safe(lambda: fig_force_traces("table_ii", *_cells_or_raise(traces["table_ii"])), "table_ii",
+              "Table II force traces"),
         _safe(lambda: fig_table_iii(result, compare), "table_iii", "Table III figure"),
         _safe(lambda: fig_table_iv(result, compare), "table_iv", "Table IV figure"),
         _safe(lambda: fig_grip_state(result, compare), "grip_state", "Grip-state figure"),
     ]
     for key in ("table_i", "table_ii"):
-        figures += _safe_list(lambda key=key: fig_force_cells(result, key))
+        figures += _safe_list(lambda key=key: fig_force_cells(key, _cells_or_raise(traces[key])[0]))
     for f in figures:
         if f.key.startswith("force_"):
             f.name, f.key = f.name or f.key, f.key[len("force_"):]          # drawn in its table's section

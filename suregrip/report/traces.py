@@ -6,6 +6,7 @@ Read from samples/trialNNNN_force.parquet and samples/trialNNNN_gripstate.parque
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -26,13 +27,22 @@ CASE_STYLE = {
 }
 
 
-def sample_file(run: RunData, trial: int, name: str) -> Path | None:
+def sample_files(run: RunData, name: str) -> dict[int, Path]:
+    """Trial number -> its samples/trialNNNN_<name>.parquet (or, failing that, the first trialNNNN*<name>.parquet),
+    from one listing of the folder: a 10,000-trial run is not globbed 10,000 times."""
     samples = Path(run.samples_dir or (Path(run.path) / "samples"))
-    p = samples / f"trial{trial:04d}_{name}.parquet"
-    if p.is_file():
-        return p
-    hits = sorted(samples.glob(f"trial{trial:04d}*{name}.parquet")) if samples.is_dir() else []
-    return hits[0] if hits else None
+    if not samples.is_dir():
+        return {}
+    pattern = re.compile(rf"trial(\d{{4,}}).*{re.escape(name)}\.parquet")
+    found: dict[int, Path] = {}
+    for p in sorted(samples.iterdir()):
+        m = pattern.fullmatch(p.name)
+        if m is None:
+            continue
+        trial = int(m.group(1))
+        if trial not in found or p.name == f"trial{trial:04d}_{name}.parquet":
+            found[trial] = p
+    return found
 
 
 def _counted(run: RunData) -> pd.DataFrame:
@@ -50,8 +60,9 @@ def _cells(runs: list[RunData], factors: list[str]) -> dict[tuple, list[pd.DataF
         df = _counted(run)
         if not has(df, "trial", *factors):
             continue
+        files = sample_files(run, "force")
         for row in df.itertuples(index=False):
-            p = sample_file(run, int(row.trial), "force")
+            p = files.get(int(row.trial))
             if p is None:
                 continue
             s = pd.read_parquet(p)
@@ -60,7 +71,8 @@ def _cells(runs: list[RunData], factors: list[str]) -> dict[tuple, list[pd.DataF
     return cells
 
 
-def _force_cells(result: AnalysisResult, key: str) -> tuple[dict[tuple, list[pd.DataFrame]], str]:
+def force_cells(result: AnalysisResult, key: str) -> tuple[dict[tuple, list[pd.DataFrame]], str]:
+    """The force traces of Table I (θ_s × θ_p) or Table II (finger set) trials by factor cell, and the cells' label."""
     if key == "table_i":
         factors, label = ["surface_incline_deg", "pull_angle_deg"], "θ_s × θ_p"
         runs = runs_for(result, "table_i", "pull", one_finger_set)
@@ -88,10 +100,9 @@ def _sorted_cells(cells: dict) -> list[tuple]:
     return sorted(cells, key=lambda k: tuple(str(x).zfill(8) if isinstance(x, str) else x for x in k))
 
 
-def fig_force_cells(result: AnalysisResult, key: str) -> list[Figure]:
+def fig_force_cells(key: str, cells: dict[tuple, list[pd.DataFrame]]) -> list[Figure]:
     """One column-wide figure per factor cell (every trial of it, each peak marked), as files for a paper: the
     page shows them together in fig_force_traces. Idents force_<table>-<levels>, e.g. force_table_i-60-30."""
-    cells, _ = _force_cells(result, key)
     out = []
     for name in _sorted_cells(cells):
         fig = new_figure(S.COLUMN_IN, 2.2)
@@ -108,9 +119,8 @@ def fig_force_cells(result: AnalysisResult, key: str) -> list[Figure]:
     return out
 
 
-def fig_force_traces(result: AnalysisResult, key: str) -> Figure:
+def fig_force_traces(key: str, cells: dict[tuple, list[pd.DataFrame]], label: str) -> Figure:
     """Force against time for every trial of each factor cell (one panel per cell), the peak of each marked."""
-    cells, label = _force_cells(result, key)
     title = f"Pull force against time per {label} cell ({'Table I' if key == 'table_i' else 'Table II'} trials)"
     if not cells:
         return Figure(f"force_{key}", title, None, "No force samples (samples/*_force.parquet): figure left out.")
@@ -147,12 +157,13 @@ def fig_grip_state(result: AnalysisResult, compare: AnalysisResult | None = None
         df = _counted(run)
         if not has(df, "trial", "case"):
             continue
+        files = sample_files(run, "gripstate")
         for row in df.itertuples(index=False):
             case = str(row.case)
             if case not in traces or len(traces[case]) >= MAX_TRACES_PER_CASE:
                 continue
             try:
-                p = sample_file(run, int(row.trial), "gripstate")
+                p = files.get(int(row.trial))
             except (TypeError, ValueError):
                 continue
             if p is None:
