@@ -361,7 +361,7 @@ def test_each_bad_trial_fails_alone_with_one_line_naming_file_and_field(tmp_path
         (d / "garbage.bag", "grasp_fail", ["not a readable ROS 1 bag"]),
     ]
     r = labrun("import", str(PROTOCOL), str(index(d, [(f, c) for f, c, _ in cases])), "--out", str(d / "res"))
-    assert r.returncode == 0, r.stderr
+    assert r.returncode == 1, r.stderr           # a run with failed trials exits 1 (contracts §4.1), import too
     assert "Traceback" not in r.stderr
     run = run_folder(r.stdout, d / "res")
     assert f"{run}: complete, 1 ok, 9 failed of 10 trials" in r.stdout
