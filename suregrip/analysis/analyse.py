@@ -17,25 +17,13 @@ import pandas as pd
 from suregrip.analysis import completeness as C
 from suregrip.analysis import tables as T
 from suregrip.analysis import thresholds as TH
+from suregrip.analysis.cleaning import REQUIRED, clean_trials, concat, drop_incomplete, gripper_of, varying
 from suregrip.analysis.derive import derive_json
 from suregrip.analysis.inputs import threshold_inputs
 from suregrip.analysis.model import AnalysisResult, RunData, TableResult, Threshold
 from suregrip.analysis.pooling import KINDS, by_kind, select_runs
 from suregrip.errors import InputError
 from suregrip.gripper.model import GripperModel
-from suregrip.store.columns import COLUMNS
-
-REQUIRED = COLUMNS   # docs/contracts.md §4.4, shared with the runner that writes them
-BASE = ["trial", "status"]
-TEXT = {"surface", "fingers", "side", "sample", "case", "gripper", "suitable"}
-STATUSES = ("ok", "failed", "aborted")
-
-#: units a column may carry instead of the contract's, and the factor to the contract's unit
-UNITS = {
-    "N": {"kN": 1e3, "mN": 1e-3, "lbf": 4.4482216152605, "kgf": 9.80665, "gf": 9.80665e-3, "ozf": 0.27801385},
-    "mm": {"m": 1e3, "cm": 10.0, "um": 1e-3, "in": 25.4},
-    "deg": {"rad": 180.0 / math.pi},
-}
 
 N_T_DEFAULT = 10
 PUBLISHED = {"F_p_min_N": 3.0, "theta_s_min_deg": 60.0, "GR_min": 0.4, "f_u_min": 2.0}
@@ -45,118 +33,6 @@ DERIVE_KEYS = ("F_p_min_N", "target_force_N", "safety_factor", "theta_s_min_deg"
                "GR_min", "f_u_min", "W_th_grasp", "W_th_grasp_interval", "W_th_release", "W_th_release_interval",
                "not_determined", "incomplete")
 ALWAYS = (0.0, math.inf)
-
-
-# reading the trials of one run ------------------------------------------------------------------
-
-def _unit_split(col: str) -> tuple[str, str] | None:
-    for unit in UNITS:
-        if col.endswith("_" + unit):
-            return col[: -len(unit) - 1], unit
-    return None
-
-
-def _convert_units(run: RunData, df: pd.DataFrame, need: list[str], messages: list[str]) -> pd.DataFrame:
-    """A required column spelt with another unit is converted if the unit is known, refused if not."""
-    for col in need:
-        if col in df.columns:
-            continue
-        split = _unit_split(col)
-        if split is None:
-            continue
-        stem, unit = split
-        if stem in df.columns:
-            raise InputError(f"{run.path}: column {stem!r} has no unit; name it {col!r} (values in {unit})")
-        others = [c for c in df.columns if c.startswith(stem + "_") and c != col]
-        if not others:
-            continue
-        other = others[0]
-        given = other[len(stem) + 1:]
-        factor = UNITS[unit].get(given)
-        if factor is None:
-            known = ", ".join([unit, *UNITS[unit]])
-            raise InputError(f"{run.path}: column {other!r} is in an unknown unit {given!r}; "
-                             f"expected {col!r} (units known for it: {known})")
-        df[col] = pd.to_numeric(df[other], errors="coerce") * factor
-        messages.append(f"{run.path}: column {other!r} converted to {col!r} (× {factor:g})")
-    return df
-
-
-def _clean(run: RunData, messages: list[str], excluded: list[str] | None = None) -> pd.DataFrame | None:
-    """The ok rows of one run, with numeric columns as numbers; failed and excluded trials are left out."""
-    df = run.trials
-    if run.procedure not in REQUIRED:
-        messages.append(f"{run.path}: unknown procedure {run.procedure!r} (expected one of "
-                        f"{', '.join(REQUIRED)}); left out")
-        return None
-    if df is None or df.shape[1] == 0:
-        if not run.messages:
-            messages.append(f"{run.path}: no trials; left out")
-        return None
-    df = df.copy()
-    need = REQUIRED[run.procedure]
-    df = _convert_units(run, df, need, messages)
-    missing = [c for c in BASE + need if c not in df.columns]
-    if missing:
-        raise InputError(f"{run.path}: trials.csv lacks column(s) {', '.join(missing)} "
-                         f"(a {run.procedure} run needs {', '.join(BASE + need)})")
-    for c in need + ["trial"]:
-        if c in TEXT:
-            continue
-        num = pd.to_numeric(df[c], errors="coerce")
-        bad = num.isna() & df[c].notna()
-        if bad.any():
-            i = bad.idxmax()
-            raise InputError(f"{run.path}: column {c!r} holds {df.at[i, c]!r} (trial {df.at[i, 'trial']}), "
-                             f"not a number")
-        df[c] = num
-    status = df["status"].astype(object).where(df["status"].notna(), "").astype(str).str.strip().str.lower()
-    unknown = sorted(set(status) - set(STATUSES))
-    if unknown:
-        n = int((~status.isin(STATUSES)).sum())
-        messages.append(f"{run.path}: {n} row(s) with unknown status {', '.join(map(repr, unknown))} "
-                        f"(expected ok, failed or aborted); left out")
-    n_trials = int(df["trial"].nunique())
-    bad_trials = df.loc[status.isin(("failed", "aborted")), "trial"].nunique()
-    if bad_trials:
-        messages.append(f"{run.path}: {bad_trials} of {n_trials} trial(s) failed or aborted; left out")
-    ok = df[status == "ok"].copy()
-    if run.excluded_trials:
-        out = ok["trial"].isin(list(run.excluded_trials))
-        for t in sorted(set(ok.loc[out, "trial"].astype(int))):
-            (excluded if excluded is not None else messages).append(
-                f"{run.path}: trial {t} excluded ({run.excluded_trials[t]})")
-        ok = ok[~out]
-    if ok.empty:
-        messages.append(f"{run.path}: no ok trials ({n_trials} in the table); left out")
-        return None
-    ok["_run"] = str(run.path)
-    return ok
-
-
-def _gripper(run: RunData) -> dict:
-    g = run.manifest.get("gripper")
-    return g if isinstance(g, dict) else {}
-
-
-# threshold inputs -------------------------------------------------------------------------------
-
-# the analysis -----------------------------------------------------------------------------------
-
-def _concat(parts: list[pd.DataFrame]) -> pd.DataFrame:
-    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
-
-
-def _varying(df: pd.DataFrame, keys: list[str]) -> list[str]:
-    return [k for k in keys if df[k].nunique(dropna=False) > 1]
-
-
-def _drop_incomplete(df: pd.DataFrame, cols: list[str], what: str, messages: list[str]) -> pd.DataFrame:
-    bad = df[cols].isna().any(axis=1)
-    if bad.any():
-        for run, n in df.loc[bad, "_run"].value_counts(sort=False).items():
-            messages.append(f"{run}: {n} ok row(s) without {' / '.join(cols)} left out of {what}")
-    return df[~bad]
 
 
 def analyse(runs: list[RunData], safety_factor: float | None = None, pool: bool = False) -> AnalysisResult:
@@ -174,7 +50,7 @@ def analyse(runs: list[RunData], safety_factor: float | None = None, pool: bool 
     parts: dict[str, list[tuple[RunData, pd.DataFrame]]] = {p: [] for p in REQUIRED}
     incomplete = C.incomplete_runs(used)
     for r in used:
-        df = _clean(r, messages, excluded)
+        df = clean_trials(r, messages, excluded)
         incomplete += C.missing_levels(r, df)
         if df is not None:
             parts[r.procedure].append((r, df))
@@ -215,13 +91,13 @@ def analyse(runs: list[RunData], safety_factor: float | None = None, pool: bool 
 def _table_i(src, target: float, fpmin: float, tables: dict, th: dict, messages: list[str]) -> None:
     rule = ("θ_s,min = the smallest tested inclination whose weakest pull angle still gives mean F_p ≥ F* "
             "(Table I, paper 000 Sec. V-A)")
-    df = _concat([d for _, d in src])
+    df = concat([d for _, d in src])
     if df.empty:
         th["theta_s_min_deg"] = Threshold("theta_s_min_deg", None, rule, published=PUBLISHED["theta_s_min_deg"],
                                           note="no Table I data (pull runs with one finger set)")
         return
-    df = _drop_incomplete(df, ["surface_incline_deg", "pull_angle_deg", "peak_force_N"], "Table I", messages)
-    extra = _varying(df, ["surface", "fingers"])
+    df = drop_incomplete(df, ["surface_incline_deg", "pull_angle_deg", "peak_force_N"], "Table I", messages)
+    extra = varying(df, ["surface", "fingers"])
     cells = T.table_i_cells(df, extra)
     frame, wide = T.table_i_frame(cells, extra)
     notes = []
@@ -287,7 +163,7 @@ def _gripper_theory(runs: list[RunData], th: dict, messages: list[str]) -> None:
             "(docs/contracts.md §5)")
     model, where, seen = None, None, set()
     for r in sorted(runs, key=lambda r: str(r.path)):
-        g = _gripper(r)
+        g = gripper_of(r)
         if not ("spine_angle_deg" in g and "friction_coefficient" in g):
             continue
         try:
@@ -321,19 +197,19 @@ def _table_ii(src, target: float, fpmin: float, tables: dict, th: dict, messages
                "F_p ≥ F* and rejects every other (Table II, GR = n_f / n_t, f_u = n_u)")
     parts = []
     for r, d in src:
-        n_t = _gripper(r).get("finger_count")
+        n_t = gripper_of(r).get("finger_count")
         if not isinstance(n_t, int) or n_t < 1:
             messages.append(f"{r.path}: manifest has no gripper finger_count; GR assumes n_t = {N_T_DEFAULT}")
             n_t = N_T_DEFAULT
         parts.append(d.assign(n_t=n_t))
-    df = _concat(parts)
+    df = concat(parts)
     if df.empty:
         for name in ("GR_min", "f_u_min"):
             th[name] = Threshold(name, None, rule_gr, published=PUBLISHED[name],
                                  note="no Table II data (pull runs with several finger sets)")
         return
-    df = _drop_incomplete(df, ["fingers", "n_f", "n_u", "peak_force_N"], "Table II", messages)
-    extra = _varying(df, ["surface", "surface_incline_deg", "pull_angle_deg"])
+    df = drop_incomplete(df, ["fingers", "n_f", "n_u", "peak_force_N"], "Table II", messages)
+    extra = varying(df, ["surface", "surface_incline_deg", "pull_angle_deg"])
     sets = T.table_ii_sets(df, extra)
     for f in sets.loc[(sets["n_f_varies"] > 1) | (sets["n_t_varies"] > 1), "fingers"]:
         messages.append(f"finger set {f}: runs disagree on n_f or n_t; the first is used")
@@ -402,10 +278,10 @@ def _printed(run: RunData, key: str):
 
 
 def _table_iii(src, tables: dict, messages: list[str]) -> None:
-    df = _concat([d for _, d in src])
+    df = concat([d for _, d in src])
     if df.empty:
         return
-    df = _drop_incomplete(df, ["handhold", "gt_x_mm", "gt_y_mm", "gt_z_mm"], "Table III", messages)
+    df = drop_incomplete(df, ["handhold", "gt_x_mm", "gt_y_mm", "gt_z_mm"], "Table III", messages)
     pos = T.table_iii_positions(df)
     frame, summary = T.table_iii_frame(pos)
     notes = ["Range error = |‖calculated‖ − ‖ground truth‖| (the paper's error, a difference of ranges from the "
@@ -426,10 +302,10 @@ def _table_iii(src, tables: dict, messages: list[str]) -> None:
 
 
 def _table_iv(src, tables: dict, messages: list[str]) -> None:
-    df = _concat([d for _, d in src])
+    df = concat([d for _, d in src])
     if df.empty:
         return
-    df = _drop_incomplete(df, ["plane", "side"], "Table IV", messages)
+    df = drop_incomplete(df, ["plane", "side"], "Table IV", messages)
     df = df.assign(side=df["side"].astype(str).str.strip().str.upper())
     odd = sorted(set(df["side"]) - {"L", "R"})
     if odd:
@@ -453,10 +329,10 @@ def _table_iv(src, tables: dict, messages: list[str]) -> None:
 
 
 def _samples(src, target: float, th: dict, tables: dict, messages: list[str]) -> None:
-    df = _concat([d for _, d in src])
+    df = concat([d for _, d in src])
     if df.empty:
         return
-    df = _drop_incomplete(df, ["sample"], "the sample evaluation", messages)
+    df = drop_incomplete(df, ["sample"], "the sample evaluation", messages)
     gr, fu = th.get("GR_min"), th.get("f_u_min")
     frame = T.samples_frame(df, target, gr.value if gr else None, fu.value if fu else None)
     notes = [f"Agrees: the verdict is 'suitable' exactly when the mean F_p reaches F* = {target:.2f} N",
@@ -472,7 +348,7 @@ def _samples(src, target: float, th: dict, tables: dict, messages: list[str]) ->
 
 
 def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
-    df = _concat([d for _, d in src])
+    df = concat([d for _, d in src])
     specs = (
         ("W_th_grasp", "grasp_fail", "W_max", "grasp_success", "W_min",
          "W_th^grasp lies between the highest W of failed grasps and the lowest W of successful ones "
@@ -482,7 +358,7 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
          "(successful release: W < W_th; paper 001 eq. 4)"),
     )
     if not df.empty:
-        df = _drop_incomplete(df, ["case"], "the grip-state table", messages)
+        df = drop_incomplete(df, ["case"], "the grip-state table", messages)
         unknown = sorted(set(df["case"]) - set(T.CASES))
         if unknown:
             messages.append(f"grip-state cases {', '.join(map(repr, unknown))} are not one of {', '.join(T.CASES)}; "
@@ -542,7 +418,7 @@ def _grip_state(src, tables: dict, th: dict, messages: list[str]) -> None:
 
 
 def _map(src, tables: dict, messages: list[str]) -> None:
-    df = _concat([d for _, d in src])
+    df = concat([d for _, d in src])
     if df.empty:
         return
     frame = T.map_frame(df)
