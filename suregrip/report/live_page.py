@@ -1,6 +1,6 @@
 """`labrun PROTOCOL --live`: a read-only page on 127.0.0.1 that shows the run as it happens.
 
-A run event observer (suregrip/runner/events.py), wired by suregrip/cli.py::_watched. The runner calls the page
+A run event observer (suregrip/runner/events.py), wired by suregrip/cli/run_cmds.py::_watched. The runner calls the page
 from its own thread for every event; the page only folds the event into its state (a bounded, in-memory picture
 of the run: suregrip/report/live/state.py) and returns, so a slow, stuck or closed browser can never hold the run
 up. Browsers are served by uvicorn in a daemon thread (Starlette routes: suregrip/report/live/app.py), which

@@ -1,0 +1,172 @@
+"""`labrun detect`, `render` and `map`: perception on frames, clouds and maps."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from suregrip.cli.app import app
+from suregrip.errors import InputError
+
+
+@app.command()
+def detect(
+    path: Annotated[Path, typer.Argument(help="Depth image (.npy uint16, 16-bit .png), recording (.bag, .db3), "
+                                              "terrain map (.npy with a heightmap sidecar) or point cloud "
+                                              "(.pcd, .ply).")],
+    gripper: Annotated[Path | None, typer.Option(help="Gripper definition YAML (default: the PSG-10).")] = None,
+    intrinsics: Annotated[str | None, typer.Option(help="fx,fy,ppx,ppy in pixels (overrides the sidecar).")] = None,
+    depth_units: Annotated[float | None, typer.Option(help="Metres per depth count (RealSense: 0.001).")] = None,
+    frame: Annotated[int | None, typer.Option(help="Frame index in a recording or .npy stack.")] = None,
+    pose: Annotated[Path | None, typer.Option(help="Camera (or cloud) pose JSON {position_mm, rotation}, "
+                                                   "to the world whose z = 0 is the wall.")]
+    = None,
+    wall: Annotated[str, typer.Option(help="Wall estimate: 'auto' (the pose's wall map for an oblique posed "
+                                           "camera; else mode on a flat board, else local), 'pose', 'mode' "
+                                           "(paper), 'local' (natural terrain) or 'plane' (tilted camera).")]
+    = "auto",
+    margin_mm: Annotated[float, typer.Option(help="Mask margin in front of the wall, mm (0 = paper eq. 5).")] = 4.0,
+    theta_min_deg: Annotated[float, typer.Option(help="Minimum contact slope θ_s,min, degrees.")] = 60.0,
+    gr_min: Annotated[float, typer.Option("--gr-min", help="Minimum grasp rating GR.")] = 0.4,
+    fu_min: Annotated[int, typer.Option("--fu-min", help="Minimum qualifying upper fingers f_u.")] = 2,
+    table: Annotated[bool, typer.Option("--table", help="Print a readable table instead of JSON.")] = False,
+    overlay: Annotated[Path | None, typer.Option(help="Write the handholds, ids and finger contacts drawn on "
+                                                      "the image detection ran on (frame or wall map), PNG.")]
+    = None,
+    debug_dir: Annotated[Path | None, typer.Option(help="Write each stage's image (input, observed mask, local "
+                                                        "wall, candidates, overlay) into this folder.")]
+    = None,
+) -> None:
+    """Find handholds in one depth frame or point cloud and rate each for the gripper (JSON on stdout)."""
+    from suregrip.gripper.metrics import Thresholds
+    from suregrip.perception.handholds import DetectParams
+    from suregrip.protocol.loading import load_gripper
+
+    model = load_gripper(gripper)
+    params = DetectParams(wall=wall, margin_mm=margin_mm)  # type: ignore[arg-type]
+    thresholds = Thresholds(theta_min_deg, gr_min, fu_min)
+    det = _detect_input(path, model, params, thresholds, intrinsics, depth_units, frame, pose)
+    if overlay is not None or debug_dir is not None:
+        from suregrip.report.overlay import overlay_bgr, write_png, write_stages
+
+        if overlay is not None:
+            write_png(overlay, overlay_bgr(det))
+        if debug_dir is not None:
+            write_stages(det, debug_dir)
+    result = det.to_json(model)
+    near = _slopes_to_two_decimals(det, result, theta_min_deg)
+    if table:
+        from suregrip.report.console import print_detection
+
+        print_detection(result, path, thresholds)
+        if near:
+            typer.echo(f"below θ_s,min = {theta_min_deg:g}° although shown rounded to it: {'; '.join(near)}")
+    else:
+        typer.echo(json.dumps(result, indent=1))
+
+
+def _slopes_to_two_decimals(det, result: dict, theta_min_deg: float) -> list[str]:
+    """Give each contact slope in `result` two decimals; name the observed contacts that fall short of
+    θ_s,min by less than the table's whole-degree rounding shows ("handhold 1 f3 59.96°")."""
+    import numpy as np
+
+    near = []
+    for h, out in zip(det.handholds, result["handholds"], strict=True):
+        for k, finger in enumerate(out["fingers"]):
+            slope = float(h.fit.slope_deg[k])
+            if finger["slope_deg"] is None or not np.isfinite(slope):
+                continue
+            finger["slope_deg"] = round(slope, 2)
+            if finger["observed"] and not finger["qualifies"] and round(slope) >= theta_min_deg > slope:
+                near.append(f"handhold {out['id']} f{finger['finger']} {slope:.2f}°")
+    return near
+
+
+def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None, depth_units: float | None,
+                  frame: int | None, pose: Path | None):
+    """labrun detect's input, read and detected: a point cloud, else a depth frame, recording or map."""
+    from suregrip.devices.cloud_files import CLOUD_SUFFIXES, load_cloud_mm
+    from suregrip.devices.depth_files import load_depth, load_pose_file, parse_intrinsics_flag
+    from suregrip.gripper.evaluate import detect as run_detect
+    from suregrip.gripper.evaluate import detect_cloud
+
+    if path.suffix.lower() in CLOUD_SUFFIXES:
+        given = [name for name, value in (("--intrinsics", intrinsics), ("--depth-units", depth_units),
+                                          ("--frame", frame)) if value is not None]
+        if given:
+            raise InputError(f"{path}: is a point cloud; {', '.join(given)} do not apply to it (give --pose for "
+                             "its wall, or none for a RANSAC plane)")
+        cloud_pose = load_pose_file(pose) if pose is not None else None
+        return detect_cloud(load_cloud_mm(path), model, params, thresholds, cloud_pose)
+    flags = parse_intrinsics_flag(intrinsics) if intrinsics is not None else None
+    image = load_depth(path, flags, depth_units, frame, pose)
+    return run_detect(image.depth, image.intr, model, params, thresholds, image.pose)
+
+
+@app.command()
+def render(
+    scene: Annotated[str, typer.Argument(help="Built-in scene: cone50, cone60, cone70, fig7, climblab-boulder, "
+                                              "climblab-testfield.")],
+    out: Annotated[Path, typer.Argument(help="Output depth image (.npy or .png); a sidecar OUT.json is written.")],
+    distance_mm: Annotated[float, typer.Option(help="Camera distance from the wall, mm.")] = 450.0,
+    seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
+    clean: Annotated[bool, typer.Option("--clean", help="No sensor noise or holes (still 1 mm quantised).")] = False,
+) -> None:
+    """Render a simulated D435i depth frame of a built-in scene, with ground truth beside it."""
+    from suregrip.devices.depth_files import save_depth
+    from suregrip.sim.noise import D435iNoise
+    from suregrip.sim.scenes import BUILTIN
+
+    if scene not in BUILTIN:
+        raise InputError(f"scene {scene!r} is not built in; choose one of {', '.join(BUILTIN)}")
+    if not 150 <= distance_mm <= 5000:
+        raise InputError(f"--distance-mm {distance_mm}: give a camera distance between 150 and 5000 mm")
+    rendered = BUILTIN[scene](distance_mm)
+    depth = rendered.frame(None if clean else D435iNoise(), seed)
+    truth = dict(rendered.truth, seed=seed, noise=not clean, simulated=True)
+    save_depth(out, depth, rendered.intr, rendered.pose, {"truth": truth})
+    typer.echo(str(out))
+
+
+@app.command("map")
+def map_cmd(
+    frames: Annotated[list[Path] | None, typer.Argument(help="Depth frames (.npy, 16-bit .png) with intrinsics "
+                                                             "sidecars; default: the frames the poses file lists.")]
+    = None,
+    poses: Annotated[Path | None, typer.Option(help="Poses JSON [{file, position_mm, rotation}] (camera-to-world, "
+                                                    "docs/contracts.md §4.7); default: each frame's sidecar "
+                                                    "camera_pose.")]
+    = None,
+    out: Annotated[Path, typer.Option(help="Terrain map to write (MAP.npy, with MAP.npy.json and MAP.views.npy).")]
+    = Path("map.npy"),
+    cell_mm: Annotated[float, typer.Option(help="Cell size of the map, mm.")] = 1.0,
+    bounds: Annotated[str | None, typer.Option(help="x_min,x_max,y_min,y_max of the map in world mm "
+                                                    "(default: all the views see).")] = None,
+) -> None:
+    """Fuse hand-eye depth frames and their camera poses into one world terrain map (relief, views per cell)."""
+    from suregrip.devices.terrain_files import load_views, save_map
+    from suregrip.perception.terrain_map import fuse_views
+
+    if not (cell_mm > 0 and cell_mm <= 50):
+        raise InputError(f"--cell-mm {cell_mm}: give a cell size between 0 and 50 mm")
+    bounds_mm = None
+    if bounds is not None:
+        try:
+            bounds_mm = tuple(float(v) for v in bounds.split(","))
+        except ValueError:
+            bounds_mm = ()
+        if len(bounds_mm) != 4 or not (bounds_mm[0] < bounds_mm[1] and bounds_mm[2] < bounds_mm[3]):
+            raise InputError(f"--bounds {bounds!r}: give x_min,x_max,y_min,y_max in mm with min < max")
+    views = load_views(frames, poses)
+    tmap = fuse_views(views, cell_mm, bounds_mm)
+    s = tmap.summary()
+    if len(views) > 1 and s["cells_multi_view"] == 0:
+        raise InputError(f"the {len(views)} frames do not overlap: no map cell is seen by two of them; check the "
+                         "poses (camera-to-world, mm) and the frames")
+    save_map(out, tmap)
+    typer.echo(f"{out}: {s['cols']}x{s['rows']} cells of {s['cell_mm']:g} mm from {len(views)} frames; "
+               f"{s['cells_seen']} cells seen ({s['cells_multi_view']} by 2+ views), views per seen cell mean "
+               f"{s['views_mean']:g} max {s['views_max']}; {s['cells_filled']} gap-filled, {s['cells_unseen']} unseen")
