@@ -2,7 +2,7 @@
 
     python benchmarks/bench_gauge.py [--seconds 60] [--parse-lines 300000] [--pace-seconds 2]
 
-Each streaming peer (Mark-10 AOUT250, IMADA ZT XAG at 2000 lines/s) reads an IndexRamp load, whose
+Each streaming peer (Mark-10 AOUT250, IMADA ZT XAG at 2000 lines/s) reads an Counting load, whose
 value is the sample's index times one display step (modulo a range), so a lost line shows as a jump
 in the sequence and a mangled one as a value off the sequence. The parse rate is measured twice: the
 driver's own split-and-parse over a large buffer in memory, and through the pty with a thread
@@ -26,24 +26,9 @@ import serial
 from suregrip.devices.imada import ImadaGauge
 from suregrip.devices.mark10 import Mark10Gauge, split_lines
 from suregrip.sim.peers.imada import ImadaPeer
-from suregrip.sim.peers.load import Constant
+from suregrip.sim.peers.load import Constant, Counting
 from suregrip.sim.peers.mark10 import Mark10Peer
 from suregrip.sim.peers.pty_link import PtyPeer
-
-
-class IndexRamp:
-    """A load that counts its samples: value = (index mod modulo) x step_N, so each line says which it is."""
-
-    def __init__(self, step_N: float, modulo: int) -> None:
-        self.step_N, self.modulo, self.k = step_N, modulo, 0
-
-    def restart(self, now_s: float | None = None) -> None:
-        pass
-
-    def force_N(self, now_s: float | None = None) -> float:
-        value = (self.k % self.modulo) * self.step_N
-        self.k += 1
-        return value
 
 
 @dataclass
@@ -91,7 +76,7 @@ def sequence_faults(forces: list[float], step_N: float, modulo: int) -> tuple[in
     return lost, mangled
 
 
-def bench_stream(name: str, peer: PtyPeer, gauge, rate_hz: float, ramp: IndexRamp, seconds: float) -> StreamResult:
+def bench_stream(name: str, peer: PtyPeer, gauge, rate_hz: float, ramp: Counting, seconds: float) -> StreamResult:
     t_first = t_last = None
     previous = -1.0
     monotonic = True
@@ -204,7 +189,7 @@ def main() -> None:
     results: list[StreamResult] = []
     parse_rows: list[tuple[str, int, float]] = []
 
-    ramp = IndexRamp(0.1, 1000)                       # M5-100 in N: 0.1 N steps, 0 .. 99.9 N
+    ramp = Counting(0.1, 1000)                       # M5-100 in N: 0.1 N steps, 0 .. 99.9 N
     with Mark10Peer(load=ramp, unit="N") as peer:
         gauge = Mark10Gauge(peer.port, timeout_s=1.0)
         results.append(bench_stream("Mark-10 AOUT250", peer, gauge, 250, ramp, args.seconds))
@@ -215,7 +200,7 @@ def main() -> None:
         parse_rows.append(("Mark-10 driver, pty blast", n, rate))
         gauge.close()
 
-    ramp = IndexRamp(0.01, 5000)                      # ZT in N, 2 decimals: 0 .. 49.99 N
+    ramp = Counting(0.01, 5000)                      # ZT in N, 2 decimals: 0 .. 49.99 N
     with ImadaPeer("zt", load=ramp) as peer:
         gauge = ImadaGauge(peer.port, series="zt", timeout_s=1.0)
         results.append(bench_stream("IMADA ZT XAG", peer, gauge, 2000, ramp, args.seconds))

@@ -10,23 +10,8 @@ from collections.abc import Callable
 
 import serial
 
+from suregrip.sim.peers.load import Counting
 from tests.waiting import wait_until
-
-
-class Counting:
-    """A load that numbers its samples: the k-th is (k mod modulo) x step_N, so each streamed line says which
-    one it is, and a lost, doubled or mangled line is a break in the sequence."""
-
-    def __init__(self, step_N: float, modulo: int) -> None:
-        self.step_N, self.modulo, self.k = step_N, modulo, 0
-
-    def restart(self, now_s: float | None = None) -> None:
-        pass
-
-    def force_N(self, now_s: float | None = None) -> float:
-        value = (self.k % self.modulo) * self.step_N
-        self.k += 1
-        return value
 
 
 class Ramp:

@@ -60,3 +60,19 @@ class Constant:
 
     def force_N(self, now_s: float | None = None) -> float:
         return self.value_N
+
+
+class Counting:
+    """A load that numbers its samples: the k-th is (k mod modulo) x step_N, so each streamed line says which
+    one it is, and a lost, doubled or mangled line is a break in the sequence (gauge tests, bench_gauge)."""
+
+    def __init__(self, step_N: float, modulo: int) -> None:
+        self.step_N, self.modulo, self.k = step_N, modulo, 0
+
+    def restart(self, now_s: float | None = None) -> None:
+        pass
+
+    def force_N(self, now_s: float | None = None) -> float:
+        value = (self.k % self.modulo) * self.step_N
+        self.k += 1
+        return value
