@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from suregrip.devices.dynamixel import DEG_PER_PULSE, DynamixelServo
+from suregrip.devices.dynamixel import DynamixelServo
+from suregrip.devices.dynamixel_bus import DEG_PER_PULSE
 from suregrip.devices.dynamixel_limb import DynamixelLimb
 from suregrip.devices.interfaces import DeviceError, Limb
 from suregrip.errors import InputError

@@ -8,7 +8,8 @@ import threading
 import dynamixel_sdk as dxl
 import pytest
 
-from suregrip.devices.dynamixel import DEG_PER_PULSE, DynamixelBus, DynamixelServo
+from suregrip.devices.dynamixel import DynamixelServo
+from suregrip.devices.dynamixel_bus import DEG_PER_PULSE, DynamixelBus
 from suregrip.devices.interfaces import DeviceError, Servo
 from suregrip.sim.peers.dynamixel import (
     PING,

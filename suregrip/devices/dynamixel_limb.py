@@ -13,7 +13,7 @@ from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 
-from suregrip.devices.dynamixel import (
+from suregrip.devices.dynamixel_bus import (
     CONTROL_TABLE,
     DEG_PER_PULSE,
     MODELS,
