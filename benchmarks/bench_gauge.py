@@ -24,7 +24,8 @@ from dataclasses import dataclass
 import serial
 
 from suregrip.devices.imada import ImadaGauge
-from suregrip.devices.mark10 import Mark10Gauge, split_lines
+from suregrip.devices.mark10 import Mark10Gauge
+from suregrip.devices.serial_line import split_lines
 from suregrip.sim.peers.imada import ImadaPeer
 from suregrip.sim.peers.load import Constant, Counting
 from suregrip.sim.peers.mark10 import Mark10Peer

@@ -6,7 +6,8 @@ import pytest
 import serial
 
 from suregrip.devices.interfaces import DeviceError, Gauge
-from suregrip.devices.mark10 import Mark10Gauge, aout_for, parse_reading, split_lines
+from suregrip.devices.mark10 import Mark10Gauge, aout_for, parse_reading
+from suregrip.devices.serial_line import split_lines
 from suregrip.devices.units import newtons_per
 from suregrip.sim.peers.load import Constant
 from suregrip.sim.peers.mark10 import Mark10Peer

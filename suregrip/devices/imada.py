@@ -30,7 +30,7 @@ from collections.abc import Iterator
 from typing import Literal
 
 from suregrip.devices.interfaces import DeviceError, GaugeReading
-from suregrip.devices.mark10 import SerialLine, poll_stream, stream_lines
+from suregrip.devices.serial_line import SerialLine, poll_stream, stream_lines
 from suregrip.devices.units import NEWTONS_PER_UNIT, tension_N
 
 BANNER = "Gauge Started."
