@@ -13,7 +13,7 @@ from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
 from suregrip.errors import InputError
-from suregrip.protocol.schema import FieldError
+from suregrip.protocol.strict import FieldError
 from suregrip.protocol.yaml_nodes import (
     NULL_TAG,
     closest,

@@ -11,7 +11,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from suregrip.protocol.schema import FieldError
+from suregrip.protocol.strict import FieldError
 
 
 class Strict(BaseModel):

@@ -22,7 +22,7 @@ import pandas as pd
 from suregrip.errors import InputError
 
 if TYPE_CHECKING:
-    from suregrip.protocol.schema import RecordedTopics
+    from suregrip.protocol.robot_procedures import RecordedTopics
 
 #: fewest odometry samples a trial may have (after trimming to the commanded span)
 MIN_SAMPLES = 3
