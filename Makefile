@@ -28,7 +28,7 @@ demo: $(STAMP)
 
 test: $(TSTAMP)
 	$(BIN)/ruff check suregrip tests benchmarks
-	$(BIN)/python -m pytest -q -n auto
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 lint: $(STAMP)
 	$(BIN)/ruff check suregrip tests benchmarks
@@ -55,7 +55,7 @@ test-latest: $(TSTAMP)
 	@echo "test-latest: versions newer than the lock (< locked, > newest):"
 	@diff $(LATEST)/locked.txt $(LATEST)/newest.txt | grep '^[<>]' || echo "  none"
 	$(LATEST)/bin/ruff check suregrip tests benchmarks
-	$(LATEST)/bin/python -m pytest -q -n auto
+	$(LATEST)/bin/python -m pytest -q -n auto --dist loadgroup
 
 clean:
 	rm -rf $(VENV) $(LATEST) $(DEMO) .pytest_cache .ruff_cache

@@ -25,6 +25,9 @@ from suregrip.report.tex import latex_escape, tabular, write_tex_tables
 from suregrip.report.writer import write_report
 from tests.conftest import REPO
 
+# the session fixtures below run all seven protocols: one worker builds them once (make test: --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("seven_protocol_runs")
+
 PROTOCOLS = ("pull_cone", "finger_combinations", "detect_localize", "slope_cone60", "evaluate_samples", "grip_state")
 ALL_PROTOCOLS = (*PROTOCOLS, "map_wall")              # every protocol kind of protocols/
 XSS = "<script>alert(1)</script>"
