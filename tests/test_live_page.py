@@ -221,6 +221,47 @@ def test_a_detect_frame_is_drawn_with_its_handholds(page, tmp_path):
     assert err.value.code == 404
 
 
+def test_a_map_trial_draws_its_relief_higher_warmer_with_its_handholds(page, tmp_path):
+    relief = np.zeros((100, 140), np.float32)
+    relief[:, :10] = np.nan                                           # cells no view reached: black
+    cv2.circle(relief, (70, 50), 15, 40.0, -1)                        # a hold 40 mm proud of the wall
+    np.save(tmp_path / "trial0001_map.npy", relief)
+    holds = {"handholds": [{"id": 1, "centroid_px": [70, 50], "suitable": False, "table_id": 1,
+                            "contour_px": [[55, 50], [70, 35], [85, 50], [70, 65]]}]}
+    (tmp_path / "trial0001_map.handholds.json").write_text(json.dumps(holds))
+    page({**_run_event(), "procedure": "map"})
+    page({"event": "frame", "trial": 1, "depth": str(tmp_path / "trial0001_map.npy"),
+          "handholds": str(tmp_path / "trial0001_map.handholds.json"), "relief": True})
+    png = cv2.imdecode(np.frombuffer(_get(page.url + "frame/0.png"), np.uint8), cv2.IMREAD_COLOR).astype(int)
+    k = png.shape[1] // 140
+    hold, wall, unseen = png[50 * k, 64 * k], png[90 * k, 120 * k], png[50 * k, 5 * k]
+    assert hold[2] > hold[0] and wall[0] > wall[2]                    # BGR: the hold red (near), the wall blue
+    assert tuple(unseen) == (0, 0, 0)
+    assert tuple(png[35 * k, 70 * k]) == (0, 140, 255)                # the outline, orange: not suitable
+
+
+def test_a_map_wall_run_sends_its_map_and_the_page_draws_the_hold_on_it(tmp_path):
+    from suregrip.protocol.loading import load_protocol, load_rig
+    from suregrip.report.live.frame import frame_png
+    from suregrip.runner.run import RunOptions, start_run
+
+    events: list[dict] = []
+    protocol, rig = load_protocol(REPO / "protocols" / "map_wall.yaml"), load_rig(REPO / "rigs" / "sim.yaml")
+    result = start_run(protocol, rig, tmp_path / "out", 1, RunOptions(assume_yes=True, observers=[events.append]))
+    assert result.status == "complete"
+    frames = [e for e in events if e["event"] == "frame"]
+    assert frames and all(e.get("relief") is True and e["depth"].endswith("_map.npy") for e in frames)
+    for e in frames:
+        (hold,) = json.loads(Path(e["handholds"]).read_text())["handholds"]       # the cone: one hold
+        png = cv2.imdecode(np.frombuffer(frame_png(e["depth"], e["handholds"], relief=True), np.uint8),
+                           cv2.IMREAD_COLOR).astype(int)
+        relief = np.load(e["depth"])
+        k = png.shape[1] // relief.shape[1]
+        u, v = (int(round(x)) for x in hold["centroid_px"])
+        top = png[v * k + k // 2, u * k + k // 2 + 10]                         # beside the centroid's cross
+        assert top[2] > top[0], (top, hold)                                     # the cone's top drawn near: red
+
+
 # --- a real run on the Mark-10 peer rig, watched in headless Chromium ------------------------------------------
 
 

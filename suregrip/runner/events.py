@@ -6,7 +6,8 @@ Every event is a JSON-able dict with an ``"event"`` key (docs/contracts.md §4.1
 - ``trial_start``: ``trial, rep, factors, n_trials``
 - ``force``: ``trial, t_s, force_N`` (each gauge reading of a pull)
 - ``w``: ``trial, t_s, W, decision`` (each grip-state sample; ``decision`` null until one is made)
-- ``frame``: ``trial, depth, handholds`` (paths of a stored depth frame and of what detection found on it)
+- ``frame``: ``trial, depth, handholds[, relief]`` (paths of a stored depth frame and of what detection found on it;
+  ``relief: true`` when the frame is a terrain map's relief, mm above the wall, higher nearer)
 - ``trial_end``: ``trial, status, rows``
 - ``note``: ``text`` (what the operator is told, e.g. a device error)
 - ``run_end``: ``status, n_ok, n_failed, n_total``

@@ -353,8 +353,11 @@ def run_map(ctx: Context) -> list[dict]:
     except InputError as exc:
         raise TrialFailed(f"{exc} (do the views look at the wall, and do bounds_mm cover what they see?)") from None
     det = detect(depth, intr, ctx.gripper, pose=vpose)
-    store_handholds(ctx.folder.sample_path(ctx.trial, "map", HANDHOLDS_SUFFIX), det, ctx.gripper,
-                    {h.id: h.id for h in det.handholds}, ctx.folder.sample_path(ctx.trial, "map", ".npy").name)
+    map_path = ctx.folder.sample_path(ctx.trial, "map", ".npy")
+    found = ctx.folder.sample_path(ctx.trial, "map", HANDHOLDS_SUFFIX)
+    store_handholds(found, det, ctx.gripper, {h.id: h.id for h in det.handholds}, map_path.name)
+    ctx.observe({"event": "frame", "trial": ctx.trial, "depth": str(map_path), "handholds": str(found),
+                 "relief": True})             # the map's pixel (u, v) is its cell [v, u]: the outlines fit it
     if not det.handholds:
         s = tmap.summary()
         raise TrialFailed(f"no handhold found on the map ({s['cells_seen']} cells seen, {s['cells_unseen']} unseen)")

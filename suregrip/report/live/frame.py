@@ -1,8 +1,8 @@
 """A stored depth frame and the handholds found on it, as a PNG for the live page, drawn on request.
 
-The runner stores every frame with its handholds JSON beside it (contracts §4.3); the page draws from those two
-files only and never runs detection. Depth is false colour (nearer warmer, no reading black), each handhold its
-outline, centroid and id: green when suitable, orange when not.
+The runner stores every frame (and a map trial's relief map) with its handholds JSON beside it (contracts §4.3);
+the page draws from those two files only and never runs detection. Depth is false colour (nearer warmer, no
+reading black), each handhold its outline, centroid and id: green when suitable, orange when not.
 """
 
 from __future__ import annotations
@@ -29,11 +29,16 @@ def _false_colour(depth: np.ndarray) -> np.ndarray:
     return img
 
 
-def frame_png(depth_path: str | Path, handholds_path: str | Path) -> bytes:
-    """The PNG bytes of one stored frame with its handholds; ValueError when the frame cannot be read."""
+def frame_png(depth_path: str | Path, handholds_path: str | Path, relief: bool = False) -> bytes:
+    """The PNG bytes of one stored frame with its handholds; ValueError when the frame cannot be read. `relief`: the
+    file is a terrain map's relief (mm above the wall, one pixel a cell), drawn as a depth with higher nearer."""
     depth = np.load(depth_path, allow_pickle=False)
     if depth.ndim != 2:
         raise ValueError(f"{Path(depth_path).name}: not a 2-D depth frame (shape {depth.shape})")
+    if relief:
+        r = depth.astype(np.float64)
+        seen = np.isfinite(r)
+        depth = np.where(seen, (np.nanmax(r) if seen.any() else 0.0) + 1.0 - r, np.nan)   # > 0 where seen
     try:
         holds = json.loads(Path(handholds_path).read_text()).get("handholds") or []
     except (OSError, ValueError):

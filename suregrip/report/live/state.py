@@ -122,7 +122,7 @@ class RunState:
 
     def _on_frame(self, ev: dict) -> dict:
         frame = {"index": self._frame_index, "trial": ev.get("trial"), "depth": str(ev.get("depth")),
-                 "handholds": str(ev.get("handholds"))}
+                 "handholds": str(ev.get("handholds")), "relief": ev.get("relief") is True}
         self._frame_index += 1
         self._frames.append(frame)
         return {"event": "frame", "index": frame["index"], "trial": frame["trial"]}
@@ -176,10 +176,11 @@ class RunState:
             return None
         return last, events
 
-    def frame_paths(self, index: int) -> tuple[str, str] | None:
-        """The stored depth frame and handholds JSON of frame `index`, if the page still knows it."""
+    def frame_paths(self, index: int) -> tuple[str, str, bool] | None:
+        """The stored depth frame (or map relief, the bool) and handholds JSON of frame `index`, if the page still
+        knows it."""
         with self._lock:
             for f in self._frames:
                 if f["index"] == index:
-                    return f["depth"], f["handholds"]
+                    return f["depth"], f["handholds"], f["relief"]
         return None
