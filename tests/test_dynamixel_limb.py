@@ -23,10 +23,9 @@ from suregrip.sim.peers.dynamixel import (
     ADDR_MIN_POSITION,
     ADDR_OPERATING_MODE,
     ADDR_TORQUE,
-    SYNC_READ,
-    SYNC_WRITE,
     DynamixelPeer,
 )
+from suregrip.sim.peers.dynamixel_packets import SYNC_READ, SYNC_WRITE
 from tests.waiting import wait_until
 
 REPO = Path(__file__).resolve().parents[1]

@@ -11,12 +11,12 @@ import pytest
 from suregrip.devices.dynamixel import DynamixelServo
 from suregrip.devices.dynamixel_bus import DEG_PER_PULSE, DynamixelBus
 from suregrip.devices.interfaces import DeviceError, Servo
-from suregrip.sim.peers.dynamixel import (
+from suregrip.sim.peers.dynamixel import DynamixelPeer
+from suregrip.sim.peers.dynamixel_packets import (
     PING,
     READ,
     SYNC_READ,
     WRITE,
-    DynamixelPeer,
     Packet,
     crc16,
     decode_packets,
