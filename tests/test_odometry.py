@@ -11,8 +11,9 @@ import pytest
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics
 from suregrip.gripstate.odometry import RGBDOdometry, trajectory_error_mm
+from suregrip.sim.surface_renderer import SurfaceRenderer, wall_footprint_mm
 from suregrip.sim.texture import WallTexture
-from suregrip.sim.vo_sequence import VO_NOISE, SurfaceRenderer, holds_scene, make_vo_sequence
+from suregrip.sim.vo_sequence import VO_NOISE, holds_scene, make_vo_sequence
 
 SMALL = Intrinsics(320, 240, 192.1, 192.1, 159.75, 118.2)
 
@@ -36,11 +37,10 @@ def positions(results):
 
 def test_renderer_matches_the_exact_ray_caster():
     from suregrip.sim.render import render_depth_mm
-    from suregrip.sim.vo_sequence import _footprint
 
     scene, centre = holds_scene()
     pose = CameraPose.square_to_wall(*centre, 300.0)
-    r = SurfaceRenderer(scene, _footprint(SMALL, [pose], -1.0, 10.0), intr=SMALL)
+    r = SurfaceRenderer(scene, wall_footprint_mm(SMALL, [pose], -1.0, 10.0), intr=SMALL)
     z, bgr = r.render(pose)
     ref = render_depth_mm(scene, SMALL, pose)
     both = np.isfinite(z) & np.isfinite(ref)

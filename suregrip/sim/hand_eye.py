@@ -12,7 +12,8 @@ import numpy as np
 from suregrip.devices.interfaces import DepthFrame
 from suregrip.geometry import CameraPose, Intrinsics
 from suregrip.sim.noise import D435iNoise, to_z16
-from suregrip.sim.vo_sequence import VO_NOISE, SurfaceRenderer, _footprint, holds_scene
+from suregrip.sim.surface_renderer import SurfaceRenderer, wall_footprint_mm
+from suregrip.sim.vo_sequence import VO_NOISE, holds_scene
 from suregrip.sim.world import SimWorld
 
 #: how far the limb may wander from the start pose and stay in the rendered wall patch
@@ -30,7 +31,7 @@ class SimHandEyeCamera:
         lo, _ = scene.relief_range_mm()
         corners = [CameraPose(self.start.rotation, self.start.position_mm + np.array([dx, dy, 0.0]))
                    for dx in (-REACH_MM, REACH_MM) for dy in (-REACH_MM, REACH_MM)]
-        self._renderer = SurfaceRenderer(scene, _footprint(self.intrinsics, corners, lo - 1.0, 10.0), None,
+        self._renderer = SurfaceRenderer(scene, wall_footprint_mm(self.intrinsics, corners, lo - 1.0, 10.0), None,
                                          self.intrinsics)
         self._noise: D435iNoise | None = VO_NOISE if noise else None
         self._z: np.ndarray | None = None
