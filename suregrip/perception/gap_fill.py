@@ -6,8 +6,8 @@ linearly between them, unless the two ends are more than max_step_mm per cell ap
 is an occlusion edge (the wall seen past a hold's rim), and stays unseen. A cell in a run of its
 row and of its column gets the mean of the two.
 
-`fill_gaps` is a compiled scan of each line; `fill_gaps_numpy` is its plain numpy twin, which the
-tests hold it to.
+`fill_gaps` is a compiled scan of each row, then of the columns row by row; `fill_gaps_numpy` is
+its plain numpy twin, which the tests hold it to.
 """
 
 from __future__ import annotations
@@ -39,18 +39,43 @@ def _fill_line(relief: np.ndarray, out: np.ndarray, first: int, step: int, n: in
 
 
 @njit(cache=True, nogil=True)
-def _fill_all(relief: np.ndarray, out: np.ndarray, rows: int, cols: int, max_gap: int, max_step_mm: float) -> None:
+def _fill_columns(relief: np.ndarray, out: np.ndarray, max_gap: int, max_step_mm: float) -> None:
+    """_fill_line down every column at once, read row by row (a column read cell by cell strides
+    the whole map through the cache): each column's last seen row is kept in `last`."""
+    rows, cols = relief.shape
+    last = np.full(cols, -1, np.int64)
     for r in range(rows):
-        _fill_line(relief, out, r * cols, 1, cols, max_gap, max_step_mm)
-    for c in range(cols):
-        _fill_line(relief, out, c, cols, rows, max_gap, max_step_mm)
+        for c in range(cols):
+            z = relief[r, c]
+            if not np.isfinite(z):
+                continue
+            top = last[c]
+            span = r - top
+            if top >= 0 and 1 < span <= max_gap + 1:
+                z0 = relief[top, c]
+                dz = z - z0
+                if abs(dz) <= np.float32(max_step_mm * span):
+                    for k in range(1, span):
+                        v = z0 + np.float32(k / span) * dz
+                        o = out[top + k, c]
+                        out[top + k, c] = v if np.isnan(o) else np.float32(0.5) * (o + v)
+            last[c] = r
+
+
+@njit(cache=True, nogil=True)
+def _fill_all(relief: np.ndarray, out: np.ndarray, max_gap: int, max_step_mm: float) -> None:
+    rows, cols = relief.shape
+    flat, flat_out = relief.reshape(-1), out.reshape(-1)
+    for r in range(rows):
+        _fill_line(flat, flat_out, r * cols, 1, cols, max_gap, max_step_mm)
+    _fill_columns(relief, out, max_gap, max_step_mm)
 
 
 def fill_gaps(relief: np.ndarray, max_gap: int, max_step_mm: float) -> np.ndarray:
     """The relief (float32, NaN unseen) with its small gaps filled (see the module's text)."""
     relief = np.ascontiguousarray(relief, np.float32)
     out = relief.copy()
-    _fill_all(relief.reshape(-1), out.reshape(-1), relief.shape[0], relief.shape[1], max_gap, max_step_mm)
+    _fill_all(relief, out, max_gap, max_step_mm)
     return out
 
 
