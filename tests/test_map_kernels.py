@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from suregrip.perception.cell_bins import cell_top_medians, cell_top_medians_numpy
+from suregrip.perception.cell_bins import Grid, bin_cells, bin_cells_numpy, cell_top_medians, cell_top_medians_numpy
 from suregrip.perception.gap_fill import fill_gaps, fill_gaps_numpy
-from suregrip.perception.terrain_map import DepthView, single_view_map
+from suregrip.perception.terrain_map import DepthView, _world_points, single_view_map
+from suregrip.sim.noise import D435iNoise
 from tests.test_perception_oblique import rendered
 
 
@@ -31,6 +32,41 @@ def test_cell_top_medians_compiled_equals_numpy(seed):
     fast, twin = cell_top_medians(cell, height, n_cells, 300), cell_top_medians_numpy(cell, height, n_cells, 300)
     for a, b in zip(fast, twin, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def _grid(clip: bool) -> Grid:
+    """3 x 4 cells of 2 mm, cell [0, 0] centred on world (0, 4); heights in quanta of 0.5 mm above 0."""
+    return Grid(np.float32(0.0), np.float32(4.0), np.float32(0.5), 3, 4, np.float32(0.0), np.float32(2.0), 4, clip)
+
+
+@pytest.mark.parametrize("binning", [bin_cells, bin_cells_numpy], ids=["compiled", "numpy"])
+def test_bin_cells_by_hand(binning):
+    # view 0: two samples in cell [0, 0] (heights 1.0 and 1.5 mm), one in [2, 3]; view 1: one in [0, 0]
+    # (2.0 mm),
+    # one off the grid (x = 20 mm)
+    x = np.array([0.4, -0.6, 6.2, 0.0, 20.0], np.float32)
+    y = np.array([4.3, 3.2, 0.1, 4.0, 4.0], np.float32)
+    z = np.array([1.0, 1.5, 3.0, 2.0, 9.0], np.float32)
+    starts = np.array([0, 3, 5])
+    median, spread, views = binning(x, y, z, starts, _grid(clip=False))
+    assert median[0] == 3.0 and spread[0] == 2.0       # quanta 2, 3 and 4
+    assert median[11] == 6.0 and views[0] == 2 and views[11] == 1
+    assert views.sum() == 3 and np.isnan(median[[1, 3, 4]]).all()
+    # clipped, the off-grid sample lands in the nearest edge cell, [0, 3]
+    median, _, views = binning(x, y, z, starts, _grid(clip=True))
+    assert median[3] == 18.0 and views[3] == 1
+
+
+def test_bin_cells_compiled_equals_numpy_on_oblique_views():
+    rs = rendered(35.0, 15.0)
+    points = [_world_points(DepthView(rs.frame(D435iNoise(), seed), rs.intr, rs.pose)) for seed in range(2)]
+    x, y, z = (np.concatenate([p[i] for p in points]) for i in range(3))
+    starts = np.array([0, points[0][0].size, x.size])
+    for clip in (True, False):   # a grid narrower than the views: samples off it
+        grid = Grid(np.float32(-200.5), np.float32(150.0), np.float32(1 / 1.5), 200, 300, np.float32(z.min()),
+                    np.float32(64.0), 800, clip)
+        for fast, twin in zip(bin_cells(x, y, z, starts, grid), bin_cells_numpy(x, y, z, starts, grid), strict=True):
+            np.testing.assert_array_equal(fast, twin)
 
 
 @pytest.mark.parametrize("fill", [fill_gaps, fill_gaps_numpy], ids=["compiled", "numpy"])

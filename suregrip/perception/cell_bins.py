@@ -9,12 +9,36 @@ and meet the top.
 `cell_top_medians` is a compiled counting sort (one pass to count, one to scatter, a short sort per
 cell); `cell_top_medians_numpy` is its plain numpy twin (one sort of composite keys), which the
 tests hold it to.
+
+`bin_cells` is the whole binning of a map's world points, compiled: each sample's cell and height
+quantum, the views per cell and the reduction, in one pass over the samples (in numpy these were a
+dozen whole-array passes and temporaries); `bin_cells_numpy` is its twin, the same steps as array
+arithmetic.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
+
+
+class Grid(NamedTuple):
+    """Where a map's samples fall: cell (row, col) = rint((origin_y - y) / cell), rint((x - origin_x) /
+    cell); height quantum = rint((z - z_lo) / quantum). clip: a sample off the grid goes to the
+    nearest edge cell (the grid spans every sample; rounding may step one cell out), else it is
+    dropped. band_q: the top cluster's depth in quanta (cell_top_medians)."""
+
+    origin_x_mm: np.float32
+    origin_y_mm: np.float32
+    inv_cell: np.float32             # 1 / cell_mm
+    rows: int
+    cols: int
+    z_lo_mm: np.float32
+    inv_quantum: np.float32          # 1 / the height quantum in mm
+    band_q: int
+    clip: bool
 
 
 def cell_top_medians_numpy(cell: np.ndarray, height_q: np.ndarray, n_cells: int,
@@ -43,30 +67,29 @@ def cell_top_medians_numpy(cell: np.ndarray, height_q: np.ndarray, n_cells: int,
 
 
 @njit(cache=True, nogil=True)
-def cell_top_medians(cell: np.ndarray, height_q: np.ndarray, n_cells: int,
-                     band_q: int) -> tuple[np.ndarray, np.ndarray]:
-    """cell_top_medians_numpy, compiled: the samples are bucketed by cell (a counting sort), then each
-    cell's few heights are sorted in place (insertion sort)."""
-    start = np.zeros(n_cells + 1, np.int64)
-    for c in cell:
-        start[c + 1] += 1
+def _bucket_medians(cell: np.ndarray, height_q: np.ndarray, count: np.ndarray,
+                    band_q: int) -> tuple[np.ndarray, np.ndarray]:
+    """cell_top_medians given each cell's number of samples (cells < 0 are left out): the samples
+    are bucketed by cell (a counting sort), then each cell's few heights sorted in place."""
+    n_cells = count.size
+    end = np.empty(n_cells, np.int32)        # first the start of each cell's bucket, after the scatter its end
+    total = 0
     for c in range(n_cells):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    bucket = np.empty(cell.size, np.int64)
+        end[c] = total
+        total += count[c]
+    bucket = np.empty(total, np.int32)
     for i in range(cell.size):
         c = cell[i]
-        bucket[fill[c]] = height_q[i]
-        fill[c] += 1
-    median = np.full(n_cells, np.nan)
-    spread = np.full(n_cells, np.nan)
+        if c >= 0:
+            bucket[end[c]] = height_q[i]
+            end[c] += 1
+    median = np.empty(n_cells)
+    spread = np.empty(n_cells)
+    s = 0
     for c in range(n_cells):
-        s, e = start[c], start[c + 1]
+        e = end[c]
         if e == s:
-            continue
-        if e == s + 1:                     # most cells of a single view: one sample
-            median[c] = bucket[s]
-            spread[c] = 0.0
+            median[c] = spread[c] = np.nan
             continue
         for j in range(s + 1, e):          # insertion sort of bucket[s:e]: a cell holds a few samples
             v, q = bucket[j], j - 1
@@ -81,4 +104,83 @@ def cell_top_medians(cell: np.ndarray, height_q: np.ndarray, n_cells: int,
         k = e - lo
         median[c] = 0.5 * (bucket[lo + (k - 1) // 2] + bucket[lo + k // 2])
         spread[c] = top - bucket[s]
+        s = e
     return median, spread
+
+
+@njit(cache=True, nogil=True)
+def cell_top_medians(cell: np.ndarray, height_q: np.ndarray, n_cells: int,
+                     band_q: int) -> tuple[np.ndarray, np.ndarray]:
+    """cell_top_medians_numpy, compiled: a count per cell, then _bucket_medians."""
+    count = np.zeros(n_cells, np.int32)
+    for c in cell:
+        count[c] += 1
+    return _bucket_medians(cell, height_q, count, band_q)
+
+
+def _cells_numpy(x: np.ndarray, y: np.ndarray, z: np.ndarray, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+    """One view's samples as (flat cell index, height quantum), int64, off-grid samples dropped or clipped."""
+    col = np.rint((x - grid.origin_x_mm) * grid.inv_cell).astype(np.int32)
+    row = np.rint((grid.origin_y_mm - y) * grid.inv_cell).astype(np.int32)
+    if grid.clip:
+        np.clip(col, 0, grid.cols - 1, out=col)
+        np.clip(row, 0, grid.rows - 1, out=row)
+    else:
+        keep = (col >= 0) & (col < grid.cols) & (row >= 0) & (row < grid.rows)
+        col, row, z = col[keep], row[keep], z[keep]
+    cell = row.astype(np.int64) * grid.cols + col
+    return cell, np.rint((z - grid.z_lo_mm) * grid.inv_quantum).astype(np.int64)
+
+
+def bin_cells_numpy(x: np.ndarray, y: np.ndarray, z: np.ndarray, view_starts: np.ndarray,
+                    grid: Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(top-cluster median, spread) in quanta (float64, NaN: no sample) and views (uint16) per flat cell.
+
+    x, y, z: (N,) float32 world samples of all views one after the other; view v's are
+    view_starts[v]:view_starts[v + 1]. A view counts once in each cell it put a sample in.
+    """
+    n_cells = grid.rows * grid.cols
+    views = np.zeros(n_cells, np.uint16)
+    cells, heights = [], []
+    for v in range(len(view_starts) - 1):
+        s, e = view_starts[v], view_starts[v + 1]
+        cell, height_q = _cells_numpy(x[s:e], y[s:e], z[s:e], grid)
+        hit = np.zeros(n_cells, bool)
+        hit[cell] = True
+        views += hit
+        cells.append(cell)
+        heights.append(height_q)
+    median, spread = cell_top_medians_numpy(np.concatenate(cells), np.concatenate(heights), n_cells, grid.band_q)
+    return median, spread, views
+
+
+@njit(cache=True, nogil=True)
+def bin_cells(x: np.ndarray, y: np.ndarray, z: np.ndarray, view_starts: np.ndarray,
+              grid: Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """bin_cells_numpy, compiled: cell and quantum per sample in float32 as numpy computes them, the
+    views counted by remembering each cell's last view, the samples per cell counted on the way, then
+    cell_top_medians' buckets (off-grid samples are left out by their cell -1)."""
+    n_cells = grid.rows * grid.cols
+    views = np.zeros(n_cells, np.uint16)
+    last_view = np.full(n_cells, -1, np.int32)
+    count = np.zeros(n_cells, np.int32)
+    cell = np.empty(x.size, np.int32)
+    height_q = np.empty(x.size, np.int32)
+    for v in range(view_starts.size - 1):
+        for i in range(view_starts[v], view_starts[v + 1]):
+            col = np.int32(np.rint((x[i] - grid.origin_x_mm) * grid.inv_cell))
+            row = np.int32(np.rint((grid.origin_y_mm - y[i]) * grid.inv_cell))
+            if grid.clip:
+                col = min(max(col, 0), grid.cols - 1)
+                row = min(max(row, 0), grid.rows - 1)
+            elif col < 0 or col >= grid.cols or row < 0 or row >= grid.rows:
+                cell[i] = -1
+                continue
+            c = row * grid.cols + col
+            cell[i] = c
+            height_q[i] = np.int32(np.rint((z[i] - grid.z_lo_mm) * grid.inv_quantum))
+            count[c] += 1
+            views[c] += last_view[c] != v      # branch-free: a cell's samples of one view often follow each other
+            last_view[c] = v
+    median, spread = _bucket_medians(cell, height_q, count, grid.band_q)
+    return median, spread, views

@@ -6,7 +6,7 @@ and binned into square cells of the wall plane (docs/contracts.md §4.7): row 0 
 (largest y), column 0 the left (smallest x), `origin_mm` is the world (x, y) of the centre of cell
 [0, 0], relief is world z in mm (NaN where no view saw the cell).
 
-Per cell all samples are reduced at once (cell_bins.cell_top_medians):
+Per cell all samples are reduced at once (cell_bins.bin_cells):
 
 - a heightfield cell of a steep flank holds samples spread over cell * tan(slope) of height
   (3.7 mm per mm of cell on a 75° flank); they are all the same surface, so the cell keeps their
@@ -38,7 +38,7 @@ import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics
-from suregrip.perception.cell_bins import cell_top_medians
+from suregrip.perception.cell_bins import Grid, bin_cells
 from suregrip.perception.gap_fill import fill_gaps
 
 #: distance of the virtual camera that views a map (mm); lateral error <= half-width * relief / D
@@ -196,6 +196,11 @@ def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
     return fuse_points(xs, ys, zs, cell_mm, bounds_mm, band_mm, fill_gap_cells, max_fill_slope_deg, max_cells)
 
 
+def _joined(parts: Sequence[np.ndarray]) -> np.ndarray:
+    """The views' samples one after the other, contiguous (no copy for a single contiguous view)."""
+    return np.ascontiguousarray(parts[0]) if len(parts) == 1 else np.concatenate(parts)
+
+
 def fuse_points(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], zs: Sequence[np.ndarray], cell_mm: float = 1.0,
                 bounds_mm: tuple[float, float, float, float] | None = None, band_mm: float | None = None,
                 fill_gap_cells: int = 2, max_fill_slope_deg: float = 80.0,
@@ -222,29 +227,12 @@ def fuse_points(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], zs: Sequence
     rows = int(round((oy - y_lo) / cell_mm)) + 1
     if rows * cols > max_cells:
         raise InputError(f"terrain map would be {cols}x{rows} cells of {cell_mm} mm; give bounds or a larger cell")
-    inv = np.float32(1.0 / cell_mm)
-    n_cells = rows * cols
     z_lo = min(float(z.min()) for z in zs if z.size)
-    # per sample its cell and its height in whole quanta above the lowest
-    views = np.zeros(n_cells, np.uint16)
-    cell_parts, height_parts = [], []
-    for fx, fy, fz in zip(xs, ys, zs, strict=True):
-        col = np.rint((fx - np.float32(ox)) * inv).astype(np.int32)
-        row = np.rint((np.float32(oy) - fy) * inv).astype(np.int32)
-        if bounds_mm is not None:
-            keep = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
-            col, row, fz = col[keep], row[keep], fz[keep]
-        else:       # the grid spans every point; rounding may still step one cell out at the far edge
-            np.clip(col, 0, cols - 1, out=col)
-            np.clip(row, 0, rows - 1, out=row)
-        c = row.astype(np.int64)
-        c *= cols
-        c += col
-        views[c] += 1            # views: once per cell this frame hit (a repeated index adds once)
-        cell_parts.append(c)
-        height_parts.append(np.rint((fz - np.float32(z_lo)) * np.float32(1.0 / _Z_QUANTUM_MM)).astype(np.int64))
-    cells, heights_q = np.concatenate(cell_parts), np.concatenate(height_parts)
-    med_q, spread_q = cell_top_medians(cells, heights_q, n_cells, int(round(band / _Z_QUANTUM_MM)))
+    grid = Grid(np.float32(ox), np.float32(oy), np.float32(1.0 / cell_mm), rows, cols, np.float32(z_lo),
+                np.float32(1.0 / _Z_QUANTUM_MM), int(round(band / _Z_QUANTUM_MM)), bounds_mm is None)
+    view_starts = np.zeros(len(xs) + 1, np.int64)
+    np.cumsum([len(x) for x in xs], out=view_starts[1:])
+    med_q, spread_q, views = bin_cells(_joined(xs), _joined(ys), _joined(zs), view_starts, grid)
     relief = (z_lo + med_q * _Z_QUANTUM_MM).astype(np.float32)
     spread = (spread_q * _Z_QUANTUM_MM).astype(np.float32)
     relief = relief.reshape(rows, cols)
