@@ -31,7 +31,7 @@ from suregrip.perception.localize import (
 )
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
-from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane, wall_depth_mode_mm
+from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane
 from suregrip.perception.wall_rays import Crop, WallRays, _measured
 
 
@@ -141,11 +141,19 @@ class FrameGeometry:
 
 
 def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
-    """Raw z16 (or float depth units) to float32 mm with the valid-pixel mask; rejects non-depth."""
-    d = check_depth_frame(depth_raw, intr)
-    z = d.astype(np.float32) * np.float32(intr.depth_scale_mm)
-    valid = np.isfinite(z) & (z > 0)
-    return np.where(valid, z, 0).astype(np.float32), valid
+    """Raw z16 (or float depth units) to float32 mm (0 where unmeasured) with the valid-pixel mask;
+    rejects non-depth."""
+    d = _check_layout(depth_raw, intr)
+    z = d.astype(np.float32)          # a copy, also of a float32 frame: written below
+    scale = np.float32(intr.depth_scale_mm)
+    if scale != 1:
+        z *= scale
+    valid = np.isfinite(z)
+    valid &= z > 0
+    if not valid.any():
+        raise InputError(_NO_DEPTH)
+    np.copyto(z, 0, where=~valid)
+    return z, valid
 
 
 def _check_layout(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
@@ -307,7 +315,7 @@ class WallEstimate:
     mask: np.ndarray                 # (H, W) uint8 0/255
     local: LocalWall | None = None   # wall='local'
     above_mm: np.ndarray | None = None   # wall='local': relief above the local wall, -inf unmeasured
-    z_mm: np.ndarray | None = None   # the frame in float32 mm, when the estimate made it from raw counts
+    z_mm: np.ndarray | None = None   # the frame in float32 mm (0 unmeasured), when the estimate made it
 
 
 def _square_frame(plane: WallPlane, up_camera: np.ndarray) -> WallFrame:
@@ -352,17 +360,21 @@ def estimate_wall(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_ca
         relief = np.where(valid, plane.relief_mm(deproject(uu, vv, z, intr)), -np.inf)
         mask = (relief > params.margin_mm).astype(np.uint8) * 255
         return WallEstimate(wall, plane, WallFrame.from_plane(plane, up_camera), plane.depth_on_axis_mm, mask)
-    d_w = wall_depth_mode_mm(z)
+    # the mode of the valid depths in 1 mm bins (half up, as _mode_hist), on every other pixel
+    hist = np.bincount(np.floor(z[::2, ::2][valid[::2, ::2]] + 0.5).astype(np.int64))
+    if hist.size == 0:
+        raise InputError(_NO_DEPTH)
+    d_w = float(np.argmax(hist))
     if wall == "auto":
-        zi = np.floor(z[::2, ::2][valid[::2, ::2]] + 0.5).astype(np.int64)     # half up, as _mode_hist
-        wall = "mode" if _is_flat(np.bincount(zi), int(round(d_w)), 1.0, params) else "local"
+        wall = "mode" if _is_flat(hist, int(d_w), 1.0, params) else "local"
     plane = WallPlane.square(d_w)
     frame = WallFrame.from_plane(plane, up_camera)
     if wall == "local":
         lw, above, mask = _local_mask(np.float32(d_w) - z, valid, d_w, intr, params)
         return WallEstimate(wall, plane, frame, float(d_w), mask, lw, above)
-    mask = (np.where(valid, d_w - z, -np.inf) > params.margin_mm).astype(np.uint8) * 255
-    return WallEstimate(wall, plane, frame, float(d_w), mask)
+    mask = cv2.compare(np.subtract(np.float32(d_w), z), float(params.margin_mm), cv2.CMP_GT)
+    mask[~valid] = 0
+    return WallEstimate(wall, plane, frame, float(d_w), mask, z_mm=z)
 
 
 def candidate_regions(est: WallEstimate, params: DetectParams) -> list[Region]:

@@ -10,15 +10,6 @@ import numpy as np
 from suregrip.errors import InputError
 
 
-def wall_depth_mode_mm(z_mm: np.ndarray, stride: int = 2) -> float:
-    """Mode of the valid depths in 1 mm bins: the dominant plane of a wall seen square-on."""
-    sample = z_mm[::stride, ::stride]
-    zi = np.floor(sample[sample > 0] + 0.5).astype(np.int64)      # half up: the uint16 path's 1 mm bins
-    if zi.size == 0:
-        raise InputError("depth frame has no valid pixels (all zero or NaN)")
-    return float(np.argmax(np.bincount(zi)))
-
-
 @dataclass(frozen=True)
 class WallPlane:
     """A plane n·p = offset in camera coordinates, n the unit normal pointing towards the camera."""
