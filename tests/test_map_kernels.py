@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from suregrip.geometry import deproject
 from suregrip.perception.cell_bins import Grid, bin_cells, bin_cells_numpy, cell_top_medians, cell_top_medians_numpy
 from suregrip.perception.gap_fill import fill_gaps, fill_gaps_numpy
-from suregrip.perception.terrain_map import DepthView, _world_points, single_view_map
+from suregrip.perception.terrain_map import DepthView, single_view_map
 from suregrip.sim.noise import D435iNoise
 from tests.test_perception_oblique import rendered
 
@@ -59,9 +60,14 @@ def test_bin_cells_by_hand(binning):
 
 def test_bin_cells_compiled_equals_numpy_on_oblique_views():
     rs = rendered(35.0, 15.0)
-    points = [_world_points(DepthView(rs.frame(D435iNoise(), seed), rs.intr, rs.pose)) for seed in range(2)]
-    x, y, z = (np.concatenate([p[i] for p in points]) for i in range(3))
-    starts = np.array([0, points[0][0].size, x.size])
+    vv, uu = np.mgrid[0 : rs.intr.height, 0 : rs.intr.width]
+    points = []
+    for seed in range(2):
+        depth_mm = rs.frame(D435iNoise(), seed).astype(np.float64) * rs.intr.depth_scale_mm
+        ok = depth_mm > 0
+        points.append(rs.pose.to_world(deproject(uu[ok], vv[ok], depth_mm[ok], rs.intr)).astype(np.float32))
+    x, y, z = (np.ascontiguousarray(np.concatenate([p[:, i] for p in points])) for i in range(3))
+    starts = np.array([0, len(points[0]), x.size])
     for clip in (True, False):   # a grid narrower than the views: samples off it
         grid = Grid(np.float32(-200.5), np.float32(150.0), np.float32(1 / 1.5), 200, 300, np.float32(z.min()),
                     np.float32(64.0), 800, clip)

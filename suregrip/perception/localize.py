@@ -162,8 +162,11 @@ def seen_outline(mask: np.ndarray, observed: np.ndarray) -> tuple[np.ndarray, fl
 
 def _kasa(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
     """Kåsa's linear least-squares circle (centre, radius) of centred points; None if degenerate."""
-    design = np.column_stack([x, y, np.ones_like(x)])
-    sol, _, rank, _ = np.linalg.lstsq(design, x * x + y * y, rcond=None)
+    # the normal equations of [x y 1] sol = x^2 + y^2: a 3 x 3 system whatever the number of points
+    r2 = x * x + y * y
+    sx, sy, sxx, syy, sxy = x.sum(), y.sum(), x @ x, y @ y, x @ y
+    normal = np.array([[sxx, sxy, sx], [sxy, syy, sy], [sx, sy, float(x.size)]])
+    sol, _, rank, _ = np.linalg.lstsq(normal, np.array([x @ r2, y @ r2, r2.sum()]), rcond=None)
     if rank < 3:
         return None
     ca, cb = sol[0] / 2, sol[1] / 2

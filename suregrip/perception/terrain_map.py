@@ -111,7 +111,7 @@ class TerrainMap:
         from the map centre: see `orthographic_error_mm`.
         """
         intr, pose = self.virtual_camera(distance_mm)
-        depth = (np.float32(distance_mm) - self.relief_mm.astype(np.float32)).astype(np.float32)
+        depth = np.subtract(np.float32(distance_mm), self.relief_mm, dtype=np.float32)
         return depth, intr, pose
 
     def virtual_camera(self, distance_mm: float = VIRTUAL_DISTANCE_MM) -> tuple[Intrinsics, CameraPose]:
@@ -148,8 +148,9 @@ def _ray_parts(intr: Intrinsics, rot: tuple[float, ...]) -> tuple[np.ndarray, ..
     return tuple(out)
 
 
-def _world_points(view: DepthView) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """World x, y, z (float32) of every valid pixel: l = position + z * R ray(u, v), whole-frame arithmetic."""
+def _world_points(view: DepthView) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """World x, y, z (float32) of every valid pixel: l = position + z * R ray(u, v), whole-frame
+    arithmetic; and the pixel's depth z in mm."""
     depth = np.asarray(view.depth)
     intr = view.intr
     if depth.ndim != 2 or depth.shape != (intr.height, intr.width):
@@ -169,7 +170,7 @@ def _world_points(view: DepthView) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ray *= z
         ray += np.float32(p[i])
         xyz.append(ray)
-    return xyz[0], xyz[1], xyz[2]
+    return xyz[0], xyz[1], xyz[2], z
 
 
 def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
@@ -189,7 +190,7 @@ def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
         raise InputError("terrain map: no frames to fuse")
     xs, ys, zs = [], [], []
     for item in items:
-        x, y, z = _world_points(item)
+        x, y, z, _ = _world_points(item)
         xs.append(x)
         ys.append(y)
         zs.append(z)
@@ -263,14 +264,12 @@ def single_view_map(view: DepthView, cell_mm: float | None = None, max_range_fac
     The grid spans what the camera saw within max_range_factor times the median measured range
     (an oblique camera also sees the wall far up, where a pixel covers centimetres).
     """
-    x, y, z = _world_points(view)
+    x, y, z, rng = _world_points(view)
     if x.size == 0:
         raise InputError("depth frame has no valid pixels (all zero or NaN)")
-    depth = np.asarray(view.depth)
-    valid = depth > 0 if depth.dtype.kind in "iu" else np.isfinite(depth) & (depth > 0)
-    rng = depth[valid].astype(np.float32)
     near = rng <= np.float32(max_range_factor) * np.median(rng[::4])     # a sample's median is as good
-    bounds = (float(x[near].min()), float(x[near].max()), float(y[near].min()), float(y[near].max()))
+    x_near, y_near = x[near], y[near]
+    bounds = (float(x_near.min()), float(x_near.max()), float(y_near.min()), float(y_near.max()))
     cell = view_cell_mm(view) if cell_mm is None else cell_mm
     return fuse_points([x], [y], [z], cell_mm=cell, bounds_mm=bounds)
 
