@@ -70,6 +70,7 @@ class Detection:
     handholds: list[Handhold] = field(default_factory=list)
     geometry: FrameGeometry | None = None
     map: TerrainMap | None = None          # the wall map detection ran on, when the input was resampled
+    map_pose: CameraPose | None = field(default=None, repr=False)   # its virtual camera (as_depth_frame)
 
     def to_json(self, gripper: GripperModel) -> dict:
         out = {"wall_depth_mm": round(self.wall_depth_mm, 1),
@@ -127,31 +128,34 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
     fit_all, top = fit_fingers_arrays(stacked, n, gripper, params.slope_window_mm, params.min_observed_share)
     metrics = grasp_metrics_stacked(fit_all.contact, fit_all.slope_deg, fit_all.observed, n, gripper,
                                     thresholds)
-    keep = [i for i in range(n) if top[i] >= params.min_height_mm]     # NaN (nothing seen) is dropped too
-    if not keep:
+    keep = np.flatnonzero(top >= params.min_height_mm)     # NaN (nothing seen) is dropped too
+    if not keep.size:
         return out
     fits = split_fits(fit_all, top, gripper.finger_count)
     profiles = split_profiles(stacked, gripper.n_planes)
     # the top's relief is above the wall behind the hold; its point in the frame's axes adds that wall
-    wall_pts = np.array([[cands[i].centroid_ab_mm[0], cands[i].centroid_ab_mm[1], top[i] + cands[i].wall_h_mm]
-                         for i in keep])
+    wall_h = np.array([cands[i].wall_h_mm for i in keep])
+    top_k = top[keep]
+    wall_pts = np.column_stack([np.array([cands[i].centroid_ab_mm for i in keep]), top_k + wall_h])
     cams = geom.frame.to_camera(wall_pts)
     pixels = project(cams, intr)
     worlds = pose.to_world(cams) if pose is not None else None
+    # every kept hold's contacts at once, (holds, fingers, 3) in the frame's wall axes: |u| along the
+    # finger's direction, O - v above the wall there
     lam = np.deg2rad(gripper.finger_angles_deg)
-    for j, i in enumerate(keep):
-        f = fits[i]
-        # each contact in the frame's wall axes: |u| along the finger's direction, O - v above the wall there
-        contact_wall = np.column_stack([wall_pts[j, 0] + np.abs(f.u_mm) * np.cos(lam),
-                                        wall_pts[j, 1] + np.abs(f.u_mm) * np.sin(lam),
-                                        top[i] + gripper.palm_clearance_mm - f.v_mm + cands[i].wall_h_mm])
-        contact_cam = geom.frame.to_camera(contact_wall)
+    n_f = gripper.finger_count
+    u = np.abs(fit_all.u_mm.reshape(n, n_f)[keep])
+    v = fit_all.v_mm.reshape(n, n_f)[keep]
+    contact_wall = np.stack([wall_pts[:, :1] + u * np.cos(lam), wall_pts[:, 1:2] + u * np.sin(lam),
+                             top_k[:, None] + gripper.palm_clearance_mm - v + wall_h[:, None]], axis=-1)
+    contact_cam = geom.frame.to_camera(contact_wall.reshape(-1, 3)).reshape(len(keep), n_f, 3)
+    image_px = np.concatenate([pixels[:, None, :], project(contact_cam, intr)], axis=1)
+    for j, i in enumerate(keep.tolist()):
         out.handholds.append(Handhold(
             id=j + 1, centroid_px=pixels[j], centroid_camera_mm=cams[j],
             centroid_world_mm=None if worlds is None else worlds[j], centroid_wall_mm=wall_pts[j],
-            area_px=cands[i].region.area_px, fit=f, metrics=metrics[i], profiles=profiles[i],
-            contour_px=cands[i].region.contour, contacts_camera_mm=contact_cam,
-            image_px=np.vstack([pixels[j], project(contact_cam, intr)]),
+            area_px=cands[i].region.area_px, fit=fits[i], metrics=metrics[i], profiles=profiles[i],
+            contour_px=cands[i].region.contour, contacts_camera_mm=contact_cam[j], image_px=image_px[j],
         ))
     return out
 
@@ -161,7 +165,9 @@ def detect_on_map(tmap: TerrainMap, gripper: GripperModel | None = None, params:
     """The pipeline on a wall map (fused views, a posed frame, a heightfield): handholds in world
     coordinates; centroid_px and area_px are map cells (column, row)."""
     depth, intr, vpose = tmap.as_depth_frame()
-    return detect(depth, intr, gripper, map_params(params or DetectParams(), tmap.cell_mm), thresholds, vpose)
+    out = detect(depth, intr, gripper, map_params(params or DetectParams(), tmap.cell_mm), thresholds, vpose)
+    out.map, out.map_pose = tmap, vpose
+    return out
 
 
 def _odd_at_least(value: float, low: int) -> int:
@@ -178,11 +184,6 @@ def map_params(params: DetectParams, cell_mm: float) -> DetectParams:
     return replace(params, median_ksize=_odd_at_least(params.median_ksize / cell_mm, 1),
                    close_ksize=_odd_at_least(params.close_ksize / cell_mm, 3),
                    min_area_px=max(int(round(params.min_area_px / cell_mm**2)), 8))
-
-
-def _map_pose(tmap: TerrainMap) -> CameraPose:
-    """The pose of the virtual camera a map is detected through (TerrainMap.as_depth_frame)."""
-    return tmap.virtual_camera()[1]
 
 
 def _on_map(params: DetectParams) -> DetectParams:
@@ -202,7 +203,7 @@ def detect_posed_frame(view: DepthView, gripper: GripperModel, params: DetectPar
     outline (centroid 'outline')."""
     tmap = single_view_map(view)
     out = detect_on_map(tmap, gripper, _on_map(params), thresholds)
-    pose, vpose = view.pose, _map_pose(tmap)
+    pose, vpose = view.pose, out.map_pose
     for h in out.handholds:
         h.centroid_camera_mm = pose.to_camera(h.centroid_world_mm)
         h.centroid_px = project(h.centroid_camera_mm, view.intr)
@@ -210,7 +211,6 @@ def detect_posed_frame(view: DepthView, gripper: GripperModel, params: DetectPar
     axis = pose.rotation[:, 2]
     along = -float(axis[2])
     out.wall_depth_mm = float(pose.position_mm[2] / along) if along > 1e-6 else float("nan")
-    out.map = tmap
     return out
 
 
@@ -239,9 +239,9 @@ def detect_cloud(points_mm: np.ndarray, gripper: GripperModel | None = None, par
     # splits touching holds where 'mode' would merge them
     on_map = _on_map(replace(params, wall="local") if params.wall == "auto" else params)
     det = detect_on_map(tmap, gripper, on_map, thresholds)
-    vpose = _map_pose(tmap)
+    vpose = det.map_pose
     for h in det.handholds:
         h.centroid_camera_mm = wall.cloud_to_wall.to_camera(h.centroid_world_mm)
         h.contacts_camera_mm = wall.cloud_to_wall.to_camera(vpose.to_world(h.contacts_camera_mm))
     sensor_height = float(wall.cloud_to_wall.to_world(np.zeros(3))[2])
-    return CloudDetection(abs(sensor_height), det.handholds, det.geometry, tmap, wall)
+    return CloudDetection(abs(sensor_height), det.handholds, det.geometry, tmap, vpose, wall=wall)
