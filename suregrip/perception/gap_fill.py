@@ -6,8 +6,8 @@ linearly between them, unless the two ends are more than max_step_mm per cell ap
 is an occlusion edge (the wall seen past a hold's rim), and stays unseen. A cell in a run of its
 row and of its column gets the mean of the two.
 
-`fill_gaps` is a compiled scan of each row, then of the columns row by row; `fill_gaps_numpy` is
-its plain numpy twin, which the tests hold it to.
+`fill_gaps` is one compiled sweep of the map, row by row; `fill_gaps_numpy` is its plain numpy
+twin, which the tests hold it to.
 """
 
 from __future__ import annotations
@@ -17,58 +17,44 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def _fill_line(relief: np.ndarray, out: np.ndarray, first: int, step: int, n: int, max_gap: int,
-               max_step_mm: float) -> None:
-    """One line of n cells (flat index first + i * step): its runs written into out, averaged with
-    a value the other direction already wrote there."""
-    last = -1                                      # the line's last seen cell
-    for i in range(n):
-        z = relief[first + i * step]
-        if not np.isfinite(z):
-            continue
-        span = i - last
-        if last >= 0 and 1 < span <= max_gap + 1:
-            z0 = relief[first + last * step]
-            dz = z - z0
-            if abs(dz) <= np.float32(max_step_mm * span):
-                for k in range(1, span):
-                    at = first + (last + k) * step
-                    v = z0 + np.float32(k / span) * dz
-                    out[at] = v if np.isnan(out[at]) else np.float32(0.5) * (out[at] + v)
-        last = i
-
-
-@njit(cache=True, nogil=True)
-def _fill_columns(relief: np.ndarray, out: np.ndarray, max_gap: int, max_step_mm: float) -> None:
-    """_fill_line down every column at once, read row by row (a column read cell by cell strides
-    the whole map through the cache): each column's last seen row is kept in `last`."""
-    rows, cols = relief.shape
-    last = np.full(cols, -1, np.int64)
-    for r in range(rows):
-        for c in range(cols):
-            z = relief[r, c]
-            if not np.isfinite(z):
-                continue
-            top = last[c]
-            span = r - top
-            if top >= 0 and 1 < span <= max_gap + 1:
-                z0 = relief[top, c]
-                dz = z - z0
-                if abs(dz) <= np.float32(max_step_mm * span):
-                    for k in range(1, span):
-                        v = z0 + np.float32(k / span) * dz
-                        o = out[top + k, c]
-                        out[top + k, c] = v if np.isnan(o) else np.float32(0.5) * (o + v)
-            last[c] = r
+def _fill_run(z0: np.float32, z1: np.float32, span: int, max_step_mm: float, out: np.ndarray, at: int,
+              step: int) -> None:
+    """The span - 1 cells between two seen cells span apart (out[at + k * step], k = 1 .. span - 1)
+    interpolated, unless the ends are more than max_step_mm a cell apart; averaged with a value the
+    other direction already wrote there."""
+    dz = z1 - z0
+    if abs(dz) > np.float32(max_step_mm * span):
+        return
+    for k in range(1, span):
+        v = z0 + np.float32(k / span) * dz
+        o = out[at + k * step]
+        out[at + k * step] = v if np.isnan(o) else np.float32(0.5) * (o + v)
 
 
 @njit(cache=True, nogil=True)
 def _fill_all(relief: np.ndarray, out: np.ndarray, max_gap: int, max_step_mm: float) -> None:
+    """One sweep, row by row (a column read cell by cell strides the whole map through the cache):
+    each seen cell closes its row's run since the row's last seen cell and its column's run since
+    the column's last seen row (`last_row`). A cell's row run is written before any column run
+    reaches it (that needs a seen cell in a later row), so the order is rows first, as the twin's."""
     rows, cols = relief.shape
     flat, flat_out = relief.reshape(-1), out.reshape(-1)
+    last_row = np.full(cols, -1, np.int64)
     for r in range(rows):
-        _fill_line(flat, flat_out, r * cols, 1, cols, max_gap, max_step_mm)
-    _fill_columns(relief, out, max_gap, max_step_mm)
+        last_col = -1
+        for c in range(cols):
+            z = relief[r, c]
+            if not np.isfinite(z):
+                continue
+            span = c - last_col
+            if last_col >= 0 and 1 < span <= max_gap + 1:
+                _fill_run(relief[r, last_col], z, span, max_step_mm, flat_out, r * cols + last_col, 1)
+            top = last_row[c]
+            span = r - top
+            if top >= 0 and 1 < span <= max_gap + 1:
+                _fill_run(flat[top * cols + c], z, span, max_step_mm, flat_out, top * cols + c, cols)
+            last_col = c
+            last_row[c] = r
 
 
 def fill_gaps(relief: np.ndarray, max_gap: int, max_step_mm: float) -> np.ndarray:
