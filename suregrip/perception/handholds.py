@@ -152,8 +152,8 @@ def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np
     valid &= z > 0
     if not valid.any():
         raise InputError(_NO_DEPTH)
-    np.copyto(z, 0, where=~valid)
-    return z, valid
+    # 0 where unmeasured (NaN, inf, <= 0): a masked bitwise copy (a boolean assignment is ~10x slower)
+    return cv2.bitwise_and(z, z, mask=valid.view(np.uint8)), valid
 
 
 def _check_layout(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
@@ -360,10 +360,14 @@ def estimate_wall(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_ca
         relief = np.where(valid, plane.relief_mm(deproject(uu, vv, z, intr)), -np.inf)
         mask = (relief > params.margin_mm).astype(np.uint8) * 255
         return WallEstimate(wall, plane, WallFrame.from_plane(plane, up_camera), plane.depth_on_axis_mm, mask)
-    # the mode of the valid depths in 1 mm bins (half up, as _mode_hist), on every other pixel
-    hist = np.bincount(np.floor(z[::2, ::2][valid[::2, ::2]] + 0.5).astype(np.int64))
-    if hist.size == 0:
+    # the mode of the valid depths in 1 mm bins (half up, as _mode_hist), on every other pixel; the
+    # unmeasured ones (z = 0) are binned too, into bin 0, and taken off it again
+    half = z[::2, ::2]
+    n_valid = np.count_nonzero(valid[::2, ::2])
+    if n_valid == 0:
         raise InputError(_NO_DEPTH)
+    hist = np.bincount(np.floor(half + 0.5).astype(np.int64).ravel())
+    hist[0] -= half.size - n_valid
     d_w = float(np.argmax(hist))
     if wall == "auto":
         wall = "mode" if _is_flat(hist, int(d_w), 1.0, params) else "local"
@@ -373,7 +377,7 @@ def estimate_wall(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_ca
         lw, above, mask = _local_mask(np.float32(d_w) - z, valid, d_w, intr, params)
         return WallEstimate(wall, plane, frame, float(d_w), mask, lw, above)
     mask = cv2.compare(np.subtract(np.float32(d_w), z), float(params.margin_mm), cv2.CMP_GT)
-    mask[~valid] = 0
+    mask = cv2.bitwise_and(mask, mask, mask=valid.view(np.uint8))      # none where unmeasured
     return WallEstimate(wall, plane, frame, float(d_w), mask, z_mm=z)
 
 
