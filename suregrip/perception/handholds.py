@@ -32,7 +32,7 @@ from suregrip.perception.localize import (
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane
-from suregrip.perception.wall_rays import Crop, WallRays, _measured
+from suregrip.perception.wall_rays import Crop, WallRays
 
 
 @dataclass(frozen=True)
@@ -281,7 +281,7 @@ def _outline_centroid(region: Region, rays: WallRays, unseen_share: float, footp
     x0, y0, x1, y1 = max(x - 1, 0), max(y - 1, 0), min(x + w + 1, width), min(y + h + 1, height)
     mask = np.zeros((y1 - y0, x1 - x0), bool)
     mask[y - y0 : y - y0 + h, x - x0 : x - x0 + w] = region.mask
-    edge, share = seen_outline(mask, _measured(rays.raw[y0:y1, x0:x1]))
+    edge, share = seen_outline(mask, rays.observed[y0:y1, x0:x1])
     if share <= unseen_share:
         return footprint_ab
     rr, cc = np.nonzero(edge)

@@ -87,6 +87,7 @@ class WallRays:
     intr: Intrinsics | None = field(default=None, repr=False)
     # x0, y0, x1, y1: the box around every window; z_mm is filled and a_mm, b_mm, h_mm defined inside it
     span: tuple[int, int, int, int] | None = None
+    measured: np.ndarray | None = field(default=None, repr=False)   # (H, W) bool, see `observed`
 
     @classmethod
     def build(cls, raw: np.ndarray, intr: Intrinsics, frame: WallFrame, wall_depth_mm: float,
@@ -109,7 +110,9 @@ class WallRays:
             z = raw.astype(np.float32)
             if scale != 1:
                 z *= scale
-        missing = _missing(raw)
+        # the holes; a frame in mm handed in is 0 exactly where raw is not a measurement (one pass
+        # instead of a float frame's three)
+        missing = _missing(raw) if z_mm is None else z <= 0
         complete = windows is None
         span = (0, 0, width, height)
         if not complete:
@@ -147,7 +150,7 @@ class WallRays:
         tables = _ray_tables(intr, tuple(m.ravel().tolist()))
         col, row = tables[2]
         const = row[0] if col is None and row.min() == row.max() else None    # row is kept when col is None
-        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm, m, intr, span)
+        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm, m, intr, span, ~missing)
 
     @property
     def _span(self) -> tuple[int, int, int, int]:
@@ -205,7 +208,7 @@ class WallRays:
     @property
     def observed(self) -> np.ndarray:
         """(H, W) bool: the camera measured the pixel (not hole-filled)."""
-        return _measured(self.raw)
+        return _measured(self.raw) if self.measured is None else self.measured
 
     def row_cuts(self) -> RowCuts:
         """How the sections may bound each row's band pixels: only on a wall square to the camera
