@@ -70,7 +70,8 @@ def cell_top_medians_numpy(cell: np.ndarray, height_q: np.ndarray, n_cells: int,
 def _bucket_medians(cell: np.ndarray, height_q: np.ndarray, count: np.ndarray,
                     band_q: int) -> tuple[np.ndarray, np.ndarray]:
     """cell_top_medians given each cell's number of samples (cells < 0 are left out): the samples
-    are bucketed by cell (a counting sort), then each cell's few heights sorted in place."""
+    are bucketed by cell (a counting sort, int32: heights below 2^31 quanta, 33 km at 1/64 mm),
+    then each cell's few heights sorted in place."""
     n_cells = count.size
     end = np.empty(n_cells, np.int32)        # first the start of each cell's bucket, after the scatter its end
     total = 0
