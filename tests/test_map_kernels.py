@@ -37,7 +37,7 @@ def test_cell_top_medians_compiled_equals_numpy(seed):
 
 def _grid(clip: bool) -> Grid:
     """3 x 4 cells of 2 mm, cell [0, 0] centred on world (0, 4); heights in quanta of 0.5 mm above 0."""
-    return Grid(np.float32(0.0), np.float32(4.0), np.float32(0.5), 3, 4, np.float32(0.0), np.float32(2.0), 4, clip)
+    return Grid(0, 2, np.float32(0.5), 3, 4, np.float32(0.0), np.float32(2.0), 4, clip)
 
 
 @pytest.mark.parametrize("binning", [bin_cells, bin_cells_numpy], ids=["compiled", "numpy"])
@@ -69,7 +69,7 @@ def test_bin_cells_compiled_equals_numpy_on_oblique_views():
     x, y, z = (np.ascontiguousarray(np.concatenate([p[:, i] for p in points])) for i in range(3))
     starts = np.array([0, len(points[0]), x.size])
     for clip in (True, False):   # a grid narrower than the views: samples off it
-        grid = Grid(np.float32(-200.5), np.float32(150.0), np.float32(1 / 1.5), 200, 300, np.float32(z.min()),
+        grid = Grid(-134, 100, np.float32(1 / 1.5), 200, 300, np.float32(z.min()),
                     np.float32(64.0), 800, clip)
         for fast, twin in zip(bin_cells(x, y, z, starts, grid), bin_cells_numpy(x, y, z, starts, grid), strict=True):
             np.testing.assert_array_equal(fast, twin)

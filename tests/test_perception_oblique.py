@@ -15,7 +15,15 @@ import pytest
 
 from suregrip.geometry import CameraPose
 from suregrip.gripper.evaluate import detect
-from suregrip.perception.terrain_map import DepthView, look_at, single_view_map
+from suregrip.perception.terrain_map import (
+    DepthView,
+    TerrainMap,
+    look_at,
+    proud_bounds_mm,
+    samples_map,
+    single_view_map,
+    view_samples,
+)
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Scene, TruncatedCone
 from suregrip.sim.scenes import render_scene
@@ -163,3 +171,36 @@ def test_tilted_board_without_a_pose_finds_its_own_plane(gripper, tilt_deg, yaw_
           f"{np.mean(slope_err):.2f}° over {len(slope_err)} contacts")
     assert np.mean(errors) <= 4.5
     assert np.mean(slope_err) <= 2.25
+
+
+def test_proud_bounds_by_hand():
+    """A 6 mm coarse map of a flat wall at 1 mm with a 5 x 5 cell block 10 mm proud and a cell 7 mm
+    proud (not enough); a flat wall has nothing to bound."""
+    relief = np.full((40, 40), 1.0, np.float32)
+    relief[:, :3] = np.nan                     # unseen cells are no part of the wall's level
+    relief[10:15, 20:25] = 11.0
+    relief[30, 5] = 8.0
+    tmap = TerrainMap(relief, np.ones((40, 40), np.uint16), np.zeros((40, 40), np.float32), (0.0, 0.0), 6.0)
+    # columns 20..24 at x = 120..144 mm, rows 10..14 at y = -60..-84 mm
+    assert proud_bounds_mm(tmap, 8.0, 50.0) == (70.0, 194.0, -134.0, -10.0)
+    relief[10:15, 20:25] = 1.0
+    assert proud_bounds_mm(tmap, 8.0, 50.0) is None
+
+
+@pytest.mark.parametrize("tilt_deg, yaw_deg", [(20, -15), (50, 15)])
+def test_a_views_map_of_its_holds_surround_has_the_whole_maps_cells(tilt_deg, yaw_deg):
+    """The fine map of an oblique frame spans the holds (every cone's top, with the gripper's reach
+    around it) and is part of the whole view's map: the same cells, the same values."""
+    rs = rendered(tilt_deg, yaw_deg)
+    samples = view_samples(DepthView(rs.frame(D435iNoise(), 0), rs.intr, rs.pose))
+    box = proud_bounds_mm(samples_map(samples, 6.0, stride=4), 8.0, 90.0)
+    for cone in rs.scene.holds:
+        assert box[0] + 90.0 <= cone.x_mm <= box[1] - 90.0 and box[2] + 60.0 <= cone.y_mm <= box[3] - 60.0
+    whole, part = samples_map(samples, 1.5), samples_map(samples, 1.5, box)
+    assert part.relief_mm.size < 0.5 * whole.relief_mm.size
+    row, col = whole.cell_of(part.origin_mm[0], part.origin_mm[1])
+    rows, cols = part.shape
+    inner = (slice(3, rows - 3), slice(3, cols - 3))     # the gap fill sees past a part's edge
+    np.testing.assert_array_equal(part.relief_mm[inner], whole.relief_mm[row : row + rows, col : col + cols][inner])
+    np.testing.assert_array_equal(part.spread_mm, whole.spread_mm[row : row + rows, col : col + cols])
+    np.testing.assert_array_equal(part.views, whole.views[row : row + rows, col : col + cols])

@@ -14,7 +14,14 @@ from suregrip.perception.board_plane import tilted_board_pose
 from suregrip.perception.cloud_map import CloudWall, cloud_wall, cloud_wall_map
 from suregrip.perception.handholds import DetectParams, FrameGeometry, analyse_frame, depth_to_mm, uses_wall_map
 from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
-from suregrip.perception.terrain_map import DepthView, TerrainMap, single_view_map
+from suregrip.perception.terrain_map import (
+    DepthView,
+    TerrainMap,
+    proud_bounds_mm,
+    samples_map,
+    view_cell_mm,
+    view_samples,
+)
 
 
 @dataclass
@@ -200,8 +207,16 @@ def detect_posed_frame(view: DepthView, gripper: GripperModel, params: DetectPar
     """An oblique frame with its pose: resampled into a wall map first, so sections and slopes are in
     the wall and a hold hidden behind another is a gap, not part of it. Centroids are given back in
     the frame's camera and pixels; a hold whose surround went partly unseen is centred on its seen
-    outline (centroid 'outline')."""
-    tmap = single_view_map(view)
+    outline (centroid 'outline').
+
+    The fine map covers only what may hold a handhold: a coarse map of every fourth sample (cells of
+    local_cell_mm) shows what stands min_height_mm proud of the wall, and the fine one spans that
+    grown by what detection looks at around a hold (the gripper's reach and margin, half the local
+    wall's window, two coarse cells), with the very cells the whole view's map would have there."""
+    samples = view_samples(view)
+    coarse = samples_map(samples, params.local_cell_mm, stride=4)
+    pad = max(gripper.reach_mm + params.reach_margin_mm, params.local_window_mm / 2) + 2 * params.local_cell_mm
+    tmap = samples_map(samples, view_cell_mm(view), proud_bounds_mm(coarse, params.min_height_mm, pad))
     out = detect_on_map(tmap, gripper, _on_map(params), thresholds)
     pose, vpose = view.pose, out.map_pose
     for h in out.handholds:

@@ -25,13 +25,15 @@ from numba import njit
 
 
 class Grid(NamedTuple):
-    """Where a map's samples fall: cell (row, col) = rint((origin_y - y) / cell), rint((x - origin_x) /
-    cell); height quantum = rint((z - z_lo) / quantum). clip: a sample off the grid goes to the
-    nearest edge cell (the grid spans every sample; rounding may step one cell out), else it is
-    dropped. band_q: the top cluster's depth in quanta (cell_top_medians)."""
+    """Where a map's samples fall: on the world's grid of cells centred on multiples of the cell, a
+    sample is in column rint(x / cell) - origin_col and row origin_row - rint(y / cell) (so a map of
+    part of a view has the whole's cells there, whatever its bounds); its height quantum is
+    rint((z - z_lo) / quantum). clip: a sample off the grid goes to the nearest edge cell (the grid
+    spans every sample; rounding may step one cell out), else it is dropped. band_q: the top
+    cluster's depth in quanta (cell_top_medians)."""
 
-    origin_x_mm: np.float32
-    origin_y_mm: np.float32
+    origin_col: int                  # rint(x / cell) of column 0
+    origin_row: int                  # rint(y / cell) of row 0 (the top)
     inv_cell: np.float32             # 1 / cell_mm
     rows: int
     cols: int
@@ -121,8 +123,8 @@ def cell_top_medians(cell: np.ndarray, height_q: np.ndarray, n_cells: int,
 
 def _cells_numpy(x: np.ndarray, y: np.ndarray, z: np.ndarray, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
     """One view's samples as (flat cell index, height quantum), int64, off-grid samples dropped or clipped."""
-    col = np.rint((x - grid.origin_x_mm) * grid.inv_cell).astype(np.int32)
-    row = np.rint((grid.origin_y_mm - y) * grid.inv_cell).astype(np.int32)
+    col = np.rint(x * grid.inv_cell).astype(np.int32) - np.int32(grid.origin_col)
+    row = np.int32(grid.origin_row) - np.rint(y * grid.inv_cell).astype(np.int32)
     if grid.clip:
         np.clip(col, 0, grid.cols - 1, out=col)
         np.clip(row, 0, grid.rows - 1, out=row)
@@ -169,8 +171,8 @@ def bin_cells(x: np.ndarray, y: np.ndarray, z: np.ndarray, view_starts: np.ndarr
     height_q = np.empty(x.size, np.int32)
     for v in range(view_starts.size - 1):
         for i in range(view_starts[v], view_starts[v + 1]):
-            col = np.int32(np.rint((x[i] - grid.origin_x_mm) * grid.inv_cell))
-            row = np.int32(np.rint((grid.origin_y_mm - y[i]) * grid.inv_cell))
+            col = np.int32(np.rint(x[i] * grid.inv_cell)) - np.int32(grid.origin_col)
+            row = np.int32(grid.origin_row) - np.int32(np.rint(y[i] * grid.inv_cell))
             if grid.clip:
                 col = min(max(col, 0), grid.cols - 1)
                 row = min(max(row, 0), grid.rows - 1)

@@ -34,6 +34,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
+import cv2
 import numpy as np
 
 from suregrip.errors import InputError
@@ -222,14 +223,14 @@ def fuse_points(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], zs: Sequence
         x_lo, x_hi, y_lo, y_hi = (float(b) for b in bounds_mm)
         if not (x_lo < x_hi and y_lo < y_hi):
             raise InputError(f"terrain map: bounds {bounds_mm} must be (x_min, x_max, y_min, y_max) with min < max")
-    ox = round(x_lo / cell_mm) * cell_mm
-    oy = round(y_hi / cell_mm) * cell_mm
+    col0, row0 = round(x_lo / cell_mm), round(y_hi / cell_mm)     # cell [0, 0] on the world's grid of cells
+    ox, oy = col0 * cell_mm, row0 * cell_mm
     cols = int(round((x_hi - ox) / cell_mm)) + 1
     rows = int(round((oy - y_lo) / cell_mm)) + 1
     if rows * cols > max_cells:
         raise InputError(f"terrain map would be {cols}x{rows} cells of {cell_mm} mm; give bounds or a larger cell")
     z_lo = min(float(z.min()) for z in zs if z.size)
-    grid = Grid(np.float32(ox), np.float32(oy), np.float32(1.0 / cell_mm), rows, cols, np.float32(z_lo),
+    grid = Grid(col0, row0, np.float32(1.0 / cell_mm), rows, cols, np.float32(z_lo),
                 np.float32(1.0 / _Z_QUANTUM_MM), int(round(band / _Z_QUANTUM_MM)), bounds_mm is None)
     view_starts = np.zeros(len(xs) + 1, np.int64)
     np.cumsum([len(x) for x in xs], out=view_starts[1:])
@@ -257,21 +258,73 @@ def view_cell_mm(view: DepthView) -> float:
     return max(1.0, 0.5 * round(2.0 * pixel))
 
 
-def single_view_map(view: DepthView, cell_mm: float | None = None, max_range_factor: float = 1.6) -> TerrainMap:
-    """One posed frame as a wall map: relief above the pose's wall (world z = 0) on a regular grid,
-    NaN where no ray reached (hidden flanks, occlusion shadows).
+@dataclass(frozen=True)
+class ViewSamples:
+    """A posed frame's valid pixels as world points (float32 mm), and the box (x_min, x_max, y_min,
+    y_max) of those within max_range_factor times the median measured range."""
 
-    The grid spans what the camera saw within max_range_factor times the median measured range
-    (an oblique camera also sees the wall far up, where a pixel covers centimetres).
-    """
+    x_mm: np.ndarray
+    y_mm: np.ndarray
+    z_mm: np.ndarray
+    bounds_mm: tuple[float, float, float, float]
+
+
+def view_samples(view: DepthView, max_range_factor: float = 1.6) -> ViewSamples:
+    """The world points of a frame, and how far its map should reach: an oblique camera also sees the
+    wall far up, where a pixel covers centimetres."""
     x, y, z, rng = _world_points(view)
     if x.size == 0:
         raise InputError("depth frame has no valid pixels (all zero or NaN)")
     near = rng <= np.float32(max_range_factor) * np.median(rng[::4])     # a sample's median is as good
     x_near, y_near = x[near], y[near]
     bounds = (float(x_near.min()), float(x_near.max()), float(y_near.min()), float(y_near.max()))
+    return ViewSamples(x, y, z, bounds)
+
+
+def samples_map(samples: ViewSamples, cell_mm: float, bounds_mm: tuple[float, float, float, float] | None = None,
+                stride: int = 1) -> TerrainMap:
+    """A view's samples binned into a map of cell_mm over their box, or over its part inside
+    bounds_mm; stride: every stride-th sample only (a coarse map needs fewer). The grid's cells sit
+    on multiples of cell_mm, so a map of a part has the very cells of the whole's there."""
+    x0, x1, y0, y1 = samples.bounds_mm
+    if bounds_mm is not None:
+        b = (max(x0, bounds_mm[0]), min(x1, bounds_mm[1]), max(y0, bounds_mm[2]), min(y1, bounds_mm[3]))
+        if b[0] < b[1] and b[2] < b[3]:
+            x0, x1, y0, y1 = b
+    pick = slice(None, None, max(int(stride), 1))
+    return fuse_points([samples.x_mm[pick]], [samples.y_mm[pick]], [samples.z_mm[pick]], cell_mm=cell_mm,
+                       bounds_mm=(x0, x1, y0, y1))
+
+
+def single_view_map(view: DepthView, cell_mm: float | None = None, max_range_factor: float = 1.6) -> TerrainMap:
+    """One posed frame as a wall map: relief above the pose's wall (world z = 0) on a regular grid,
+    NaN where no ray reached (hidden flanks, occlusion shadows).
+
+    The grid spans what the camera saw within max_range_factor times the median measured range
+    (view_samples).
+    """
     cell = view_cell_mm(view) if cell_mm is None else cell_mm
-    return fuse_points([x], [y], [z], cell_mm=cell, bounds_mm=bounds)
+    return samples_map(view_samples(view, max_range_factor), cell)
+
+
+def proud_bounds_mm(coarse: TerrainMap, min_height_mm: float,
+                    pad_mm: float) -> tuple[float, float, float, float] | None:
+    """The box (x_min, x_max, y_min, y_max) around every part of a coarse map that stands
+    min_height_mm above its dominant level (the mode of its relief in 1 mm bins: the wall), grown by
+    pad_mm; None when nothing does."""
+    relief = coarse.relief_mm
+    seen = relief[np.isfinite(relief)]
+    if seen.size == 0:
+        return None
+    q = np.floor(seen + 0.5).astype(np.int64)
+    wall = float(q.min() + np.argmax(np.bincount(q - q.min())))
+    proud = (relief >= np.float32(wall + min_height_mm)).astype(np.uint8)      # NaN: not proud
+    col, row, w, h = cv2.boundingRect(proud)
+    if w == 0:
+        return None
+    xs, ys = coarse.x_mm, coarse.y_mm
+    return (float(xs[col]) - pad_mm, float(xs[col + w - 1]) + pad_mm,
+            float(ys[row + h - 1]) - pad_mm, float(ys[row]) + pad_mm)
 
 
 def look_at(eye_mm, target_mm, up=(0.0, 1.0, 0.0)) -> CameraPose:
