@@ -193,7 +193,7 @@ def test_a_views_map_of_its_holds_surround_has_the_whole_maps_cells(tilt_deg, ya
     around it) and is part of the whole view's map: the same cells, the same values."""
     rs = rendered(tilt_deg, yaw_deg)
     samples = view_samples(DepthView(rs.frame(D435iNoise(), 0), rs.intr, rs.pose))
-    box = proud_bounds_mm(samples_map(samples, 6.0, stride=4), 8.0, 90.0)
+    box = proud_bounds_mm(samples_map(samples, 6.0, stride=8), 8.0, 90.0)
     for cone in rs.scene.holds:
         assert box[0] + 90.0 <= cone.x_mm <= box[1] - 90.0 and box[2] + 60.0 <= cone.y_mm <= box[3] - 60.0
     whole, part = samples_map(samples, 1.5), samples_map(samples, 1.5, box)

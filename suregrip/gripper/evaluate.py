@@ -209,12 +209,12 @@ def detect_posed_frame(view: DepthView, gripper: GripperModel, params: DetectPar
     the frame's camera and pixels; a hold whose surround went partly unseen is centred on its seen
     outline (centroid 'outline').
 
-    The fine map covers only what may hold a handhold: a coarse map of every fourth sample (cells of
+    The fine map covers only what may hold a handhold: a coarse map of every eighth sample (cells of
     local_cell_mm) shows what stands min_height_mm proud of the wall, and the fine one spans that
     grown by what detection looks at around a hold (the gripper's reach and margin, half the local
     wall's window, two coarse cells), with the very cells the whole view's map would have there."""
     samples = view_samples(view)
-    coarse = samples_map(samples, params.local_cell_mm, stride=4)
+    coarse = samples_map(samples, params.local_cell_mm, stride=8)
     pad = max(gripper.reach_mm + params.reach_margin_mm, params.local_window_mm / 2) + 2 * params.local_cell_mm
     tmap = samples_map(samples, view_cell_mm(view), proud_bounds_mm(coarse, params.min_height_mm, pad))
     out = detect_on_map(tmap, gripper, _on_map(params), thresholds)

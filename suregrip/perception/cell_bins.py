@@ -94,7 +94,9 @@ def _bucket_medians(cell: np.ndarray, height_q: np.ndarray, count: np.ndarray,
         if e == s:
             median[c] = spread[c] = np.nan
             continue
-        for j in range(s + 1, e):          # insertion sort of bucket[s:e]: a cell holds a few samples
+        if e - s > 16:                     # a coarse cell can hold dozens: quicksort
+            bucket[s:e] = np.sort(bucket[s:e])
+        for j in range(s + 1, e):          # insertion sort of bucket[s:e] (a no-op once sorted): a few samples
             v, q = bucket[j], j - 1
             while q >= s and bucket[q] > v:
                 bucket[q + 1] = bucket[q]
