@@ -33,7 +33,7 @@ import numpy as np  # noqa: E402
 from suregrip.gripper.evaluate import detect  # noqa: E402
 from suregrip.gripper.metrics import Thresholds  # noqa: E402
 from suregrip.gripper.model import GripperModel  # noqa: E402
-from suregrip.perception.handholds import DetectParams  # noqa: E402
+from suregrip.perception.params import DetectParams  # noqa: E402
 from suregrip.sim.noise import D435iNoise  # noqa: E402
 from suregrip.sim.scenes import RenderedScene, climblab_scene, fig7_scene  # noqa: E402
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from suregrip.gripper.evaluate import detect
-from suregrip.perception.handholds import DetectParams
+from suregrip.perception.params import DetectParams
 from suregrip.sim.truth import cone_contacts, footprint_centroid_truth
 from tests.conftest import cone, fig7
 

@@ -15,7 +15,8 @@ import pytest
 from suregrip.gripper.evaluate import _section_args
 from suregrip.perception import sections
 from suregrip.perception.band_bins import Bands, Bins, RowCuts, bin_bands, bin_bands_numpy
-from suregrip.perception.handholds import DetectParams, analyse_frame
+from suregrip.perception.handholds import analyse_frame
+from suregrip.perception.params import DetectParams
 from suregrip.sim.noise import D435iNoise
 from tests.conftest import climblab, cone, fig7
 

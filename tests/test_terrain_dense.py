@@ -16,7 +16,7 @@ import pytest
 
 from suregrip.geometry import CameraPose, project
 from suregrip.gripper.evaluate import detect
-from suregrip.perception.handholds import DetectParams
+from suregrip.perception.params import DetectParams
 from suregrip.sim.climblab import load_graspable_points
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Scene, TruncatedCone

@@ -42,7 +42,7 @@ def detect(
 ) -> None:
     """Find handholds in one depth frame or point cloud and rate each for the gripper (JSON on stdout)."""
     from suregrip.gripper.metrics import Thresholds
-    from suregrip.perception.handholds import DetectParams
+    from suregrip.perception.params import DetectParams
     from suregrip.protocol.loading import load_gripper
 
     model = load_gripper(gripper)

@@ -12,7 +12,9 @@ from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics_sta
 from suregrip.gripper.model import GripperModel
 from suregrip.perception.board_plane import tilted_board_pose
 from suregrip.perception.cloud_map import CloudWall, cloud_wall, cloud_wall_map
-from suregrip.perception.handholds import DetectParams, FrameGeometry, analyse_frame, depth_to_mm, uses_wall_map
+from suregrip.perception.depth_frame import depth_to_mm
+from suregrip.perception.handholds import FrameGeometry, analyse_frame, uses_wall_map
+from suregrip.perception.params import DetectParams
 from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
 from suregrip.perception.terrain_map import (
     DepthView,

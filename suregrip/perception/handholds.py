@@ -6,13 +6,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Literal
 
 import cv2
 import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
+from suregrip.perception.depth_frame import NO_DEPTH, check_layout, depth_to_mm
 from suregrip.perception.local_wall import (
     LocalWall,
     above_wall,
@@ -30,83 +30,10 @@ from suregrip.perception.localize import (
     seen_outline,
 )
 from suregrip.perception.mask import Region, clean_binary_mask, clean_regions, find_regions
+from suregrip.perception.params import DetectParams
 from suregrip.perception.split import hold_markers, regions_from_labels, watershed_labels
 from suregrip.perception.wall import WallFrame, WallPlane, fit_wall_plane
 from suregrip.perception.wall_rays import Crop, WallRays
-
-
-@dataclass(frozen=True)
-class DetectParams:
-    """Every size in the pipeline; the defaults are the paper's where it gives one.
-
-    wall: what relief is measured above.
-      'mode'  the paper: one wall depth, the mode of the frame (a flat board seen square-on);
-      'plane' a RANSAC plane (a flat board seen at an angle);
-      'local' the wall behind each hold (natural terrain: folded, tilted, holds touching), see
-              local_wall.py; touching holds are then split into one handhold each (split.py);
-      'pose'  the wall is the world's z = 0 plane (DESIGN.md §3), from the camera pose (the limb's
-              kinematics): the frame is resampled into a wall map first (terrain_map.single_view_map:
-              relief above the wall on a grid, cells no ray reached unobserved) and detection runs
-              on the map, so sections and slopes are in the wall frame whatever the view;
-      'auto'  (default) 'pose' when a pose is given and the camera looks at the wall more than
-              oblique_deg off its normal; else 'mode' when the frame is a flat board, that is at
-              least flat_share of the measured pixels lie within flat_tol_mm of the mode, else 'local'.
-    """
-
-    wall: Literal["auto", "mode", "plane", "local", "pose"] = "auto"
-    margin_mm: float = 4.0             # 0 reproduces eq. (5)
-    median_ksize: int = 5
-    close_ksize: int = 9
-    min_area_px: int = 200
-    min_height_mm: float = 8.0         # a candidate must stand this proud of the wall to be hooked at all
-    # 'outline': the footprint's, unless more than outline_unseen_share of the wall around the region
-    # went unmeasured (a hidden side): then the centre of the circle through the outline that was seen
-    centroid: Literal["footprint", "mean", "outline"] = "footprint"
-    outline_unseen_share: float = 0.15
-    band_mm: float = 4.0               # points within band_mm/2 of a section line; widened to ~2 px at range
-    bin_mm: float = 0.5                # widened to a third of a pixel at range (past ~0.58 m on a D435i)
-    smooth_mm: float = 3.0
-    slope_window_mm: float = 12.0
-    min_observed_share: float = 0.5
-    reach_margin_mm: float = 6.0
-    # wall='auto': a flat board has at least flat_share of its measured pixels within flat_tol_mm
-    # of the mode (four holds on a board: ~0.9; the ClimbLab test field: 0.26 at 0.45 m, 0.33 at 0.8 m)
-    flat_tol_mm: float = 5.0
-    flat_share: float = 0.5
-    # wall='auto' with a pose: the pose's wall is used once the optical axis is this far off the normal
-    oblique_deg: float = 2.0
-    # wall='local': the wall is a grey opening of the relief with a flat square of local_window_mm
-    # (larger than any hold: a hold narrower than the square is removed from the wall), computed
-    # on a coarse grid of local_cell_mm cells
-    local_window_mm: float = 160.0
-    local_cell_mm: float = 6.0
-    # wall='local': touching holds are split when each dome rises split_dynamic_mm above the saddle
-    # between them; a dome's marker is its cap within split_cap_mm of its top. 0 disables the split.
-    split_dynamic_mm: float = 5.0
-    split_cap_mm: float = 2.0
-
-    def __post_init__(self) -> None:
-        for name in ("median_ksize", "close_ksize"):
-            k = getattr(self, name)
-            if k < 1 or (name == "median_ksize" and k > 1 and k % 2 == 0):
-                raise InputError(f"detect parameters: {name} = {k} must be a positive odd size")
-        if self.margin_mm < 0:
-            raise InputError(f"detect parameters: margin_mm = {self.margin_mm} must be >= 0")
-        if self.wall not in ("auto", "mode", "plane", "local", "pose"):
-            raise InputError(
-                f"detect parameters: wall must be 'auto', 'mode', 'plane', 'local' or 'pose', not {self.wall!r}"
-            )
-        for name in ("local_window_mm", "local_cell_mm"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"detect parameters: {name} = {getattr(self, name)} must be > 0")
-        if not 0 <= self.flat_share <= 1:
-            raise InputError(f"detect parameters: flat_share = {self.flat_share} must lie in [0, 1]")
-        if self.split_dynamic_mm < 0 or self.split_cap_mm < 0:
-            raise InputError("detect parameters: split_dynamic_mm and split_cap_mm must be >= 0")
-        if self.centroid not in ("footprint", "mean", "outline"):
-            raise InputError(
-                f"detect parameters: centroid must be 'footprint', 'mean' or 'outline', not {self.centroid!r}"
-            )
 
 
 @dataclass
@@ -140,52 +67,6 @@ class FrameGeometry:
     above_wall_mm: np.ndarray | None = field(default=None, repr=False)
 
 
-def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
-    """Raw z16 (or float depth units) to float32 mm (0 where unmeasured) with the valid-pixel mask;
-    rejects non-depth."""
-    d = _check_layout(depth_raw, intr)
-    z = d.astype(np.float32)          # a copy, also of a float32 frame: written below
-    scale = np.float32(intr.depth_scale_mm)
-    if scale != 1:
-        z *= scale
-    valid = np.isfinite(z)
-    valid &= z > 0
-    if not valid.any():
-        raise InputError(_NO_DEPTH)
-    # 0 where unmeasured (NaN, inf, <= 0): a masked bitwise copy (a boolean assignment is ~10x slower)
-    return cv2.bitwise_and(z, z, mask=valid.view(np.uint8)), valid
-
-
-def _check_layout(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
-    """check_depth_frame without the search for a valid pixel (callers that count anyway do it)."""
-    d = np.asarray(depth_raw)
-    if d.ndim != 2:
-        raise InputError(f"depth frame must be a 2-D image, got shape {d.shape}")
-    if d.shape != (intr.height, intr.width):
-        raise InputError(
-            f"depth frame is {d.shape[1]}x{d.shape[0]} but the intrinsics say {intr.width}x{intr.height}"
-        )
-    if d.dtype.kind not in "iuf":
-        raise InputError(f"depth frame has dtype {d.dtype}; expected uint16 depth units")
-    return d
-
-
-_NO_DEPTH = "depth frame has no valid pixels (all zero or NaN)"
-
-
-def check_depth_frame(depth_raw: np.ndarray, intr: Intrinsics) -> np.ndarray:
-    d = _check_layout(depth_raw, intr)
-    if d.dtype == np.uint16:
-        any_ok = cv2.countNonZero(d) > 0      # one SIMD pass, no temporary
-    elif d.dtype.kind == "f":
-        any_ok = bool((np.isfinite(d) & (d > 0)).any())
-    else:
-        any_ok = bool((d > 0).any())
-    if not any_ok:
-        raise InputError(_NO_DEPTH)
-    return d
-
-
 @lru_cache(maxsize=16)
 def _square_axes(up_camera: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wall axes of a camera square to the wall (they depend on the pose only, not the wall depth)."""
@@ -211,7 +92,7 @@ def _mode_hist(raw: np.ndarray, scale: float) -> tuple[float, np.ndarray, int, f
     hist = _half_grid_hist(raw)
     hist[0] = 0
     if not hist.any() and cv2.countNonZero(raw) == 0:   # the sample saw no depth; did the frame?
-        raise InputError(_NO_DEPTH)
+        raise InputError(NO_DEPTH)
     if scale < 1.0:   # bins of 1 mm whatever the depth unit, centred on whole mm (as the float path rounds)
         per = max(int(round(1.0 / scale)), 1)
         shifted = np.concatenate([np.zeros(per // 2, hist.dtype), hist])
@@ -365,7 +246,7 @@ def estimate_wall(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_ca
     half = z[::2, ::2]
     n_valid = np.count_nonzero(valid[::2, ::2])
     if n_valid == 0:
-        raise InputError(_NO_DEPTH)
+        raise InputError(NO_DEPTH)
     hist = np.bincount(np.floor(half + 0.5).astype(np.int64).ravel())
     hist[0] -= half.size - n_valid
     d_w = float(np.argmax(hist))
@@ -434,7 +315,7 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
                   pose: CameraPose | None = None) -> FrameGeometry:
     """Everything about a frame that does not depend on the gripper's fingers: the wall
     (estimate_wall), the regions (candidate_regions), then per region its window and centroid."""
-    raw = _check_layout(depth_raw, intr)
+    raw = check_layout(depth_raw, intr)
     up_camera = np.array([0.0, -1.0, 0.0]) if pose is None else pose.rotation.T @ np.array([0.0, 1.0, 0.0])
     est = estimate_wall(raw, intr, params, up_camera)
     wall, frame, d_w, lw, above = est.wall, est.frame, est.depth_mm, est.local, est.above_mm
