@@ -285,6 +285,26 @@ def test_a_gauge_that_stays_gone_stops_the_run_and_retry_failed_redoes_its_trial
     assert json.loads((run / "manifest.json").read_text())["status"] == "complete"
 
 
+def test_a_device_error_reaches_the_live_views_as_a_note_in_its_trial(tmp_path, servo):
+    """What the operator is told about a failed trial is also a `note` run event, between that trial's start and
+    end, so the live page shows it (contracts §4.12)."""
+    from suregrip.protocol.loading import load_protocol, load_rig
+    from suregrip.runner.run import RunOptions, start_run
+
+    events: list[dict] = []
+    with Mark10Peer(load=PullCycle(peak_N=12.0, rise_s=0.6, seed=9)) as gauge:
+        rig = _rig(tmp_path, f"{{driver: mark10, port: {gauge.port}}}", servo.port)
+        _unplug_during_pull(gauge, nth_zero=3, out=None)
+        result = start_run(load_protocol(_protocol(tmp_path, "skip")), load_rig(rig), tmp_path / "out", 3,
+                           RunOptions(assume_yes=True, observers=[events.append]))
+    assert result.status == "stopped"
+    names = [(e["event"], e.get("trial")) for e in events]
+    notes = [e["text"] for e in events if e["event"] == "note"]
+    assert [n for n in notes if n.startswith("trial 3 failed")], notes
+    start, end = names.index(("trial_start", 3)), names.index(("trial_end", 3))
+    assert any(names[i][0] == "note" and events[i]["text"].startswith("trial 3 failed") for i in range(start, end))
+
+
 def test_a_gauge_that_cannot_open_leaves_a_run_that_says_it_never_started(tmp_path):
     rig = _rig(tmp_path, f"{{driver: mark10, port: {tmp_path / 'no-such-port'}}}", str(tmp_path / "no-servo"))
     r = labrun("run", str(_protocol(tmp_path)), "--rig", str(rig), "--yes", "--out", str(tmp_path / "out"))

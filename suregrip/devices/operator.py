@@ -28,6 +28,8 @@ class ConsoleOperator:
         self.console = console or Console(stderr=True)
         self.notes: list[str] = []
         self.step_aside: Callable[[], contextlib.AbstractContextManager] = contextlib.nullcontext
+        #: whoever else should hear a note (the run's live views); called after the console has it
+        self.on_note: Callable[[str], None] | None = None
 
     def _ask(self, text: str, keys: str) -> str:
         if not sys.stdin or not sys.stdin.isatty():
@@ -53,3 +55,5 @@ class ConsoleOperator:
     def note(self, text: str) -> None:
         self.notes.append(text)
         self.console.print(f"[dim]note:[/] {escape(text)}")
+        if self.on_note is not None:
+            self.on_note(text)

@@ -2,14 +2,15 @@
 
 Every event is a JSON-able dict with an ``"event"`` key (docs/contracts.md §4.12):
 
-- ``run``: ``name, title, procedure, n_trials, factors {name: [levels]}, response, folder, source, done [rows]``
+- ``run``: ``name, title, procedure, n_trials, factors {name: [levels]}, folder, source, done [rows]``
 - ``trial_start``: ``trial, rep, factors, n_trials``
 - ``force``: ``trial, t_s, force_N`` (each gauge reading of a pull)
 - ``w``: ``trial, t_s, W, decision`` (each grip-state sample; ``decision`` null until one is made)
 - ``frame``: ``trial, depth, handholds[, relief]`` (paths of a stored depth frame and of what detection found on it;
   ``relief: true`` when the frame is a terrain map's relief, mm above the wall, higher nearer)
+- ``live``: ``trial, text`` (what the running trial is doing, e.g. "view 2/3 captured")
 - ``trial_end``: ``trial, status, rows``
-- ``note``: ``text`` (what the operator is told, e.g. a device error)
+- ``note``: ``text`` (what the operator is told, e.g. a device error; at any point of the run)
 - ``run_end``: ``status, n_ok, n_failed, n_total``
 
 The journal stays the record; these are only for eyes. An observer that raises is dropped (with one note on
@@ -38,6 +39,3 @@ class Observers:
                 self._observers.remove(obs)
                 if self._warn is not None:
                     self._warn(f"live view stopped ({type(exc).__name__}: {exc}); the run goes on")
-
-    def add(self, observer: Observer) -> None:
-        self._observers.append(observer)

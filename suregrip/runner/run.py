@@ -177,6 +177,7 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOption
     op = bench.operator
     op.step_aside = options.step_aside
     observe = Observers(options.observers, warn=op.note)
+    op.on_note = lambda text: observe({"event": "note", "text": text})   # a device error reaches the live views
     me = writer()                         # pid and host of this process; the heartbeat is its last trial
     devices = bench.identities()
     source = run_source(rig, kind, model.procedure, devices)
