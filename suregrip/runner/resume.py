@@ -7,6 +7,7 @@ attempts: a retried trial's new `trial_end` is the last word).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -21,8 +22,7 @@ def resume_run(path: str | Path, options: RunOptions, force: bool = False) -> Ru
     folder = RunFolder.open(path)
     with RunLock(folder.path), _storage_errors(folder):
         folder.remove_stale_temps()
-        options.lenient = force
-        return _resume_locked(folder, options, force)
+        return _resume_locked(folder, dataclasses.replace(options, lenient=force), force)
 
 
 def _failed_trials(folder: RunFolder, lenient: bool) -> int:
@@ -62,4 +62,4 @@ def _resume_locked(folder: RunFolder, options: RunOptions, force: bool) -> RunRe
     if not force and rig.text != m["rig"]["text"]:
         raise InputError(f"{rig.path}: the rig file changed since the run started; resume with --force to accept it")
     folder.append("resume", pid=os.getpid(), retry_failed=options.retry_failed)
-    return continue_run(folder, protocol, rig, int(m["seed"]), options)
+    return continue_run(folder, protocol, rig, int(m["seed"]), options, resuming=True)

@@ -12,7 +12,7 @@ import contextlib
 import errno
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from rich.console import Console
@@ -54,7 +54,6 @@ class RunResult:
     n_failed: int
     n_total: int
     message: str | None = None    # why a run stopped early, and how to go on
-    rows: dict = field(default_factory=dict, repr=False)
 
 
 def _fill(text: str | None, condition: dict) -> str | None:
@@ -105,7 +104,7 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, options: RunOp
     with RunLock(folder.path), _storage_errors(folder):
         folder.write_manifest(manifest)
         folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
-        return continue_run(folder, protocol, rig, seed, options)
+        return continue_run(folder, protocol, rig, seed, options, resuming=False)
 
 
 def _calibration_note(model, sim_roles: list[str]) -> str | None:
@@ -163,7 +162,9 @@ def _open_bench(folder: RunFolder, rig, seed: int, options: RunOptions, resuming
                          "the protocol again)") from None
 
 
-def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOptions) -> RunResult:
+def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOptions, resuming: bool) -> RunResult:
+    """The trials the journal has not ended (and the failed ones with retry_failed), then the run's end.
+    `resuming`: a bench that cannot open leaves the run as it was, instead of marking it failed_to_start."""
     model = protocol.model
     trials = expand(model, seed)
     kind = model.procedure.kind
@@ -172,8 +173,7 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOption
     done = folder.finished_rows_all(options.lenient)
     if options.retry_failed:
         done = {t: rows for t, rows in done.items() if rows[0].get("status") != "failed"}
-    bench = _open_bench(folder, rig, seed, options, resuming=any(e.get("event") == "resume" for e in
-                                                                 folder.events(options.lenient)))
+    bench = _open_bench(folder, rig, seed, options, resuming)
     op = bench.operator
     op.step_aside = options.step_aside
     observe = Observers(options.observers, warn=op.note)
@@ -275,7 +275,7 @@ def _write_table(folder: RunFolder, done: dict[int, list[dict]], columns: list[s
 
 def _summary(folder: RunFolder, done: dict, n_total: int, status: str, message: str | None = None) -> RunResult:
     n_failed = sum(1 for rs in done.values() if rs[0].get("status") == "failed")
-    return RunResult(folder, status, len(done) - n_failed, n_failed, n_total, message, done)
+    return RunResult(folder, status, len(done) - n_failed, n_failed, n_total, message)
 
 
 def _stop(folder: RunFolder, done: dict, n_total: int, status: str, observe: Observers, message: str) -> RunResult:
