@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import statistics
 from collections.abc import Iterator
 
 from rich.console import Console, Group
@@ -64,7 +65,6 @@ class TerminalView:
         self._peak = 0.0
         self._w: list[float] = []
         self._live: Live | None = None
-        self._paused = False
 
     # the region ------------------------------------------------------------------------------------
     def _cells_table(self) -> Table:
@@ -75,8 +75,8 @@ class TerminalView:
         table.add_column("n", justify="right")
         table.add_column(f"{name} mean ± SD" + (f" ({unit})" if unit else ""), justify="right")
         for key, vals in list(self.cells.items())[-MAX_CELL_ROWS:]:
-            sd = f" ± {_sd(vals):.2f}" if len(vals) > 1 else ""
-            table.add_row(*[str(k) for k in key], str(len(vals)), f"{sum(vals) / len(vals):.2f}{sd}" if vals else "-")
+            sd = f" ± {statistics.stdev(vals):.2f}" if len(vals) > 1 else ""
+            table.add_row(*[str(k) for k in key], str(len(vals)), f"{statistics.fmean(vals):.2f}{sd}" if vals else "-")
         return table
 
     def __rich__(self) -> Group:
@@ -94,14 +94,13 @@ class TerminalView:
     @contextlib.contextmanager
     def step_aside(self) -> Iterator[None]:
         """The region leaves the screen while the operator reads and answers; it comes back after."""
-        live, self._paused = self._live, True
+        live = self._live
         if live is not None:
             live.stop()
             self._live = None
         try:
             yield
         finally:
-            self._paused = False
             if live is not None:
                 self._start()
 
@@ -170,14 +169,9 @@ class TerminalView:
         head = f"trial {trial}/{self.n_trials} {escape(self._trial_label)}"
         if status != "ok":
             return f"{head}  [red]failed[/]: {escape(str(rows[0].get('error')))}"
-        col, name, unit = RESPONSE.get(self.kind, ("", "result", ""))
+        name, unit = RESPONSE.get(self.kind, ("", "result", ""))[1:]
         values = [v for v in (trial_result(self.kind, r) for r in rows) if v is not None]
         if not values:
             return f"{head}  [green]ok[/]"
         shown = f"{values[0]:.2f}" if len(values) == 1 else f"{min(values):.2f}–{max(values):.2f} ({len(values)} rows)"
         return f"{head}  [green]ok[/]  {name} = [bold]{shown}{(' ' + unit) if unit else ''}[/]"
-
-
-def _sd(values: list[float]) -> float:
-    m = sum(values) / len(values)
-    return math.sqrt(sum((v - m) ** 2 for v in values) / (len(values) - 1))
