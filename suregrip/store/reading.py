@@ -11,7 +11,7 @@ import pandas as pd
 from suregrip.errors import InputError
 from suregrip.store.folders import PEER_PORT_PREFIXES, find_run_folders
 from suregrip.store.record import RunData
-from suregrip.store.run_folder import JOURNAL, MANIFEST, SAMPLES, TRIALS
+from suregrip.store.run_folder import JOURNAL, MANIFEST, SAMPLES, TRIALS, journal_entries
 
 #: columns read as text whatever they hold, so "3" stays the finger set "3" and "L" is never a boolean
 TEXT_COLUMNS = ("status", "error", "surface", "fingers", "sample", "case", "gripper", "side")
@@ -78,20 +78,12 @@ def _journal_events(folder: Path, messages: list[str]) -> tuple[list[dict], bool
         messages.append(f"{path}: cannot be read ({exc.strerror or exc}); notes, exclusions and the trial record "
                         f"in it are ignored")
         return [], True
-    lines = raw.split(b"\n")
     events, bad = [], []
-    for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            ev = json.loads(line.decode("utf-8"))
-            if not isinstance(ev, dict) or not isinstance(ev.get("event"), str):
-                raise ValueError
-        except (UnicodeDecodeError, ValueError, RecursionError):
-            if number < len(lines):          # the last line without its newline is a torn write, not damage
-                bad.append(number)
-            continue
-        events.append(ev)
+    for number, ev, _ in journal_entries(raw):
+        if ev is None:
+            bad.append(number)
+        else:
+            events.append(ev)
     if bad:
         more = f" and {len(bad) - 1} more" if len(bad) > 1 else ""
         messages.append(f"{path}:{bad[0]}{more}: damaged journal line(s), not JSON events; left out of the report "

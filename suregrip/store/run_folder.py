@@ -76,6 +76,24 @@ def _end_of_last_line(fh, size: int, chunk: int = 65536) -> int:
     return 0
 
 
+def journal_entries(raw: bytes) -> Iterator[tuple[int, dict | None, str | None]]:
+    """The journal's lines in order as (line number, event, None), or (line number, None, why) for a line that is
+    not a JSON event object. Blank lines and a torn last line (no newline: a crash mid-write) are left out."""
+    lines = raw.split(b"\n")
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            event = json.loads(line.decode("utf-8"))
+            if not isinstance(event, dict) or not isinstance(event.get("event"), str):
+                raise ValueError("not an event object")
+        except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+            if number < len(lines):
+                yield number, None, f"{type(exc).__name__}: {exc}"
+            continue
+        yield number, event, None
+
+
 @dataclass
 class RunFolder:
     path: Path
@@ -148,20 +166,12 @@ class RunFolder:
         p = self.path / JOURNAL
         if not p.exists():
             return
-        raw = p.read_bytes()
-        lines = raw.split(b"\n")
-        for number, line in enumerate(lines, start=1):
-            if not line.strip():
-                continue
-            try:
-                event = json.loads(line.decode("utf-8"))
-                if not isinstance(event, dict) or not isinstance(event.get("event"), str):
-                    raise ValueError("not an event object")
-            except (UnicodeDecodeError, ValueError) as exc:
-                if number == len(lines) or lenient:      # the last line has no newline: torn by a crash
+        for number, event, why in journal_entries(p.read_bytes()):
+            if event is None:
+                if lenient:
                     continue
-                raise InputError(f"{p}:{number}: damaged journal line ({type(exc).__name__}: {exc}); "
-                                 "labrun resume --force continues from the readable lines") from None
+                raise InputError(f"{p}:{number}: damaged journal line ({why}); "
+                                 "labrun resume --force continues from the readable lines")
             yield event
 
     def finished_rows_all(self, lenient: bool = False) -> dict[int, list[dict]]:
