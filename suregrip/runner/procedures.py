@@ -341,19 +341,18 @@ def run_map(ctx: Context) -> list[dict]:
         poses_file.append({"file": path.name, **pose.to_dict()})
         views.append(DepthView(frame.depth, cam.intrinsics, pose))
         ctx.live(f"view {i + 1}/{len(p.views)} captured")
-    ctx.folder.sample_path(ctx.trial, "poses", ".json").write_text(json.dumps(poses_file, indent=1))
+    poses_path = ctx.folder.sample_path(ctx.trial, "poses", ".json")
+    poses_path.write_text(json.dumps(poses_file, indent=1))
     try:
         tmap = fuse_views(views, p.cell_mm, p.bounds_mm)
     except InputError as exc:
         raise TrialFailed(f"no map: {exc}") from None
-    save_map(ctx.folder.sample_path(ctx.trial, "map", ".npy"), tmap,
-             {"poses": ctx.folder.sample_path(ctx.trial, "poses", ".json").name})
+    map_path = save_map(ctx.folder.sample_path(ctx.trial, "map", ".npy"), tmap, {"poses": poses_path.name})
     try:
         depth, intr, vpose = tmap.as_depth_frame()
     except InputError as exc:
         raise TrialFailed(f"{exc} (do the views look at the wall, and do bounds_mm cover what they see?)") from None
     det = detect(depth, intr, ctx.gripper, pose=vpose)
-    map_path = ctx.folder.sample_path(ctx.trial, "map", ".npy")
     found = ctx.folder.sample_path(ctx.trial, "map", HANDHOLDS_SUFFIX)
     store_handholds(found, det, ctx.gripper, {h.id: h.id for h in det.handholds}, map_path.name)
     ctx.observe({"event": "frame", "trial": ctx.trial, "depth": str(map_path), "handholds": str(found),
