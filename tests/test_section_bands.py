@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from suregrip.gripper.evaluate import _section_args
+from suregrip.gripper.evaluate import section_spec
 from suregrip.perception import sections
 from suregrip.perception.band_bins import Bands, Bins, RowCuts, bin_bands, bin_bands_numpy
 from suregrip.perception.handholds import analyse_frame
@@ -29,10 +29,10 @@ def _setup(gripper, scene: str, seed: int):
     rs = SCENES[scene]()
     geom = analyse_frame(rs.frame(D435iNoise(), seed), rs.intr, params, gripper.reach_mm, rs.pose)
     assert geom.candidates
-    args = _section_args(geom, gripper, params)
-    cos, sin = sections._unit_cached(tuple(np.asarray(args["plane_angles_deg"], float).tolist()))
-    n_half = int(np.ceil(args["half_length_mm"] / args["bin_mm"]))
-    return geom, args, cos, sin, n_half
+    spec = section_spec(geom, gripper, params)
+    cos, sin = sections._unit_cached(tuple(np.asarray(spec.plane_angles_deg, float).tolist()))
+    n_half = int(np.ceil(spec.half_length_mm / spec.bin_mm))
+    return geom, spec, cos, sin, n_half
 
 
 def _bands(rects, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half) -> Bands:
@@ -48,8 +48,8 @@ def _empty_bins(bands: Bands) -> Bins:
 @pytest.mark.parametrize("scene", list(SCENES))
 @pytest.mark.parametrize("seed", [0, 3])
 def test_compiled_bins_are_the_plain_band_points(gripper, scene, seed):
-    geom, args, cos, sin, n_half = _setup(gripper, scene, seed)
-    bin_mm, half_band = args["bin_mm"], args["band_mm"] / 2
+    geom, spec, cos, sin, n_half = _setup(gripper, scene, seed)
+    bin_mm, half_band = spec.bin_mm, spec.band_mm / 2
     reach = n_half * bin_mm + bin_mm / 2
     windows = np.array([c.window for c in geom.candidates], np.int64)
     centres = np.array([c.centroid_ab_mm for c in geom.candidates], np.float32)
@@ -102,11 +102,11 @@ def _plain_profiles(count, count_obs, sums, n_rows, n_half, smooth_half, cover_h
 
 @pytest.mark.parametrize("scene", ["fig7", "testfield_far"])
 def test_profiles_are_the_plain_definitions(gripper, scene):
-    geom, args, cos, sin, n_half = _setup(gripper, scene, 1)
+    geom, spec, cos, sin, n_half = _setup(gripper, scene, 1)
     cands = geom.candidates
     prof = sections.stacked_window_profiles(geom.rays, [c.window for c in cands], [c.centroid_ab_mm for c in cands],
-                                            **args)
-    bin_mm, half_band = args["bin_mm"], args["band_mm"] / 2
+                                            spec)
+    bin_mm, half_band = spec.bin_mm, spec.band_mm / 2
     reach = n_half * bin_mm + bin_mm / 2
     windows = np.array([c.window for c in cands], np.int64)
     centres = np.array([c.centroid_ab_mm for c in cands], np.float32)
@@ -116,8 +116,8 @@ def test_profiles_are_the_plain_definitions(gripper, scene):
     bin_bands_numpy(geom.rays.band_points(), bands, bins)
     n_rows = len(cands) * len(cos)
     mean, smooth, covered = _plain_profiles(count, count_obs, sums, n_rows, n_half,
-                                            int(round(args["smooth_mm"] / 2 / bin_mm)),
-                                            int(np.ceil(args["cover_mm"] / bin_mm)))
+                                            int(round(spec.smooth_mm / 2 / bin_mm)),
+                                            int(np.ceil(spec.cover_mm / bin_mm)))
     np.testing.assert_array_equal(prof.h_mean_mm, mean)
     np.testing.assert_array_equal(np.isnan(prof.h_smooth_mm), np.isnan(smooth))
     np.testing.assert_allclose(prof.h_smooth_mm, smooth, rtol=0, atol=1e-9)   # a running sum, not a fresh one

@@ -15,7 +15,7 @@ from suregrip.perception.cloud_map import CloudWall, cloud_wall, cloud_wall_map
 from suregrip.perception.depth_frame import depth_to_mm
 from suregrip.perception.handholds import FrameGeometry, analyse_frame, uses_wall_map
 from suregrip.perception.params import DetectParams
-from suregrip.perception.sections import SectionProfiles, split_profiles, stacked_window_profiles
+from suregrip.perception.sections import SectionProfiles, SectionSpec, split_profiles, stacked_window_profiles
 from suregrip.perception.terrain_map import (
     DepthView,
     TerrainMap,
@@ -90,19 +90,19 @@ class Detection:
         return out
 
 
-def _section_args(geom: FrameGeometry, gripper: GripperModel, params: DetectParams) -> dict:
+def section_spec(geom: FrameGeometry, gripper: GripperModel, params: DetectParams) -> SectionSpec:
     """Section sizes for this frame: at range the band widens to ~2 px, coverage to 1.5 px and the bins
     to a third of a pixel (finer bins would mostly be gaps between points, bridged; a row's few band
     pixels still fall into bins of their own, which the fit's minimum count of bins relies on)."""
     pixel_mm = geom.wall_depth_mm / geom.intr.fx
-    return {
-        "plane_angles_deg": gripper.plane_angles_deg,
-        "half_length_mm": gripper.reach_mm + params.reach_margin_mm,
-        "band_mm": max(params.band_mm, 2.2 * pixel_mm),
-        "bin_mm": max(params.bin_mm, pixel_mm / 3),
-        "smooth_mm": params.smooth_mm,
-        "cover_mm": 1.5 * pixel_mm,
-    }
+    return SectionSpec(
+        plane_angles_deg=tuple(float(a) for a in gripper.plane_angles_deg),
+        half_length_mm=gripper.reach_mm + params.reach_margin_mm,
+        band_mm=max(params.band_mm, 2.2 * pixel_mm),
+        bin_mm=max(params.bin_mm, pixel_mm / 3),
+        smooth_mm=params.smooth_mm,
+        cover_mm=1.5 * pixel_mm,
+    )
 
 
 def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None = None,
@@ -132,7 +132,7 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
     if not cands:
         return out
     stacked = stacked_window_profiles(geom.rays, [c.window for c in cands], [c.centroid_ab_mm for c in cands],
-                                      **_section_args(geom, gripper, params))
+                                      section_spec(geom, gripper, params))
     n = len(cands)
     fit_all, top = fit_fingers_arrays(stacked, n, gripper, params.slope_window_mm, params.min_observed_share)
     metrics = grasp_metrics_stacked(fit_all.contact, fit_all.slope_deg, fit_all.observed, n, gripper,

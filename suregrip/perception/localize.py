@@ -31,13 +31,14 @@ def _difference(f: np.ndarray, y: int, x: int, along_x: bool) -> float:
 
 
 @njit(cache=True, nogil=True, boundscheck=False, fastmath={"reassoc", "contract"})
-def _inner_row(above: np.ndarray, a: np.ndarray, below: np.ndarray, above_b: np.ndarray, b: np.ndarray,
-               below_b: np.ndarray, mask: np.ndarray, x0: int, w: int) -> tuple[float, float, float]:
+def _inner_row(a3: np.ndarray, b3: np.ndarray, mask: np.ndarray, x0: int, w: int) -> tuple[float, float, float]:
     """(area, area * a, area * b) summed over the masked pixels x0 .. x0 + w - 1 of an image row off
-    the image's edges (central differences only), from the rows of a and b above, at and below it.
-    Branch-free, unsigned indices and reorderable sums, so it runs in SIMD lanes (float32 products,
-    float64 sums; the coordinates are finite)."""
+    the image's edges (central differences only); a3, b3: the rows of a and b above, at and below
+    it, (3, W). Branch-free, unsigned indices and reorderable sums, so it runs in SIMD lanes
+    (float32 products, float64 sums; the coordinates are finite)."""
     total, sum_a, sum_b = 0.0, 0.0, 0.0
+    above, a, below = a3[0], a3[1], a3[2]
+    above_b, b, below_b = b3[0], b3[1], b3[2]
     for c in range(w):
         x, left, right = uint64(x0 + c), uint64(x0 + c - 1), uint64(x0 + c + 1)
         a_u, a_v = a[right] - a[left], below[x] - above[x]
@@ -72,7 +73,7 @@ def footprint_centroids_ab(a_mm: np.ndarray, b_mm: np.ndarray, masks: np.ndarray
             y = y0 + r
             row = masks[o + r * w : o + (r + 1) * w]
             if inner_x and 0 < y < height - 1:
-                t, sa, sb = _inner_row(a_mm[y - 1], a_mm[y], a_mm[y + 1], b_mm[y - 1], b_mm[y], b_mm[y + 1], row, x0, w)
+                t, sa, sb = _inner_row(a_mm[y - 1 : y + 2], b_mm[y - 1 : y + 2], row, x0, w)
                 total += t
                 sum_a += sa
                 sum_b += sb

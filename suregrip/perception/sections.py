@@ -37,6 +37,19 @@ class SectionProfiles:
         return (len(self.u_mm) - 1) // 2
 
 
+@dataclass(frozen=True)
+class SectionSpec:
+    """How a frame's sections are cut: the gripper's plane angles, how far along each plane from the
+    centre, and the band, bin, smoothing and coverage widths (all in the wall, mm)."""
+
+    plane_angles_deg: tuple[float, ...]
+    half_length_mm: float
+    band_mm: float
+    bin_mm: float = 0.5
+    smooth_mm: float = 3.0
+    cover_mm: float = 2.0
+
+
 @lru_cache(maxsize=16)
 def _u_grid(n_half: int, bin_mm: float) -> np.ndarray:
     """Bin centres (read-only, shared by every profile of that size)."""
@@ -110,18 +123,17 @@ def _profiles(count: np.ndarray, count_obs: np.ndarray, sums: np.ndarray, n_plan
 
 
 def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, int]],
-                            centres_ab_mm: list[np.ndarray], plane_angles_deg: np.ndarray,
-                            half_length_mm: float, band_mm: float, bin_mm: float = 0.5,
-                            smooth_mm: float = 3.0, cover_mm: float = 2.0) -> SectionProfiles:
+                            centres_ab_mm: list[np.ndarray], spec: SectionSpec) -> SectionProfiles:
     """Section profiles of several holds at once, straight from the hole-filled depth of the frame.
 
     Hold i owns rows i*P .. i*P + P - 1 (split_profiles cuts them apart). The band test, binning and
     smoothing of all holds are compiled loops (band_bins.py) on the frame's wall coordinates
     rays.a_mm, rays.b_mm, reading only the pixels near each band.
     """
-    n_half = int(np.ceil(half_length_mm / bin_mm))
+    bin_mm, band_mm = spec.bin_mm, spec.band_mm
+    n_half = int(np.ceil(spec.half_length_mm / bin_mm))
     reach = n_half * bin_mm + bin_mm / 2
-    cos, sin = _unit_cached(tuple(np.asarray(plane_angles_deg, dtype=np.float64).tolist()))
+    cos, sin = _unit_cached(tuple(float(a) for a in spec.plane_angles_deg))
     n_planes = len(cos)
     centres = np.asarray(centres_ab_mm, dtype=np.float32).reshape(-1, 2)
     rects, z_range = _band_rects(rays, np.asarray(windows, dtype=np.int64).reshape(-1, 4), centres, cos, sin,
@@ -133,7 +145,7 @@ def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, i
                   np.float32(bin_mm), n_half, stride)
     bin_bands(rays.band_points(), bands, rays.row_cuts(), bins)
     count, count_obs, sums = bins
-    return _profiles(count, count_obs, sums, n_rows, n_half, bin_mm, smooth_mm, cover_mm)
+    return _profiles(count, count_obs, sums, n_rows, n_half, bin_mm, spec.smooth_mm, spec.cover_mm)
 
 
 def split_profiles(stacked: SectionProfiles, n_planes: int) -> list[SectionProfiles]:
