@@ -1,4 +1,5 @@
-"""hole_fill_values on a subset of the holes gives the whole-image fill at those holes (fill.py).
+"""hole_fill_values on a subset of the holes gives the whole-image fill at those holes (fill.py),
+and the whole-image fill is its numpy twin's, bit for bit, and the definition's (np.interp per line).
 
 The pipeline asks only for the holes inside its candidate windows; a window's holes may be separated
 from the nearest measured pixel by a wide stretch of holes it did not list (the no-data background
@@ -12,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from suregrip.perception.fill import fill_holes, hole_fill_values
+from suregrip.perception.fill import fill_holes, fill_holes_numpy, hole_fill_values
 from suregrip.sim.noise import D435iNoise
 from tests.conftest import climblab
 
@@ -42,15 +43,15 @@ def _frame(seed: int, h: int, w: int, kind: int) -> np.ndarray:
 
 def _check_subsets(depth: np.ndarray, subsets: list[np.ndarray], scale: float = 1.0,
                    valid: np.ndarray | None = None) -> None:
-    """Each subset's values equal the complete fill's at those holes, to the bit."""
+    """The complete fill is the numpy twin's, and each subset's values equal it at those holes, to the bit."""
     flat = depth.reshape(-1)
     valid_flat = None if valid is None else valid.reshape(-1)
     holes = np.flatnonzero(~valid_flat if valid is not None else ~((flat > 0) & np.isfinite(flat)))
     if holes.size == 0:
         return
-    whole = hole_fill_values(flat, holes, depth.shape, scale, valid_flat, complete=True)
-    every = hole_fill_values(flat, holes, depth.shape, scale, valid_flat, complete=False)
-    assert np.array_equal(every, whole, equal_nan=True)
+    whole = hole_fill_values(flat, holes, depth.shape, scale, valid_flat)
+    twin = fill_holes_numpy(depth, valid, scale).reshape(-1)[holes]
+    assert np.array_equal(twin, whole, equal_nan=True)
     for sub in subsets:
         sub = np.intersect1d(sub, holes)
         if sub.size:
@@ -157,15 +158,3 @@ def test_fill_matches_its_definition(seed):
     valid = z > 0
     got = fill_holes(z.astype(np.float32), valid)
     assert np.allclose(got, _reference(z.astype(np.float32), valid), rtol=1e-6, equal_nan=True)
-
-
-@pytest.mark.parametrize("w", [1, 7, 640, 2**25])
-def test_column_major_order(w):
-    """The packed-key sort gives the stable argsort's column-major order, and so does its fallback
-    (keys too wide for int32)."""
-    from suregrip.perception.fill import _column_major
-    rng = np.random.default_rng(w)
-    for n in (1, 2, 3, 100, 5000):
-        cols = rng.integers(0, w, n)
-        assert np.array_equal(_column_major(cols, w), np.argsort(cols, kind="stable"))
-        assert np.array_equal(_column_major(cols.astype(np.int32), w), np.argsort(cols, kind="stable"))

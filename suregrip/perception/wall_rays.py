@@ -113,33 +113,22 @@ class WallRays:
         # the holes; a frame in mm handed in is 0 exactly where raw is not a measurement (one pass
         # instead of a float frame's three)
         missing = _missing(raw) if z_mm is None else z <= 0
-        complete = windows is None
+        measured = ~missing
         span = (0, 0, width, height)
-        if not complete:
+        if windows is None:
+            holes = np.flatnonzero(missing)
+        else:     # the windows' holes: only their bounding box can hold any
             span = (min(w[0] for w in windows), min(w[1] for w in windows),
                     max(w[2] for w in windows), max(w[3] for w in windows))
-        sx0, sy0, sx1, sy1 = span
-        if complete or 2 * (sx1 - sx0) * (sy1 - sy0) >= raw.size:
-            holes = np.flatnonzero(missing)      # the inside test below picks the windows' holes
-            n_missing = holes.size
-        else:     # the windows' holes: only their bounding box can hold any
-            r, c = np.divmod(np.flatnonzero(missing[sy0:sy1, sx0:sx1]), sx1 - sx0)
-            holes = (r + sy0) * width + (c + sx0)
-            n_missing = np.count_nonzero(missing)
-        if not complete:
-            inside = np.zeros(raw.shape, bool)
+            sx0, sy0, sx1, sy1 = span
+            inside = np.zeros((sy1 - sy0, sx1 - sx0), bool)
             for x0, y0, x1, y1 in windows:
-                inside[y0:y1, x0:x1] = True
-            wanted = inside.reshape(-1).take(holes)
-            # the windows' holes alone, unless they are most of the frame's (then all is cheaper)
-            complete = 2 * np.count_nonzero(wanted) >= n_missing
-            if not complete:
-                holes = holes[wanted]
-            elif holes.size < n_missing:
-                holes = np.flatnonzero(missing)
+                inside[y0 - sy0 : y1 - sy0, x0 - sx0 : x1 - sx0] = True
+            r, c = np.divmod(np.flatnonzero(missing[sy0:sy1, sx0:sx1] & inside), sx1 - sx0)
+            holes = (r + sy0) * width + (c + sx0)
         if holes.size:
             z_flat = z.reshape(-1)
-            values = hole_fill_values(raw.reshape(-1), holes, raw.shape, float(scale), complete=complete)
+            values = hole_fill_values(raw.reshape(-1), holes, raw.shape, float(scale), measured.reshape(-1))
             lost = np.isnan(values)
             if wall_h_mm is None:
                 values[lost] = wall_depth_mm
@@ -150,7 +139,7 @@ class WallRays:
         tables = _ray_tables(intr, tuple(m.ravel().tolist()))
         col, row = tables[2]
         const = row[0] if col is None and row.min() == row.max() else None    # row is kept when col is None
-        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm, m, intr, span, ~missing)
+        return cls(raw, z, tables, m @ frame.origin, const, wall_h_mm, m, intr, span, measured)
 
     @property
     def _span(self) -> tuple[int, int, int, int]:
