@@ -1,10 +1,9 @@
 """The frame-level shortcuts of the perception pipeline give exactly what the plain computations give.
 
-Each shortcut was taken for speed (handholds.py, localize.py, mask.py): the mode histogram by a
-nearest resize and cv2.calcHist, the footprint centroids by one compiled loop, the mask's
-clean-up on the box its pixels can reach, wall coordinates by cv2.multiply with a whole-frame
-table, the local wall's relief reused for the sections. The plain versions are written out here
-and compared bit for bit, on random inputs and on rendered frames.
+Each shortcut was taken for speed (handholds.py, localize.py, mask.py): the footprint centroids by
+one compiled loop, the mask's clean-up on the box its pixels can reach, wall coordinates by
+cv2.multiply with a whole-frame table, the local wall's relief reused for the sections. The plain
+versions are written out here and compared bit for bit, on random inputs and on rendered frames.
 """
 
 from __future__ import annotations
@@ -29,16 +28,6 @@ def _same_regions(got, want) -> None:
         assert g.box == w.box and g.area_px == w.area_px
         assert np.array_equal(g.contour, w.contour)
         assert np.array_equal(g.mask, w.mask)
-
-
-@settings(max_examples=60, deadline=None)
-@given(h=st.integers(1, 40), w=st.integers(1, 40), top=st.sampled_from([1, 300, 4000, 65535]),
-       seed=st.integers(0, 2**31 - 1))
-def test_half_grid_hist_is_the_strided_bincount(h: int, w: int, top: int, seed: int) -> None:
-    raw = np.random.default_rng(seed).integers(0, top + 1, (h, w)).astype(np.uint16)
-    got = hh._half_grid_hist(raw)
-    assert got.dtype == np.int64
-    assert np.array_equal(got, np.bincount(raw[::2, ::2].ravel(), minlength=2))
 
 
 def _gradient_centroid(a: np.ndarray, b: np.ndarray, x: int, y: int, inside: np.ndarray) -> np.ndarray:
@@ -103,8 +92,7 @@ def test_clean_regions_on_fig7_frames() -> None:
     p = hh.DetectParams()
     for seed in range(3):
         raw = rs.frame(D435iNoise(), seed)
-        d_w = hh._mode_hist(raw, rs.intr.depth_scale_mm)[0]
-        m = hh._below_mask(raw, d_w, rs.intr.depth_scale_mm, p.margin_mm)
+        m = hh.estimate_wall(raw, rs.intr, p, np.array([0.0, -1.0, 0.0])).mask
         assert cv2.boundingRect(m)[2] < raw.shape[1] // 2      # the box is a real saving here
         want = find_regions(clean_binary_mask(m.copy(), p.median_ksize, p.close_ksize), p.min_area_px)
         _same_regions(clean_regions(m, p.median_ksize, p.close_ksize, p.min_area_px), want)

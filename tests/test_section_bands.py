@@ -1,7 +1,7 @@
 """The compiled band test and binning (perception/band_bins.py) against its plain numpy twin.
 
 The sections only look at a pixel rectangle per (hold, plane) that bounds the band and the reach
-at the window's depths (sections._band_rects), and on a square wall only at the part of each row
+at the window's depths (sections.band_rects), and on a square wall only at the part of each row
 the band's image can reach at those depths. The twin tests every pixel of the whole window in
 numpy float32 and bincounts the points: the bins must be the same, to the last bit, on flat
 boards and on natural terrain, and the profiles built on them must be the plain definitions.
@@ -30,14 +30,15 @@ def _setup(gripper, scene: str, seed: int):
     geom = analyse_frame(rs.frame(D435iNoise(), seed), rs.intr, params, gripper.reach_mm, rs.pose)
     assert geom.candidates
     spec = section_spec(geom, gripper, params)
-    cos, sin = sections._unit_cached(tuple(np.asarray(spec.plane_angles_deg, float).tolist()))
+    lam = np.deg2rad(np.asarray(spec.plane_angles_deg, np.float64))
+    cos, sin = np.cos(lam).astype(np.float32), np.sin(lam).astype(np.float32)
     n_half = int(np.ceil(spec.half_length_mm / spec.bin_mm))
     return geom, spec, cos, sin, n_half
 
 
 def _bands(rects, z_range, centres, cos, sin, half_band, reach, bin_mm, n_half) -> Bands:
     return Bands(np.ascontiguousarray(rects.reshape(-1, 4)), z_range, centres, cos, sin, np.float32(half_band),
-                 reach, np.float32(bin_mm), n_half, sections._bin_stride(n_half))
+                 reach, np.float32(bin_mm), n_half, 2 * n_half + 2)
 
 
 def _empty_bins(bands: Bands) -> Bins:
@@ -53,7 +54,7 @@ def test_compiled_bins_are_the_plain_band_points(gripper, scene, seed):
     reach = n_half * bin_mm + bin_mm / 2
     windows = np.array([c.window for c in geom.candidates], np.int64)
     centres = np.array([c.centroid_ab_mm for c in geom.candidates], np.float32)
-    rects, z_range = sections._band_rects(geom.rays, windows, centres, cos, sin, half_band, reach)
+    rects, z_range = sections.band_rects(geom.rays, windows, centres, cos, sin, half_band, reach)
     whole = np.repeat(windows[:, None, :], len(cos), axis=1)
 
     def area(r):
@@ -79,7 +80,7 @@ def test_compiled_bins_are_the_plain_band_points(gripper, scene, seed):
 def _plain_profiles(count, count_obs, sums, n_rows, n_half, smooth_half, cover_half):
     """np.interp between the filled bins of each row, a NaN-aware mean of 2 smooth_half + 1 bins, a
     max filter of 2 cover_half + 1 bins of the measured flags."""
-    stride, n_bins = sections._bin_stride(n_half), 2 * n_half + 1
+    stride, n_bins = 2 * n_half + 2, 2 * n_half + 1
     c = count.reshape(n_rows, stride)[:, :n_bins]
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = sums.reshape(n_rows, stride)[:, :n_bins] / c

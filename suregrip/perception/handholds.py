@@ -76,20 +76,9 @@ def _square_axes(up_camera: tuple[float, float, float]) -> tuple[np.ndarray, np.
     return f.e_x, f.e_y, f.e_z
 
 
-def _half_grid_hist(raw: np.ndarray) -> np.ndarray:
-    """np.bincount(raw[::2, ::2].ravel(), minlength=2) (int64), for uint16 frames of even size by
-    a nearest resize (which samples exactly that grid) and cv2.calcHist: no intp copy of the sample."""
-    height, width = raw.shape
-    if raw.dtype != np.uint16 or height % 2 or width % 2:
-        return np.bincount(raw[::2, ::2].ravel(), minlength=2)
-    sample = cv2.resize(raw, (width // 2, height // 2), interpolation=cv2.INTER_NEAREST)
-    n = max(int(cv2.minMaxLoc(sample)[1]) + 1, 2)
-    return cv2.calcHist([sample], [0], None, [n], [0, n]).reshape(-1).astype(np.int64)
-
-
 def _mode_hist(raw: np.ndarray, scale: float) -> tuple[float, np.ndarray, int, float]:
     """Wall depth as the mode of raw counts in 1 mm bins: (depth mm, histogram, mode bin, bin width mm)."""
-    hist = _half_grid_hist(raw)
+    hist = np.bincount(raw[::2, ::2].ravel(), minlength=2)     # every other pixel is sample enough
     hist[0] = 0
     if not hist.any() and cv2.countNonZero(raw) == 0:   # the sample saw no depth; did the frame?
         raise InputError(NO_DEPTH)
