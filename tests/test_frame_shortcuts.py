@@ -16,7 +16,13 @@ from hypothesis import strategies as st
 
 from suregrip.perception import handholds as hh
 from suregrip.perception.local_wall import above_wall
-from suregrip.perception.localize import footprint_centroids_ab, region_near, region_top
+from suregrip.perception.localize import (
+    circle_centre_ab,
+    circle_centre_ab_numpy,
+    footprint_centroids_ab,
+    region_near,
+    region_top,
+)
 from suregrip.perception.mask import clean_binary_mask, clean_regions, find_regions
 from suregrip.sim.noise import D435iNoise
 from tests.conftest import climblab, fig7
@@ -166,3 +172,36 @@ def test_above_wall_is_the_plain_relief_and_threshold(seed: int) -> None:
     assert np.array_equal(above, want)
     assert np.array_equal(mask, np.where(want > 4.0, 255, 0).astype(np.uint8))
     assert 0 < np.count_nonzero(mask) < mask.size and not valid.all()
+
+
+def _arc(seed: int, n: int, centre: tuple[float, float], radius: float, span_deg: float, strays: int):
+    """Points on an arc of a circle with 0.2 mm noise, and a few strays inside it (a top's rim)."""
+    rng = np.random.default_rng(seed)
+    t = np.radians(rng.uniform(0.0, span_deg, n))
+    a = centre[0] + radius * np.cos(t) + rng.normal(0.0, 0.2, n)
+    b = centre[1] + radius * np.sin(t) + rng.normal(0.0, 0.2, n)
+    a[:strays] = centre[0] + rng.uniform(-0.5, 0.5, strays) * radius
+    b[:strays] = centre[1] + rng.uniform(0.0, 0.5, strays) * radius
+    return a.astype(np.float32), b.astype(np.float32)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(12, 400), radius=st.floats(5.0, 80.0),
+       span=st.floats(60.0, 360.0), strays=st.integers(0, 6))
+def test_compiled_circle_centre_is_its_numpy_twin(seed, n, radius, span, strays) -> None:
+    a, b = _arc(seed, n, (40.0, -25.0), radius, span, min(strays, n // 4))
+    want = circle_centre_ab_numpy(a, b)
+    got = circle_centre_ab(a, b)
+    assert (got is None) == (want is None)
+    if want is not None:
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+def test_circle_centre_of_a_half_arc_with_strays() -> None:
+    """A half arc (the seen side of a hold) fixes the centre, strays and all; degenerate sets give none."""
+    a, b = _arc(3, 200, (40.0, -25.0), 30.0, 180.0, 8)
+    for fit in (circle_centre_ab, circle_centre_ab_numpy):
+        assert np.hypot(*(fit(a, b) - np.array([40.0, -25.0]))) < 0.2
+        line = np.linspace(0.0, 50.0, 40)
+        assert fit(line, 2.0 * line + 1.0) is None          # collinear
+        assert fit(a[:11], b[:11]) is None                  # too few points

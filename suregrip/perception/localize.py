@@ -174,8 +174,8 @@ def _kasa(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
     return ca, cb, float(np.sqrt(max(sol[2] + ca * ca + cb * cb, 0.0)))
 
 
-def circle_centre_ab(a_mm: np.ndarray, b_mm: np.ndarray, inlier_mm: float = 2.0,
-                     rounds: int = 3) -> np.ndarray | None:
+def circle_centre_ab_numpy(a_mm: np.ndarray, b_mm: np.ndarray, inlier_mm: float = 2.0,
+                           rounds: int = 3) -> np.ndarray | None:
     """Centre of the circle through the points (Kåsa's linear fit, refitted on the points within
     inlier_mm of the last circle), or None when the points are too few or collinear.
 
@@ -201,3 +201,74 @@ def circle_centre_ab(a_mm: np.ndarray, b_mm: np.ndarray, inlier_mm: float = 2.0,
             break
         keep = inside
     return np.array([a0 + fit[0], b0 + fit[1]])
+
+
+@njit(cache=True, nogil=True)
+def _kasa_solve(x: np.ndarray, y: np.ndarray, keep: np.ndarray) -> tuple[bool, float, float, float]:
+    """_kasa on the kept points: the 3 x 3 normal equations by Cramer's rule; False when they are
+    singular to rounding (|det| against Hadamard's bound, the product of the diagonal)."""
+    sx = sy = sxx = syy = sxy = sxr = syr = sr = 0.0
+    n = 0
+    for i in range(x.size):
+        if keep[i]:
+            xi, yi = x[i], y[i]
+            r2 = xi * xi + yi * yi
+            sx += xi
+            sy += yi
+            sxx += xi * xi
+            syy += yi * yi
+            sxy += xi * yi
+            sxr += xi * r2
+            syr += yi * r2
+            sr += r2
+            n += 1
+    m00, m01, m02, m11, m12, m22 = sxx, sxy, sx, syy, sy, float(n)
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m02 * m11
+    det = m00 * c00 + m01 * c01 + m02 * c02
+    if not abs(det) > 1e-12 * m00 * m11 * m22:
+        return False, 0.0, 0.0, 0.0
+    c11 = m00 * m22 - m02 * m02
+    c12 = m01 * m02 - m00 * m12
+    c22 = m00 * m11 - m01 * m01
+    s0 = (c00 * sxr + c01 * syr + c02 * sr) / det      # the symmetric matrix's inverse is its cofactors / det
+    s1 = (c01 * sxr + c11 * syr + c12 * sr) / det
+    s2 = (c02 * sxr + c12 * syr + c22 * sr) / det
+    ca, cb = s0 / 2, s1 / 2
+    return True, ca, cb, np.sqrt(max(s2 + ca * ca + cb * cb, 0.0))
+
+
+@njit(cache=True, nogil=True)
+def _circle_centre(a: np.ndarray, b: np.ndarray, inlier_mm: float, rounds: int) -> tuple[bool, float, float]:
+    """circle_centre_ab_numpy's refits, compiled: (found, centre a, centre b)."""
+    n = a.size
+    if n < 12:
+        return False, 0.0, 0.0
+    a0, b0 = a.mean(), b.mean()
+    x, y = a - a0, b - b0
+    keep = np.ones(n, np.bool_)
+    inside = np.empty(n, np.bool_)
+    ca = cb = 0.0
+    for _ in range(rounds):
+        ok, ca, cb, r = _kasa_solve(x, y, keep)
+        if not ok:
+            return False, 0.0, 0.0
+        count, same = 0, True
+        for i in range(n):
+            inside[i] = abs(np.hypot(x[i] - ca, y[i] - cb) - r) <= inlier_mm
+            count += inside[i]
+            same = same and inside[i] == keep[i]
+        if count < 12 or same:
+            break
+        keep[:] = inside
+    return True, a0 + ca, b0 + cb
+
+
+def circle_centre_ab(a_mm: np.ndarray, b_mm: np.ndarray, inlier_mm: float = 2.0,
+                     rounds: int = 3) -> np.ndarray | None:
+    """circle_centre_ab_numpy compiled (one call instead of a dozen small numpy ones per refit)."""
+    a = np.ascontiguousarray(a_mm, np.float64).ravel()
+    b = np.ascontiguousarray(b_mm, np.float64).ravel()
+    ok, ca, cb = _circle_centre(a, b, float(inlier_mm), int(rounds))
+    return np.array([ca, cb]) if ok else None
