@@ -9,6 +9,7 @@ from suregrip.geometry import deproject
 from suregrip.perception.cell_bins import Grid, bin_cells, bin_cells_numpy, cell_top_medians, cell_top_medians_numpy
 from suregrip.perception.gap_fill import fill_gaps, fill_gaps_numpy
 from suregrip.perception.terrain_map import DepthView, single_view_map
+from suregrip.perception.world_points import near_box, world_points, world_points_numpy
 from suregrip.sim.noise import D435iNoise
 from tests.test_perception_oblique import rendered
 
@@ -98,3 +99,28 @@ def test_fill_gaps_compiled_equals_numpy_on_an_oblique_map():
     step = np.tan(np.deg2rad(80.0))
     for gap in (1, 2, 3):
         np.testing.assert_array_equal(fill_gaps(relief, gap, step), fill_gaps_numpy(relief, gap, step))
+
+
+@pytest.mark.parametrize("as_float", [False, True])
+def test_world_points_compiled_equals_numpy_and_deproject(as_float):
+    """The compiled deprojection is its numpy twin's to the bit (uint16 counts, or float frames whose
+    holes hold 0, NaN, inf or a negative depth), and within 1e-3 mm of geometry.deproject in float64."""
+    rs = rendered(35.0, 15.0)
+    depth = rs.frame(D435iNoise(), 0)
+    if as_float:
+        depth = depth.astype(np.float32)
+        holes = np.flatnonzero(depth == 0)
+        depth.reshape(-1)[holes] = np.array([0, np.nan, np.inf, -5.0], np.float32)[holes % 4]
+    fast, twin = world_points(depth, rs.intr, rs.pose), world_points_numpy(depth, rs.intr, rs.pose)
+    for f, t in zip(fast, twin, strict=True):
+        assert f.dtype == np.float32
+        np.testing.assert_array_equal(f, t)
+    vv, uu = np.mgrid[0 : rs.intr.height, 0 : rs.intr.width]
+    ok = np.isfinite(depth) & (depth > 0)
+    truth = rs.pose.to_world(deproject(uu[ok], vv[ok], depth[ok].astype(np.float64) * rs.intr.depth_scale_mm, rs.intr))
+    assert fast.x_mm.size == np.count_nonzero(ok) > 0.5 * depth.size
+    np.testing.assert_allclose(np.column_stack(fast[:3]), truth, rtol=0, atol=1e-3)
+    limit = float(np.median(fast.depth_mm))
+    near = fast.depth_mm <= np.float32(limit)
+    assert near_box(fast, limit) == (fast.x_mm[near].min(), fast.x_mm[near].max(),
+                                     fast.y_mm[near].min(), fast.y_mm[near].max())

@@ -32,7 +32,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -41,6 +40,7 @@ from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics
 from suregrip.perception.cell_bins import Grid, bin_cells
 from suregrip.perception.gap_fill import fill_gaps
+from suregrip.perception.world_points import WorldPoints, near_box, world_points
 
 #: distance of the virtual camera that views a map (mm); lateral error <= half-width * relief / D
 VIRTUAL_DISTANCE_MM = 1.0e5
@@ -136,42 +136,15 @@ class TerrainMap:
         return float(half * r / distance_mm)
 
 
-@lru_cache(maxsize=32)
-def _ray_parts(intr: Intrinsics, rot: tuple[float, ...]) -> tuple[np.ndarray, ...]:
-    """Per world axis i: (column part (H,), row part (W,)) with (R ray(u, v))_i = col[v] + row[u]."""
-    m = np.asarray(rot, float).reshape(3, 3)
-    ru = (np.arange(intr.width, dtype=np.float64) - intr.ppx) / intr.fx
-    rv = (np.arange(intr.height, dtype=np.float64) - intr.ppy) / intr.fy
-    out = []
-    for i in range(3):
-        out.append((m[i, 1] * rv).astype(np.float32))
-        out.append((m[i, 0] * ru + m[i, 2]).astype(np.float32))
-    return tuple(out)
-
-
-def _world_points(view: DepthView) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """World x, y, z (float32) of every valid pixel: l = position + z * R ray(u, v), whole-frame
-    arithmetic; and the pixel's depth z in mm."""
+def _world_points(view: DepthView) -> WorldPoints:
+    """World x, y, z (float32) of every valid pixel, and its depth in mm (world_points.py)."""
     depth = np.asarray(view.depth)
     intr = view.intr
     if depth.ndim != 2 or depth.shape != (intr.height, intr.width):
         raise InputError(f"depth frame has shape {depth.shape} but its intrinsics say {intr.width}x{intr.height}")
     if depth.dtype.kind not in "iuf":
         raise InputError(f"depth frame has dtype {depth.dtype}; expected uint16 depth units")
-    z = depth.astype(np.float32)
-    valid = z > 0 if depth.dtype.kind in "iu" else np.isfinite(z) & (z > 0)
-    z = z[valid]
-    z *= np.float32(intr.depth_scale_mm)
-    parts = _ray_parts(intr, tuple(view.pose.rotation.ravel().tolist()))
-    p = view.pose.position_mm
-    xyz = []
-    for i in range(3):
-        col, row = parts[2 * i], parts[2 * i + 1]
-        ray = (col[:, None] + row[None, :])[valid]
-        ray *= z
-        ray += np.float32(p[i])
-        xyz.append(ray)
-    return xyz[0], xyz[1], xyz[2], z
+    return world_points(depth, intr, view.pose)
 
 
 def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
@@ -272,13 +245,11 @@ class ViewSamples:
 def view_samples(view: DepthView, max_range_factor: float = 1.6) -> ViewSamples:
     """The world points of a frame, and how far its map should reach: an oblique camera also sees the
     wall far up, where a pixel covers centimetres."""
-    x, y, z, rng = _world_points(view)
-    if x.size == 0:
+    pts = _world_points(view)
+    if pts.x_mm.size == 0:
         raise InputError("depth frame has no valid pixels (all zero or NaN)")
-    near = rng <= np.float32(max_range_factor) * np.median(rng[::4])     # a sample's median is as good
-    x_near, y_near = x[near], y[near]
-    bounds = (float(x_near.min()), float(x_near.max()), float(y_near.min()), float(y_near.max()))
-    return ViewSamples(x, y, z, bounds)
+    limit = np.float32(max_range_factor) * np.median(pts.depth_mm[::4])     # a sample's median is as good
+    return ViewSamples(pts.x_mm, pts.y_mm, pts.z_mm, near_box(pts, limit))
 
 
 def samples_map(samples: ViewSamples, cell_mm: float, bounds_mm: tuple[float, float, float, float] | None = None,
