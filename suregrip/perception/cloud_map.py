@@ -72,4 +72,4 @@ def cloud_wall_map(points_mm: np.ndarray, wall: CloudWall, cell_mm: float | None
     point spacing, in 0.5 mm steps, at least 1 mm)."""
     w = wall.cloud_to_wall.to_world(np.asarray(points_mm, np.float64)).astype(np.float32)
     cell = cell_mm if cell_mm is not None else max(1.0, 0.5 * round(2.0 * point_spacing_mm(points_mm)))
-    return fuse_points([w[:, 0]], [w[:, 1]], [w[:, 2]], cell_mm=cell)
+    return fuse_points([(w[:, 0], w[:, 1], w[:, 2])], cell_mm=cell)

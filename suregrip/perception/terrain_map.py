@@ -162,13 +162,8 @@ def fuse_views(views: Sequence[DepthView | tuple], cell_mm: float = 1.0,
     items = [v if isinstance(v, DepthView) else DepthView(*v) for v in views]
     if not items:
         raise InputError("terrain map: no frames to fuse")
-    xs, ys, zs = [], [], []
-    for item in items:
-        x, y, z, _ = _world_points(item)
-        xs.append(x)
-        ys.append(y)
-        zs.append(z)
-    return fuse_points(xs, ys, zs, cell_mm, bounds_mm, band_mm, fill_gap_cells, max_fill_slope_deg, max_cells)
+    points = [_world_points(item)[:3] for item in items]
+    return fuse_points(points, cell_mm, bounds_mm, band_mm, fill_gap_cells, max_fill_slope_deg, max_cells)
 
 
 def _joined(parts: Sequence[np.ndarray]) -> np.ndarray:
@@ -176,12 +171,13 @@ def _joined(parts: Sequence[np.ndarray]) -> np.ndarray:
     return np.ascontiguousarray(parts[0]) if len(parts) == 1 else np.concatenate(parts)
 
 
-def fuse_points(xs: Sequence[np.ndarray], ys: Sequence[np.ndarray], zs: Sequence[np.ndarray], cell_mm: float = 1.0,
+def fuse_points(points: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]], cell_mm: float = 1.0,
                 bounds_mm: tuple[float, float, float, float] | None = None, band_mm: float | None = None,
                 fill_gap_cells: int = 2, max_fill_slope_deg: float = 80.0,
                 max_cells: int = 40_000_000) -> TerrainMap:
-    """World points (float32 x, y, z in mm, one array per view: `views` counts views per cell) binned
-    into a TerrainMap; fuse_views' arguments."""
+    """World points binned into a TerrainMap: per view (float32 x, y, z in mm; `views` counts views
+    per cell); fuse_views' other arguments."""
+    xs, ys, zs = ([p[k] for p in points] for k in range(3))
     if not np.isfinite(cell_mm) or cell_mm <= 0:
         raise InputError(f"terrain map: cell_mm = {cell_mm} must be a positive number")
     band = float(band_mm) if band_mm is not None else cell_mm * math.tan(math.radians(80.0)) + 4.0
@@ -263,7 +259,7 @@ def samples_map(samples: ViewSamples, cell_mm: float, bounds_mm: tuple[float, fl
         if b[0] < b[1] and b[2] < b[3]:
             x0, x1, y0, y1 = b
     pick = slice(None, None, max(int(stride), 1))
-    return fuse_points([samples.x_mm[pick]], [samples.y_mm[pick]], [samples.z_mm[pick]], cell_mm=cell_mm,
+    return fuse_points([(samples.x_mm[pick], samples.y_mm[pick], samples.z_mm[pick])], cell_mm=cell_mm,
                        bounds_mm=(x0, x1, y0, y1))
 
 
