@@ -112,26 +112,13 @@ def _span(p0: float, p1: float, inv_p1: float, lo: float, hi: float, xs: int, xe
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
-def _row_span(z_lo: float, z_hi: float, xs: int, xe: int, lines: np.ndarray, half_band: float,
-              reach: float) -> tuple[int, int]:
-    """Where on the row a point at a depth in [z_lo, z_hi] can lie within half a band of the line
-    and within reach along it, as [start, end) within [xs, xe).
-
-    lines: across(x) = z * (l0 + l1 x) - k and along(x) = z * (a0 + a1 x) - k2 on this row, as
-    (l0, l1, 1 / l1, k, a0, a1, 1 / a1, k2).
-    """
-    if not z_lo > 0.0:
-        return xs, xe
+def _ray_bounds(z_lo: float, z_hi: float, k: float, h: float) -> tuple[float, float]:
+    """The values L with z * L - k within +-h for some z in [z_lo, z_hi] (z_lo > 0): between the
+    extremes of (k +- h) / z. A line's test on a row, z * L(x) - k, then bounds x in closed form."""
     inv_lo, inv_hi = 1.0 / z_lo, 1.0 / z_hi
-    # z * L - k within +-h for some z in [z_lo, z_hi]: L between the extremes of (k +- h) / z
-    h, k = half_band + _SLACK_MM, lines[3]
     lo = min((k - h) * inv_lo, (k - h) * inv_hi)
     hi = max((k + h) * inv_lo, (k + h) * inv_hi)
-    xs, xe = _span(lines[0], lines[1], lines[2], lo, hi, xs, xe)
-    h, k = reach + _SLACK_MM, lines[7]
-    lo = min((k - h) * inv_lo, (k - h) * inv_hi)
-    hi = max((k + h) * inv_lo, (k + h) * inv_hi)
-    return _span(lines[4], lines[5], lines[6], lo, hi, xs, xe)
+    return lo, hi
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
@@ -148,7 +135,6 @@ def bin_bands(points: BandPoints, bands: Bands, cuts: RowCuts, bins: Bins) -> No
     n_planes = cos.shape[0]
     m00, m01, m10, m11, k_a, k_b, fx, fy, ppx, ppy = (camera[0], camera[1], camera[2], camera[3], camera[4],
                                                       camera[5], camera[6], camera[7], camera[8], camera[9])
-    lines = np.empty(8)
     flags = np.empty(a.shape[1], np.bool_)
     for r in range(rects.shape[0]):
         x0, y0, x1, y1 = rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3]
@@ -158,23 +144,28 @@ def bin_bands(points: BandPoints, bands: Bands, cuts: RowCuts, bins: Bins) -> No
         ca, cb = centres[i, 0], centres[i, 1]
         c, s = cos[p], sin[p]
         base = r * stride + n_half
-        # across = z * (lx * rx + ly * ry) - k, along = z * (ax * rx + ay * ry) - k2, r = normalised ray
-        cd, sd = np.float64(c), np.float64(s)
-        lx, ly, ax, ay = 0.0, 0.0, 0.0, 0.0
-        if square:
+        # on row y, across(x) = z * (ly ry - lx ppx + lx x) - k_l and along(x) = z * (ay ry - ax ppx
+        # + ax x) - k_al (ry: the row's normalised ray); the bounds on the bracket hold for the whole
+        # rectangle, so a row only moves them by its own offset
+        cut = square and z_range[i, 0] > 0.0
+        lx, ly, ax, ay, inv_lx, inv_ax = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        l_lo, l_hi, a_lo, a_hi = 0.0, 0.0, 0.0, 0.0
+        if cut:
+            cd, sd = np.float64(c), np.float64(s)
             lx, ly = (cd * m10 - sd * m00) / fx, cd * m11 - sd * m01
             ax, ay = (cd * m00 + sd * m10) / fx, cd * m01 + sd * m11
-            lines[1], lines[2] = lx, 1.0 / lx if lx != 0.0 else 0.0
-            lines[3] = cd * (k_b + cb) - sd * (k_a + ca)
-            lines[5], lines[6] = ax, 1.0 / ax if ax != 0.0 else 0.0
-            lines[7] = cd * (k_a + ca) + sd * (k_b + cb)
+            inv_lx = 1.0 / lx if lx != 0.0 else 0.0
+            inv_ax = 1.0 / ax if ax != 0.0 else 0.0
+            k_l = cd * (k_b + cb) - sd * (k_a + ca)
+            k_al = cd * (k_a + ca) + sd * (k_b + cb)
+            l_lo, l_hi = _ray_bounds(z_range[i, 0], z_range[i, 1], k_l, half_band + _SLACK_MM)
+            a_lo, a_hi = _ray_bounds(z_range[i, 0], z_range[i, 1], k_al, reach + _SLACK_MM)
         for y in range(y0, y1):
             xs, xe = x0, x1
-            if square:
+            if cut:
                 ry = (y - ppy) / fy
-                lines[0] = ly * ry - lx * ppx
-                lines[4] = ay * ry - ax * ppx
-                xs, xe = _row_span(z_range[i, 0], z_range[i, 1], x0, x1, lines, half_band, reach)
+                xs, xe = _span(ly * ry - lx * ppx, lx, inv_lx, l_lo, l_hi, xs, xe)
+                xs, xe = _span(ay * ry - ax * ppx, ax, inv_ax, a_lo, a_hi, xs, xe)
             n = xe - xs
             # the band test of the row's pixels in one branch-free loop (SIMD), then the points
             uy = uint64(y)
