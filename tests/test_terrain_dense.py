@@ -3,7 +3,11 @@
 The ClimbLab test field (folded, tilted, holds touching) rendered as D435i frames at 0.45 m and
 0.8 m, scored against Tohoku's 94 off-board graspable points (a peer's output, not ground truth).
 A Tohoku point counts as "in view" when it projects inside the image and the clean render has a
-depth at that pixel (the camera sees the field there); only those count for recall. Precision
+depth at that pixel within the D435i's working range (D435iNoise's min_z_mm .. max_z_mm: the
+camera measures the field there; nearer than Min-Z it returns no depth); for a frame that goes
+through a wall map (an oblique pose) the point must also lie within the range the map spans
+(terrain_map.MAX_RANGE_FACTOR times the median measured depth, docs/contracts.md §4.2). Only those
+count for recall. Precision
 asks, of every handhold found, whether one of the 94 lies within 30 mm of it in the wall plane.
 """
 
@@ -16,7 +20,9 @@ import pytest
 
 from suregrip.geometry import CameraPose, project
 from suregrip.gripper.evaluate import detect
+from suregrip.perception.handholds import uses_wall_map
 from suregrip.perception.params import DetectParams
+from suregrip.perception.terrain_map import MAX_RANGE_FACTOR
 from suregrip.sim.climblab import load_graspable_points
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Scene, TruncatedCone
@@ -26,13 +32,21 @@ from tests.conftest import climblab, cone, fig7
 WITHIN_MM = 30.0
 
 
-def in_view(rs, points_mm: np.ndarray) -> np.ndarray:
-    """Tohoku points the camera sees: inside the image, and the render has depth there."""
-    px = project(rs.pose.to_camera(points_mm), rs.intr)
+def in_view(rs, points_mm: np.ndarray, noise: D435iNoise | None = None) -> np.ndarray:
+    """Tohoku points the camera sees: inside the image, the render has a depth there that the sensor
+    measures (within its working range), and, on the map path, within the map's range cut."""
+    noise = noise or D435iNoise()
+    cam = rs.pose.to_camera(points_mm)
+    px = project(cam, rs.intr)
     u, v = np.rint(px[:, 0]).astype(int), np.rint(px[:, 1]).astype(int)
     inside = (u >= 0) & (u < rs.intr.width) & (v >= 0) & (v < rs.intr.height)
+    z = rs.z_mm
+    with np.errstate(invalid="ignore"):
+        measured = np.isfinite(z) & (z >= noise.min_z_mm) & (z <= noise.max_z_mm)
     seen = np.zeros(len(points_mm), bool)
-    seen[inside] = np.isfinite(rs.z_mm[v[inside], u[inside]])
+    seen[inside] = measured[v[inside], u[inside]]
+    if uses_wall_map(DetectParams(), rs.pose):
+        seen &= cam[:, 2] <= MAX_RANGE_FACTOR * np.median(z[measured])
     return seen
 
 

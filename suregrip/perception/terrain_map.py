@@ -44,6 +44,8 @@ from suregrip.perception.gap_fill import fill_gaps
 
 #: distance of the virtual camera that views a map (mm); lateral error <= half-width * relief / D
 VIRTUAL_DISTANCE_MM = 1.0e5
+#: a single view's map spans the wall it saw within this many times its median measured range
+MAX_RANGE_FACTOR = 1.6
 _Z_QUANTUM_MM = 1.0 / 64.0
 
 
@@ -269,7 +271,7 @@ class ViewSamples:
     bounds_mm: tuple[float, float, float, float]
 
 
-def view_samples(view: DepthView, max_range_factor: float = 1.6) -> ViewSamples:
+def view_samples(view: DepthView, max_range_factor: float = MAX_RANGE_FACTOR) -> ViewSamples:
     """The world points of a frame, and how far its map should reach: an oblique camera also sees the
     wall far up, where a pixel covers centimetres."""
     x, y, z, rng = _world_points(view)
@@ -296,7 +298,8 @@ def samples_map(samples: ViewSamples, cell_mm: float, bounds_mm: tuple[float, fl
                        bounds_mm=(x0, x1, y0, y1))
 
 
-def single_view_map(view: DepthView, cell_mm: float | None = None, max_range_factor: float = 1.6) -> TerrainMap:
+def single_view_map(view: DepthView, cell_mm: float | None = None,
+                    max_range_factor: float = MAX_RANGE_FACTOR) -> TerrainMap:
     """One posed frame as a wall map: relief above the pose's wall (world z = 0) on a regular grid,
     NaN where no ray reached (hidden flanks, occlusion shadows).
 
