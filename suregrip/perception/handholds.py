@@ -154,20 +154,31 @@ def _local_regions(mask: np.ndarray, lw: LocalWall, params: DetectParams) -> lis
     return regions_from_labels(mask, labels, n, params.min_area_px, lw.cell_px)
 
 
-def _outline_centroid(region: Region, rays: WallRays, unseen_share: float, footprint_ab: np.ndarray) -> np.ndarray:
+def _arc_deg(a_mm: np.ndarray, b_mm: np.ndarray, centre_ab: np.ndarray, sector_deg: float = 10.0) -> float:
+    """How much of the circle around centre_ab the points cover: the sectors of sector_deg holding one."""
+    ang = np.degrees(np.arctan2(b_mm - centre_ab[1], a_mm - centre_ab[0])) + 180.0
+    sectors = np.unique(np.minimum((ang // sector_deg).astype(np.int64), int(360 / sector_deg) - 1))
+    return float(sectors.size * sector_deg)
+
+
+def _outline_centroid(region: Region, rays: WallRays, params: DetectParams, footprint_ab: np.ndarray) -> np.ndarray:
     """centroid='outline': the seen outline's circle centre when much of the region's surround went
-    unmeasured, else the footprint centroid (see localize.seen_outline)."""
+    unmeasured (more than outline_unseen_share) and the seen outline spans outline_min_arc_deg of
+    that circle, else the footprint centroid (see localize.seen_outline)."""
     x, y, w, h = region.box
     height, width = rays.raw.shape
     x0, y0, x1, y1 = max(x - 1, 0), max(y - 1, 0), min(x + w + 1, width), min(y + h + 1, height)
     mask = np.zeros((y1 - y0, x1 - x0), bool)
     mask[y - y0 : y - y0 + h, x - x0 : x - x0 + w] = region.mask
     edge, share = seen_outline(mask, rays.observed[y0:y1, x0:x1])
-    if share <= unseen_share:
+    if share <= params.outline_unseen_share:
         return footprint_ab
     rr, cc = np.nonzero(edge)
-    centre = circle_centre_ab(rays.a_mm[y0:y1, x0:x1][rr, cc], rays.b_mm[y0:y1, x0:x1][rr, cc])
-    return footprint_ab if centre is None else centre
+    a, b = rays.a_mm[y0:y1, x0:x1][rr, cc], rays.b_mm[y0:y1, x0:x1][rr, cc]
+    centre = circle_centre_ab(a, b)
+    if centre is None or _arc_deg(a, b, centre) < params.outline_min_arc_deg:
+        return footprint_ab
+    return centre
 
 
 def uses_wall_map(params: DetectParams, pose: CameraPose | None) -> bool:
@@ -340,7 +351,7 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
             x, y, w, h = region.box
             ab = mean_centroid_ab(a_all[y : y + h, x : x + w], b_all[y : y + h, x : x + w], region.mask)
         if params.centroid == "outline":
-            ab = _outline_centroid(region, rays, params.outline_unseen_share, ab)
+            ab = _outline_centroid(region, rays, params, ab)
         g.candidates.append(Candidate(region, ab, window, rays))
     if lw is not None:
         # the local wall under each centroid: where the centroid's foot on the reference plane is seen
