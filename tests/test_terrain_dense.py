@@ -5,10 +5,10 @@ The ClimbLab test field (folded, tilted, holds touching) rendered as D435i frame
 A Tohoku point counts as "in view" when it projects inside the image and the clean render has a
 depth at that pixel within the D435i's working range (D435iNoise's min_z_mm .. max_z_mm: the
 camera measures the field there; nearer than Min-Z it returns no depth); for a frame that goes
-through a wall map (an oblique pose) the point must also lie within the range the map spans
-(terrain_map.MAX_RANGE_FACTOR times the median measured depth, docs/contracts.md §4.2). Only those
-count for recall. Precision
-asks, of every handhold found, whether one of the 94 lies within 30 mm of it in the wall plane.
+through a wall map (an oblique pose) the point must also lie inside the box the map spans (the wall
+seen within 1.6 times the median measured range, terrain_map.view_samples, docs/contracts.md §4.2).
+Only those count for recall. Precision asks, of every handhold found, whether one of the 94 lies
+within 30 mm of it in the wall plane.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from suregrip.geometry import CameraPose, project
 from suregrip.gripper.evaluate import detect
 from suregrip.perception.handholds import uses_wall_map
 from suregrip.perception.params import DetectParams
-from suregrip.perception.terrain_map import MAX_RANGE_FACTOR
+from suregrip.perception.terrain_map import DepthView, view_samples
 from suregrip.sim.climblab import load_graspable_points
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Scene, TruncatedCone
@@ -34,7 +34,7 @@ WITHIN_MM = 30.0
 
 def in_view(rs, points_mm: np.ndarray, noise: D435iNoise | None = None) -> np.ndarray:
     """Tohoku points the camera sees: inside the image, the render has a depth there that the sensor
-    measures (within its working range), and, on the map path, within the map's range cut."""
+    measures (within its working range), and, on the map path, inside the box the map spans."""
     noise = noise or D435iNoise()
     cam = rs.pose.to_camera(points_mm)
     px = project(cam, rs.intr)
@@ -45,8 +45,10 @@ def in_view(rs, points_mm: np.ndarray, noise: D435iNoise | None = None) -> np.nd
         measured = np.isfinite(z) & (z >= noise.min_z_mm) & (z <= noise.max_z_mm)
     seen = np.zeros(len(points_mm), bool)
     seen[inside] = measured[v[inside], u[inside]]
-    if uses_wall_map(DetectParams(), rs.pose):
-        seen &= cam[:, 2] <= MAX_RANGE_FACTOR * np.median(z[measured])
+    if uses_wall_map(DetectParams(), rs.pose):      # the box the map spans (view_samples' range cut)
+        depth = np.where(measured, z / rs.intr.depth_scale_mm, 0.0).astype(np.float32)
+        x0, x1, y0, y1 = view_samples(DepthView(depth, rs.intr, rs.pose)).bounds_mm
+        seen &= (points_mm[:, 0] >= x0) & (points_mm[:, 0] <= x1) & (points_mm[:, 1] >= y0) & (points_mm[:, 1] <= y1)
     return seen
 
 

@@ -39,8 +39,8 @@ def _oblique_view(tilt_deg: float, yaw_deg: float):
 
 def _cases():
     """(tilt, yaw, seed) of every frame; the one the map path does not yet get right is an xfail."""
-    known = {(50.0, 15.0, 1): "recall 87.8 %: two touching holds merge (their saddle ~5 mm, at "
-                              "split_dynamic_mm) and a shadowed hold's centroid is 41-49 mm off (issue #16)"}
+    known = {(50.0, 15.0, 1): "recall 88.5 %: two touching holds merge (the smaller dome 4.5-5 mm above "
+                              "their saddle: split_dynamic_mm) and a shadowed hold is centred 41-49 mm off (issue #16)"}
     for tilt, yaw in VIEWS_DEG:
         for seed in (0, 1):
             reason = known.get((tilt, yaw, seed))
