@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -171,15 +170,11 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
 
 
 def detect_on_map(tmap: TerrainMap, gripper: GripperModel | None = None, params: DetectParams | None = None,
-                  thresholds: Thresholds | None = None, min_area_mm2: float = 0.0) -> Detection:
+                  thresholds: Thresholds | None = None) -> Detection:
     """The pipeline on a wall map (fused views, a posed frame, a heightfield): handholds in world
-    coordinates; centroid_px and area_px are map cells (column, row). min_area_mm2: the smallest
-    region kept, in mm2 of wall (on top of the pixel-sized min_area_px)."""
+    coordinates; centroid_px and area_px are map cells (column, row)."""
     depth, intr, vpose = tmap.as_depth_frame()
-    on_map = map_params(params or DetectParams(), tmap.cell_mm)
-    if min_area_mm2 > 0:
-        on_map = replace(on_map, min_area_px=max(on_map.min_area_px, math.ceil(min_area_mm2 / tmap.cell_mm**2)))
-    out = detect(depth, intr, gripper, on_map, thresholds, vpose)
+    out = detect(depth, intr, gripper, map_params(params or DetectParams(), tmap.cell_mm), thresholds, vpose)
     out.map, out.map_pose = tmap, vpose
     return out
 
@@ -219,13 +214,12 @@ def detect_posed_frame(view: DepthView, gripper: GripperModel, params: DetectPar
     The fine map covers only what may hold a handhold: a coarse map of every eighth sample (cells of
     local_cell_mm) shows what stands min_height_mm proud of the wall, and the fine one spans that
     grown by what detection looks at around a hold (the gripper's reach and margin, half the local
-    wall's window, two coarse cells), with the very cells the whole view's map would have there.
-    One view's shadows cut holds into pieces: a region under view_min_area_mm2 is such a piece."""
+    wall's window, two coarse cells), with the very cells the whole view's map would have there."""
     samples = view_samples(view)
     coarse = samples_map(samples, params.local_cell_mm, stride=8)
     pad = max(gripper.reach_mm + params.reach_margin_mm, params.local_window_mm / 2) + 2 * params.local_cell_mm
     tmap = samples_map(samples, view_cell_mm(view), proud_bounds_mm(coarse, params.min_height_mm, pad))
-    out = detect_on_map(tmap, gripper, _on_map(params), thresholds, params.view_min_area_mm2)
+    out = detect_on_map(tmap, gripper, _on_map(params), thresholds)
     pose, vpose = view.pose, out.map_pose
     for h in out.handholds:
         h.centroid_camera_mm = pose.to_camera(h.centroid_world_mm)

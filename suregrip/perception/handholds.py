@@ -150,10 +150,11 @@ def _arc_deg(a_mm: np.ndarray, b_mm: np.ndarray, centre_ab: np.ndarray, sector_d
     return float(sectors.size * sector_deg)
 
 
-def _outline_centroid(region: Region, rays: WallRays, params: DetectParams, footprint_ab: np.ndarray) -> np.ndarray:
+def _outline_centroid(region: Region, rays: WallRays, params: DetectParams,
+                      footprint_ab: np.ndarray) -> tuple[np.ndarray, float]:
     """centroid='outline': the seen outline's circle centre when much of the region's surround went
     unmeasured (more than outline_unseen_share) and the seen outline spans outline_min_arc_deg of
-    that circle, else the footprint centroid (see localize.seen_outline)."""
+    that circle, else the footprint centroid (see localize.seen_outline); and that unseen share."""
     x, y, w, h = region.box
     height, width = rays.raw.shape
     x0, y0, x1, y1 = max(x - 1, 0), max(y - 1, 0), min(x + w + 1, width), min(y + h + 1, height)
@@ -161,13 +162,13 @@ def _outline_centroid(region: Region, rays: WallRays, params: DetectParams, foot
     mask[y - y0 : y - y0 + h, x - x0 : x - x0 + w] = region.mask
     edge, share = seen_outline(mask, rays.observed[y0:y1, x0:x1])
     if share <= params.outline_unseen_share:
-        return footprint_ab
+        return footprint_ab, share
     rr, cc = np.nonzero(edge)
     a, b = rays.a_mm[y0:y1, x0:x1][rr, cc], rays.b_mm[y0:y1, x0:x1][rr, cc]
     centre = circle_centre_ab(a, b)
     if centre is None or _arc_deg(a, b, centre) < params.outline_min_arc_deg:
-        return footprint_ab
-    return centre
+        return footprint_ab, share
+    return centre, share
 
 
 def uses_wall_map(params: DetectParams, pose: CameraPose | None) -> bool:
@@ -335,12 +336,15 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
         centroids = footprint_centroids_ab(a_all, b_all, masks, boxes[kept_at], starts[kept_at])
     else:
         centroids = np.full((len(kept), 2), np.nan)
+    pixel_mm2 = (d_w / intr.fx) * (d_w / intr.fy)      # a pixel's wall area (a map's cell)
     for (region, window), ab in zip(kept, centroids, strict=True):
         if not np.isfinite(ab).all():       # 'mean', or a footprint of no area: the plain mean of the points
             x, y, w, h = region.box
             ab = mean_centroid_ab(a_all[y : y + h, x : x + w], b_all[y : y + h, x : x + w], region.mask)
         if params.centroid == "outline":
-            ab = _outline_centroid(region, rays, params, ab)
+            ab, unseen = _outline_centroid(region, rays, params, ab)
+            if unseen > params.outline_unseen_share and region.area_px * pixel_mm2 < params.shadowed_min_area_mm2:
+                continue          # a piece of a hold cut off by a shadow or the view's edge
         g.candidates.append(Candidate(region, ab, window, rays))
     if lw is not None:
         # the local wall under each centroid: where the centroid's foot on the reference plane is seen

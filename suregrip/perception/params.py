@@ -39,10 +39,11 @@ class DetectParams:
     # ... and only when the seen outline covers at least outline_min_arc_deg around that centre: a
     # circle through a shorter arc (a hold seen as a sliver, its far side in shadow) is not fixed by it
     outline_min_arc_deg: float = 120.0
-    # a single oblique view's wall map: a region whose seen part is smaller than this is a piece of a
-    # hold cut off by a shadow or the view's edge, not a hold (the ClimbLab test field's smallest hold
-    # has ~4300 mm2 of footprint square-on; this is about a third of it, a 44 mm disc)
-    view_min_area_mm2: float = 1500.0
+    # ... and a region of less wall than shadowed_min_area_mm2 whose surround went partly unseen (more
+    # than outline_unseen_share) is taken for a piece of a hold cut off by a shadow or the view's
+    # edge, and dropped; a smaller hold seen whole is kept (down to min_area_px). 1500 mm2 (a 44 mm
+    # disc) is about a third of the ClimbLab test field's smallest hold seen square-on
+    shadowed_min_area_mm2: float = 1500.0
     band_mm: float = 4.0               # points within band_mm/2 of a section line; widened to ~2 px at range
     bin_mm: float = 0.5                # widened to a third of a pixel at range (past ~0.58 m on a D435i)
     smooth_mm: float = 3.0
@@ -83,8 +84,8 @@ class DetectParams:
             raise InputError(f"detect parameters: flat_share = {self.flat_share} must lie in [0, 1]")
         if self.split_dynamic_mm < 0 or self.split_cap_mm < 0:
             raise InputError("detect parameters: split_dynamic_mm and split_cap_mm must be >= 0")
-        if not 0 <= self.outline_min_arc_deg <= 360 or self.view_min_area_mm2 < 0:
-            raise InputError("detect parameters: outline_min_arc_deg must lie in [0, 360], view_min_area_mm2 >= 0")
+        if not 0 <= self.outline_min_arc_deg <= 360 or self.shadowed_min_area_mm2 < 0:
+            raise InputError("detect parameters: outline_min_arc_deg must lie in [0, 360], shadowed_min_area_mm2 >= 0")
         if self.centroid not in ("footprint", "mean", "outline"):
             raise InputError(
                 f"detect parameters: centroid must be 'footprint', 'mean' or 'outline', not {self.centroid!r}"
