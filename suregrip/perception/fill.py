@@ -49,6 +49,19 @@ def _depth(depth: np.ndarray, i: int, scale: np.float32) -> np.float32:
 
 
 @njit(cache=True, nogil=True)
+def _run_bounds(measured: np.ndarray, origin: int, step: int, at: int, n: int) -> tuple[int, int]:
+    """On the line of n pixels origin + k * step (flat), the nearest measured pixels before and after
+    position `at`: (-1 when none before, n when none after)."""
+    before = at - 1
+    while before >= 0 and not measured[origin + before * step]:
+        before -= 1
+    after = at + 1
+    while after < n and not measured[origin + after * step]:
+        after += 1
+    return before, after
+
+
+@njit(cache=True, nogil=True)
 def _fill_listed(depth: np.ndarray, measured: np.ndarray, holes: np.ndarray, h: int, w: int,
                  scale: np.float32, out: np.ndarray) -> None:
     """out[i]: the fill of hole holes[i] (flat, ascending). The run a hole lies in is known from the
@@ -61,21 +74,10 @@ def _fill_listed(depth: np.ndarray, measured: np.ndarray, holes: np.ndarray, h: 
         f = holes[i]
         y, x = f // w, f % w
         if y != run_row or right <= x:     # a new run of this row
-            left = x - 1
-            while left >= 0 and not measured[y * w + left]:
-                left -= 1
-            right = x + 1
-            while right < w and not measured[y * w + right]:
-                right += 1
+            left, right = _run_bounds(measured, y * w, 1, x, w)
             run_row = y
         if down[x] <= y:                   # a new run of this column
-            top = y - 1
-            while top >= 0 and not measured[top * w + x]:
-                top -= 1
-            bottom = y + 1
-            while bottom < h and not measured[bottom * w + x]:
-                bottom += 1
-            up[x], down[x] = top, bottom
+            up[x], down[x] = _run_bounds(measured, x, w, y, h)
         z_l = _depth(depth, y * w + left, scale) if left >= 0 else np.float32(0.0)
         z_r = _depth(depth, y * w + right, scale) if right < w else np.float32(0.0)
         z_u = _depth(depth, up[x] * w + x, scale) if up[x] >= 0 else np.float32(0.0)
