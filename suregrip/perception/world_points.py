@@ -29,8 +29,8 @@ class WorldPoints(NamedTuple):
 
 
 @lru_cache(maxsize=16)
-def _ray_parts(intr: Intrinsics, rot: tuple[float, ...]) -> np.ndarray:
-    """(6,) float32 arrays per world axis i: column part (H,) and row part (W,), with
+def _ray_parts(intr: Intrinsics, rot: tuple[float, ...]) -> tuple[np.ndarray, ...]:
+    """Six float32 arrays, per world axis i: column part (H,) and row part (W,), with
     (R ray(u, v))_i = col_i[v] + row_i[u]; cached (a rig's camera and a map's pose repeat)."""
     m = np.asarray(rot, float).reshape(3, 3)
     ru = (np.arange(intr.width, dtype=np.float64) - intr.ppx) / intr.fx
@@ -67,9 +67,10 @@ def world_points_numpy(depth: np.ndarray, intr: Intrinsics, pose: CameraPose) ->
 
 
 @njit(cache=True, nogil=True)
-def _deproject(depth: np.ndarray, c0: np.ndarray, r0: np.ndarray, c1: np.ndarray, r1: np.ndarray,
-               c2: np.ndarray, r2: np.ndarray, position: np.ndarray, scale: np.float32) -> tuple:
-    """world_points_numpy's arithmetic per measured pixel (float32 throughout), in one pass."""
+def _deproject(depth: np.ndarray, parts: tuple, position: np.ndarray, scale: np.float32) -> tuple:
+    """world_points_numpy's arithmetic per measured pixel (float32 throughout), in one pass; parts:
+    _ray_parts' six tables."""
+    c0, r0, c1, r1, c2, r2 = parts
     h, w = depth.shape
     n = 0
     for v in range(h):
@@ -98,7 +99,7 @@ def _deproject(depth: np.ndarray, c0: np.ndarray, r0: np.ndarray, c1: np.ndarray
 def world_points(depth: np.ndarray, intr: Intrinsics, pose: CameraPose) -> WorldPoints:
     """The measured pixels (depth > 0 and finite, in depth units) of an (H, W) frame as world points."""
     parts, position, scale = _inputs(depth, intr, pose)
-    return WorldPoints(*_deproject(depth, *parts, position, scale))
+    return WorldPoints(*_deproject(depth, parts, position, scale))
 
 
 @njit(cache=True, nogil=True)
