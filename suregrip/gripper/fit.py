@@ -17,6 +17,7 @@ import numpy as np
 
 from suregrip.gripper.model import GripperModel
 from suregrip.gripper.sweep import Sweep, first_contact, sweep
+from suregrip.gripper.window_fit import window_slopes
 from suregrip.perception.sections import SectionProfiles
 
 
@@ -95,52 +96,12 @@ def _geometry(gripper: GripperModel, half: int, du: float, n_holds: int, step_de
             _finger_runs(plane, side))
 
 
-KINK_OVERLAP_MM = 1.0       # each half-window reaches this far past the contact
-KINK_RMS_RATIO = 1.5        # the full window is bent when its residual exceeds a half's by this much ...
-KINK_RMS_FLOOR_MM = 0.4     # ... plus this (1 mm depth steps and noise leave ~0.3 mm on a straight flank)
-MIN_FIT_POINTS = 4
-_KINK_REACH = np.array([[KINK_OVERLAP_MM], [-KINK_OVERLAP_MM]])
-
-
 @lru_cache(maxsize=16)
 def _band_steps(n_band: int) -> np.ndarray:
     """(n_band, 1) offsets of the band bins from the first window bin: one spare bin before it."""
     k = (np.arange(n_band) - 1)[:, None]
     k.flags.writeable = False
     return k
-
-
-def _wls(buf: np.ndarray, sv: np.ndarray) -> np.ndarray:
-    """Weighted least-squares slope dv/ds and residual RMS of several fits over the window axis (-2).
-
-    buf is (4, fits, window, rows) with the weights of each fit in buf[0], the rest scratch (one
-    buffer, so the passes reuse memory that is already in cache); sv is (s, v) (2, window, rows).
-    Returns (slope, rms) (2, fits, rows), NaN where fewer than MIN_FIT_POINTS bins hold points.
-    Every fit is a sum over bins in bin order (adds of whole rows), and quantities that do not
-    depend on each other are stacked and computed in one call each.
-    """
-    w = buf[0]
-    np.multiply(w, sv[:, None], out=buf[1:3])                         # w s, w v
-    np.greater(w, 0, out=buf[3])                                      # 1.0 where a bin holds points
-    sums = np.add.reduce(buf, axis=2)                             # (4, fits, rows)
-    mean = sums[1:3] / sums[0]                                        # (2, fits, rows): of s and v
-    d = np.subtract(sv[:, None], mean[:, :, None, :], out=buf[1:3])   # (ds, dv)
-    ds, dv = d
-    wds = np.multiply(w, ds, out=buf[3])
-    den = np.add.reduce(np.multiply(ds, wds, out=ds), axis=1)         # sum of (w ds) ds
-    num = np.add.reduce(np.multiply(wds, dv, out=wds), axis=1)        # sum of (w ds) dv
-    out = np.empty((2, *w.shape[::2]))
-    slope = np.divide(num, den, out=out[0])
-    ds = np.subtract(sv[0], mean[0][:, None, :], out=ds)              # ds again (its buffer was reused)
-    tmp = buf[3]
-    res = np.subtract(dv, np.multiply(slope[:, None, :], ds, out=tmp), out=dv)
-    res2 = np.multiply(w, res, out=tmp)
-    res2 *= res
-    rms = np.add.reduce(res2, axis=1, out=out[1])
-    rms /= sums[0]
-    np.sqrt(rms, out=rms)
-    np.copyto(out, np.nan, where=sums[3] < MIN_FIT_POINTS)
-    return out
 
 
 def split_fits(stacked: FingerFit, top_relief_mm: np.ndarray, n_fingers: int) -> list[FingerFit]:
@@ -256,19 +217,11 @@ def _observed(profiles: SectionProfiles, win: _Window, hit: _Contacts, min_obser
 
 def _window_slope(profiles: SectionProfiles, win: _Window, hit: _Contacts, observed: np.ndarray,
                   o_height: np.ndarray) -> np.ndarray:
-    """Slope (dv/ds) at each contact: weighted least squares of v against s over the window, from raw
-    bin means, weighted by the measured counts where observed (nearly every row), all counts elsewhere.
-
-    A kink (the top edge of a hold, or where its flank meets the wall) inside the window bends a
-    straight fit; then the half of the window on the far side of the kink, which still holds the
-    contact, fits better and is used instead.
-    """
+    """Slope (dv/ds) at each contact (window_fit.window_slopes) from raw bin means, weighted by the
+    measured counts where observed (nearly every row), all counts elsewhere."""
     n_band, n_rows = win.flat.shape
     n_holds = o_height.shape[0]
-    # the window weights of the three fits (whole window, leading and trailing half) and scratch for _wls
-    wls_buf = np.empty((4, 3, n_band, n_rows))
-    weights = wls_buf[0, 0]
-    weights[...] = profiles.count_observed.ravel().take(win.flat)
+    weights = profiles.count_observed.ravel().take(win.flat)
     others = (~observed).nonzero()[0]
     if others.size:
         weights[:, others] = profiles.count.ravel().take(win.flat[:, others])
@@ -277,18 +230,7 @@ def _window_slope(profiles: SectionProfiles, win: _Window, hit: _Contacts, obser
     by_hold = (n_band, n_holds, n_rows // n_holds)
     v_pts = (o_height - profiles.h_mean_mm.ravel().take(win.flat).reshape(by_hold)).reshape(n_band, n_rows)
     v_pts[weights <= 0] = 0.0
-    sv = np.stack([win.s_mm.astype(np.float64), v_pts])
-    lead_end, trail_start = hit.s_mm + _KINK_REACH                       # s_c + and - KINK_OVERLAP_MM
-    wls_buf[0, 1] = weights * (win.s_mm <= lead_end)
-    wls_buf[0, 2] = weights * (win.s_mm >= trail_start)
-    (slope, slope_in, slope_out), (rms, rms_in, rms_out) = _wls(wls_buf, sv)
-    # the better half, by its residual (a half without a fit loses); used only where one half has a fit
-    best_rms = np.fmin(rms_in, rms_out)
-    best_half = np.where(rms_in == best_rms, slope_in, slope_out)
-    bound = best_rms * KINK_RMS_RATIO + KINK_RMS_FLOOR_MM
-    # bent: the whole window's residual (none counts as infinite) above the bound of a half that has one
-    bent = np.fmin(rms, np.inf) > bound
-    return np.where(bent, best_half, slope)
+    return window_slopes(np.ascontiguousarray(weights, np.float64), win.s_mm.astype(np.float64), v_pts, hit.s_mm)
 
 
 def _fit(profiles: SectionProfiles, n_holds: int, gripper: GripperModel, slope_window_mm: float,
