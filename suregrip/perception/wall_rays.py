@@ -112,11 +112,10 @@ class WallRays:
                 z *= scale
         # the holes; a frame in mm handed in is 0 exactly where raw is not a measurement (one pass
         # instead of a float frame's three)
-        missing = _missing(raw) if z_mm is None else z <= 0
-        measured = ~missing
+        measured = _measured(raw) if z_mm is None else z > 0
         span = (0, 0, width, height)
         if windows is None:
-            holes = np.flatnonzero(missing)
+            holes = np.flatnonzero(~measured)
         else:     # the windows' holes: only their bounding box can hold any
             span = (min(w[0] for w in windows), min(w[1] for w in windows),
                     max(w[2] for w in windows), max(w[3] for w in windows))
@@ -124,7 +123,8 @@ class WallRays:
             inside = np.zeros((sy1 - sy0, sx1 - sx0), bool)
             for x0, y0, x1, y1 in windows:
                 inside[y0 - sy0 : y1 - sy0, x0 - sx0 : x1 - sx0] = True
-            r, c = np.divmod(np.flatnonzero(missing[sy0:sy1, sx0:sx1] & inside), sx1 - sx0)
+            inside &= ~measured[sy0:sy1, sx0:sx1]
+            r, c = np.divmod(np.flatnonzero(inside), sx1 - sx0)
             holes = (r + sy0) * width + (c + sx0)
         if holes.size:
             z_flat = z.reshape(-1)
@@ -258,10 +258,3 @@ def _measured(raw: np.ndarray) -> np.ndarray:
     if raw.dtype.kind in "iu":
         return raw > 0
     return np.isfinite(raw) & (raw > 0)
-
-
-def _missing(raw: np.ndarray) -> np.ndarray:
-    """Holes: the complement of _measured."""
-    if raw.dtype.kind in "iu":
-        return raw <= 0
-    return ~(np.isfinite(raw) & (raw > 0))
