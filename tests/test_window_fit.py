@@ -1,5 +1,5 @@
-"""The contact slope's window fit (gripper/window_fit.py): the compiled fit against its numpy twin,
-and both against lines and kinks drawn by hand."""
+"""The finger fit's compiled loops against their numpy twins and hand-made truth: the contact
+slope's window fits (gripper/window_fit.py) and the tip sweep's first contact (gripper/sweep.py)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from suregrip.gripper.sweep import first_contact, first_contact_numpy, sweep
 from suregrip.gripper.window_fit import window_slopes, window_slopes_numpy
 
 BIN_MM = 0.5
@@ -53,3 +54,30 @@ def test_lines_kinks_and_too_few_points(fit):
     assert out[0] == pytest.approx(2.0, abs=1e-12)
     assert out[1] == pytest.approx(2.0, abs=1e-9)
     assert np.isnan(out[2])
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n_rows=st.integers(1, 50), nan_share=st.sampled_from([0.0, 0.1, 0.5]),
+       level=st.floats(-20.0, 80.0))
+def test_compiled_first_contact_is_the_exhaustive_search(gripper, seed, n_rows, nan_share, level):
+    """The tip sweep stops at the first sample in the surface: the same sample and gaps as testing
+    every sample (sweep.first_contact_numpy), on surfaces of steps, slopes and unknown bins."""
+    sw = sweep(gripper, 0.1, BIN_MM, 170)
+    rng = np.random.default_rng(seed)
+    u = np.arange(sw.n_bins) * BIN_MM
+    v = (level + rng.uniform(-1, 1, (n_rows, 1)) * u[None, :] * rng.uniform(0, 2, (n_rows, 1))
+         + rng.normal(0, 0.5, (n_rows, sw.n_bins))).astype(np.float32)
+    v[rng.random(v.shape) < nan_share] = np.nan
+    got, want = first_contact(v, sw), first_contact_numpy(v, sw)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_array_equal(g, w)
+
+
+def test_a_flat_surface_is_met_where_the_tip_reaches_it(gripper):
+    """A flat surface h below O is met at the first sample whose tip is at least h down."""
+    sw = sweep(gripper, 0.1, BIN_MM, 170)
+    for h in (5.0, 20.0, 40.0):
+        v = np.full((1, sw.n_bins), h, np.float32)
+        first, contact, gaps = first_contact(v, sw)
+        j = int(np.argmax(sw.tip_v >= np.float32(h)))
+        assert contact[0] and first[0] == j and gaps[1, 0] >= 0 > gaps[0, 0]

@@ -169,8 +169,7 @@ def _contacts(profiles: SectionProfiles, n_holds: int, gripper: GripperModel, o_
     # slice, written straight as float32 (the float64 difference rounded once, as .astype would)
     b0, b1 = half + sw.bin0, half + sw.bin0 + sw.n_bins
     r0, r1 = half - sw.bin0, half - sw.bin0 - sw.n_bins
-    v_surf = np.empty((n_holds, n_fingers, sw.n_bins + sw.block_width - 1), np.float32)
-    v_surf[:, :, sw.n_bins:] = np.nan
+    v_surf = np.empty((n_holds, n_fingers, sw.n_bins), np.float32)
     o_rows = o_height[:, :, None]
     for f0, f1, p0, side in runs:
         p = slice(p0, p0 + f1 - f0)
