@@ -150,11 +150,13 @@ def _arc_deg(a_mm: np.ndarray, b_mm: np.ndarray, centre_ab: np.ndarray, sector_d
     return float(sectors.size * sector_deg)
 
 
-def _outline_centroid(region: Region, rays: WallRays, params: DetectParams,
-                      footprint_ab: np.ndarray) -> tuple[np.ndarray, float]:
+def _outline_centroid(region: Region, rays: WallRays, params: DetectParams, footprint_ab: np.ndarray,
+                      pixel_mm2: float) -> np.ndarray | None:
     """centroid='outline': the seen outline's circle centre when much of the region's surround went
     unmeasured (more than outline_unseen_share) and the seen outline spans outline_min_arc_deg of
-    that circle, else the footprint centroid (see localize.seen_outline); and that unseen share."""
+    that circle, else the footprint centroid (see localize.seen_outline). None for a region so
+    surrounded of less wall than shadowed_min_area_mm2 (pixel_mm2 a pixel's): a piece of a hold cut
+    off by a shadow or the view's edge."""
     x, y, w, h = region.box
     height, width = rays.raw.shape
     x0, y0, x1, y1 = max(x - 1, 0), max(y - 1, 0), min(x + w + 1, width), min(y + h + 1, height)
@@ -162,13 +164,15 @@ def _outline_centroid(region: Region, rays: WallRays, params: DetectParams,
     mask[y - y0 : y - y0 + h, x - x0 : x - x0 + w] = region.mask
     edge, share = seen_outline(mask, rays.observed[y0:y1, x0:x1])
     if share <= params.outline_unseen_share:
-        return footprint_ab, share
+        return footprint_ab
+    if region.area_px * pixel_mm2 < params.shadowed_min_area_mm2:
+        return None
     rr, cc = np.nonzero(edge)
     a, b = rays.a_mm[y0:y1, x0:x1][rr, cc], rays.b_mm[y0:y1, x0:x1][rr, cc]
     centre = circle_centre_ab(a, b)
     if centre is None or _arc_deg(a, b, centre) < params.outline_min_arc_deg:
-        return footprint_ab, share
-    return centre, share
+        return footprint_ab
+    return centre
 
 
 def uses_wall_map(params: DetectParams, pose: CameraPose | None) -> bool:
@@ -342,9 +346,9 @@ def analyse_frame(depth_raw: np.ndarray, intr: Intrinsics, params: DetectParams,
             x, y, w, h = region.box
             ab = mean_centroid_ab(a_all[y : y + h, x : x + w], b_all[y : y + h, x : x + w], region.mask)
         if params.centroid == "outline":
-            ab, unseen = _outline_centroid(region, rays, params, ab)
-            if unseen > params.outline_unseen_share and region.area_px * pixel_mm2 < params.shadowed_min_area_mm2:
-                continue          # a piece of a hold cut off by a shadow or the view's edge
+            ab = _outline_centroid(region, rays, params, ab, pixel_mm2)
+            if ab is None:
+                continue          # a piece of a hold, not a hold
         g.candidates.append(Candidate(region, ab, window, rays))
     if lw is not None:
         # the local wall under each centroid: where the centroid's foot on the reference plane is seen

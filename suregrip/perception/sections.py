@@ -81,7 +81,7 @@ def _corner_offsets(cos: tuple[float, ...], sin: tuple[float, ...], half_band_mm
 
 
 def band_rects(rays: WallRays, windows: np.ndarray, centres: np.ndarray, cos: np.ndarray, sin: np.ndarray,
-                half_band_mm: float, reach_mm: float) -> np.ndarray:
+               half_band_mm: float, reach_mm: float) -> np.ndarray:
     """(n, P, 4) pixel rectangles x0, y0, x1, y1 (exclusive, inside each window) that hold every
     pixel of the window within half a band of section line p and within reach of the centre.
 
@@ -137,7 +137,7 @@ def stacked_window_profiles(rays: WallRays, windows: list[tuple[int, int, int, i
     n_planes = len(cos)
     centres = np.asarray(centres_ab_mm, dtype=np.float32).reshape(-1, 2)
     rects, z_range = band_rects(rays, np.asarray(windows, dtype=np.int64).reshape(-1, 4), centres, cos, sin,
-                                 band_mm / 2, reach)
+                                band_mm / 2, reach)
     n_rows = n_planes * len(windows)
     stride = _bin_stride(n_half)
     bins = Bins(np.zeros(n_rows * stride, np.int64), np.zeros(n_rows * stride), np.zeros(n_rows * stride))
