@@ -57,6 +57,7 @@ def detect(
         if debug_dir is not None:
             write_stages(det, debug_dir)
     result = det.to_json(model)
+    result["simulated"] = _made_by_simulator(path)
     near = _slopes_to_two_decimals(det, result, theta_min_deg)
     if table:
         from suregrip.report.console import print_detection
@@ -66,6 +67,14 @@ def detect(
             typer.echo(f"below θ_s,min = {theta_min_deg:g}° although shown rounded to it: {'; '.join(near)}")
     else:
         typer.echo(json.dumps(result, indent=1))
+
+
+def _made_by_simulator(path: Path) -> bool:
+    """A frame or recording SureGrip's simulator rendered (its sidecar or camera name says so); a point
+    cloud carries no such mark."""
+    from suregrip.devices.depth_files import made_by_simulator
+
+    return path.suffix.lower() not in (".pcd", ".ply") and made_by_simulator(path)
 
 
 def _slopes_to_two_decimals(det, result: dict, theta_min_deg: float) -> list[str]:
@@ -127,7 +136,7 @@ def render(
     rendered = BUILTIN[scene](distance_mm)
     depth = rendered.frame(None if clean else D435iNoise(), seed)
     truth = dict(rendered.truth, seed=seed, noise=not clean, simulated=True)
-    save_depth(out, depth, rendered.intr, rendered.pose, {"truth": truth})
+    save_depth(out, depth, rendered.intr, rendered.pose, {"simulated": True, "truth": truth})
     typer.echo(str(out))
 
 
@@ -147,7 +156,7 @@ def map_cmd(
                                                     "(default: all the views see).")] = None,
 ) -> None:
     """Fuse hand-eye depth frames and their camera poses into one world terrain map (relief, views per cell)."""
-    from suregrip.devices.terrain_files import load_views, save_map
+    from suregrip.devices.terrain_files import load_views, read_poses, save_map
     from suregrip.perception.terrain_map import fuse_views
 
     if not (cell_mm > 0 and cell_mm <= 50):
@@ -166,7 +175,10 @@ def map_cmd(
     if len(views) > 1 and s["cells_multi_view"] == 0:
         raise InputError(f"the {len(views)} frames do not overlap: no map cell is seen by two of them; check the "
                          "poses (camera-to-world, mm) and the frames")
-    save_map(out, tmap)
-    typer.echo(f"{out}: {s['cols']}x{s['rows']} cells of {s['cell_mm']:g} mm from {len(views)} frames; "
+    files = frames or [f for f, _ in read_poses(poses)]        # load_views read these: the poses file lists them
+    simulated = any(_made_by_simulator(Path(f)) for f in files)
+    save_map(out, tmap, {"simulated": True} if simulated else None)
+    made = "SIMULATED frames: " if simulated else ""
+    typer.echo(f"{made}{out}: {s['cols']}x{s['rows']} cells of {s['cell_mm']:g} mm from {len(views)} frames; "
                f"{s['cells_seen']} cells seen ({s['cells_multi_view']} by 2+ views), views per seen cell mean "
                f"{s['views_mean']:g} max {s['views_max']}; {s['cells_filled']} gap-filled, {s['cells_unseen']} unseen")

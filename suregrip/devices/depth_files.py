@@ -77,6 +77,21 @@ def _read_sidecar(path: Path) -> dict:
     return data
 
 
+def made_by_simulator(path: str | Path) -> bool:
+    """Whether a depth file holds frames SureGrip's simulator rendered, not a camera's: its sidecar
+    says `"simulated": true` (labrun render, a run's frames from a simulated camera), or a recording's
+    camera is the simulated D435i (labrun record of a simulated rig). A playback of it is then a
+    simulated camera, wherever its data appear."""
+    p = Path(path)
+    if p.suffix.lower() in RECORDING_SUFFIXES:
+        from suregrip.devices.realsense_recording import SIMULATED_CAMERA_NAME, camera_name
+
+        return camera_name(p).startswith(SIMULATED_CAMERA_NAME)
+    side = _read_sidecar(p)
+    truth = side.get("truth")
+    return side.get("simulated") is True or (isinstance(truth, dict) and truth.get("simulated") is True)
+
+
 def _npy_shape(path: Path) -> tuple[int, ...]:
     """The shape a .npy header declares, read before any data is."""
     try:

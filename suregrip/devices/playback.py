@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from suregrip.devices.depth_files import load_depth
+from suregrip.devices.depth_files import load_depth, made_by_simulator
 from suregrip.devices.interfaces import DepthFrame
 
 
@@ -16,9 +16,12 @@ class PlaybackCamera:
         first = load_depth(self.files[0], intrinsics)
         self.intrinsics = first.intr
         self.pose = first.pose
+        #: frames the simulator rendered (any file): the role's data are simulated, not measured
+        self.simulated = any(made_by_simulator(f) for f in self.files)
 
     def identify(self) -> str:
-        return f"playback of {len(self.files)} file(s) from {self.files[0].parent}"
+        made = ", rendered by SureGrip's simulator" if self.simulated else ""
+        return f"playback of {len(self.files)} file(s) from {self.files[0].parent}{made}"
 
     def settings(self) -> dict:
         intr = self.intrinsics

@@ -23,6 +23,9 @@ from suregrip.geometry import Intrinsics
 RECORDING_SUFFIXES = (".db3", ".bag")
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _ROS1_MAGIC = b"#ROSBAG V2.0"
+#: the camera name SureGrip's simulator writes into its recordings (sim/recording.py, sim/rgbd_recording.py);
+#: a recording whose camera name starts with it holds rendered frames, not measured ones
+SIMULATED_CAMERA_NAME = "SureGrip simulated D435i"
 #: how long one wait for the next frameset lasts; end of file is told by the playback status, not this
 _POLL_MS = 50
 #: a playback that neither delivers a frame nor stops for this long is stuck, not slow
@@ -273,6 +276,23 @@ def read_recording(path: str | Path, frame_index: int = 0) -> tuple[np.ndarray, 
             return image, intr
     missing = [n for n in expected[:frame_index + 1] if n not in seen]
     raise missing_frames_error(path, missing, len(expected), PLAY_ATTEMPTS)
+
+
+def camera_name(path: str | Path) -> str:
+    """The camera name a recording carries (librealsense's camera_info.name of its playback device;
+    "" when the file gives none): how a playback tells a simulator's recording from a camera's."""
+    path = Path(path)
+    _check_file(path)
+    rs = import_pyrealsense2()
+    ctx = _context(rs)
+    try:
+        device = ctx.load_device(str(path))
+    except RuntimeError as exc:
+        raise _unreadable(path, exc) from None
+    try:
+        return str(device.get_info(rs.camera_info.name)) if device.supports(rs.camera_info.name) else ""
+    finally:
+        ctx.unload_device(str(path))
 
 
 def count_depth_frames(path: str | Path) -> int:

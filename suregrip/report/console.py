@@ -15,7 +15,8 @@ def _fmt(v: list | None, nd: int = 1) -> str:
 def print_detection(result: dict, source: Path, thresholds) -> None:
     console = Console(width=max(Console().width, 132))
     holds = result["handholds"]
-    title = (f"{source}: wall at {result['wall_depth_mm']:.0f} mm, {len(holds)} handhold(s); "
+    made = "SIMULATED frame (rendered by SureGrip's simulator, not measured): " if result.get("simulated") else ""
+    title = (f"{made}{source}: wall at {result['wall_depth_mm']:.0f} mm, {len(holds)} handhold(s); "
              f"suitable = GR >= {thresholds.GR_min:g} and f_u >= {thresholds.f_u_min}, "
              f"θ_s >= {thresholds.theta_s_min_deg:g}°")
     table = Table(title=title, title_justify="left")

@@ -107,12 +107,19 @@ MAX_CONTOUR_POINTS = 200          # a stored outline is thinned to this many ver
 HANDHOLDS_SUFFIX = ".handholds.json"
 
 
+def _made_by(camera) -> dict | None:
+    """The sidecar's mark on a frame the simulator made (a sim camera, or a playback of its frames), so
+    a later playback or `labrun detect` of the file still says simulated."""
+    return {"simulated": True} if getattr(camera, "simulated", False) is True else None
+
+
 def _frames(ctx: Context, n: int):
     """Capture n frames and save each with its sidecar (intrinsics, depth units, pose: docs/contracts.md §4.2)."""
     cam = ctx.bench.camera
     frames = ctx.bench.camera.capture(n)
     for i, fr in enumerate(frames):
-        save_depth(ctx.folder.sample_path(ctx.trial, f"depth{i:02d}", ".npy"), fr.depth, cam.intrinsics, cam.pose)
+        save_depth(ctx.folder.sample_path(ctx.trial, f"depth{i:02d}", ".npy"), fr.depth, cam.intrinsics, cam.pose,
+                   _made_by(cam))
     return frames
 
 
@@ -337,7 +344,7 @@ def run_map(ctx: Context) -> list[dict]:
         pose = _place_camera(ctx, i, view)
         frame = cam.capture(1)[0]
         path = save_depth(ctx.folder.sample_path(ctx.trial, f"view{i:02d}", ".npy"), frame.depth, cam.intrinsics,
-                          pose)
+                          pose, _made_by(cam))
         poses_file.append({"file": path.name, **pose.to_dict()})
         views.append(DepthView(frame.depth, cam.intrinsics, pose))
         ctx.live(f"view {i + 1}/{len(p.views)} captured")
@@ -347,7 +354,8 @@ def run_map(ctx: Context) -> list[dict]:
         tmap = fuse_views(views, p.cell_mm, p.bounds_mm)
     except InputError as exc:
         raise TrialFailed(f"no map: {exc}") from None
-    map_path = save_map(ctx.folder.sample_path(ctx.trial, "map", ".npy"), tmap, {"poses": poses_path.name})
+    map_path = save_map(ctx.folder.sample_path(ctx.trial, "map", ".npy"), tmap,
+                        {"poses": poses_path.name, **(_made_by(cam) or {})})
     try:
         depth, intr, vpose = tmap.as_depth_frame()
     except InputError as exc:

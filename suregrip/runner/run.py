@@ -92,10 +92,7 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, options: RunOp
         "status": "starting",
         "simulated": bool(sim_roles),
         "simulated_roles": sim_roles,
-        "simulation_note": (f"simulated {', '.join(sim_roles)}: pull forces are calibrated on the published means "
-                            "of paper 000 (Tables I, II, Sec. V-D) with trial-to-trial scatter, scenes are rendered; "
-                            "they are not measurements")
-        if sim_roles else None,
+        "simulation_note": _simulation_note(sim_roles, sim_roles),
         "calibration_note": _calibration_note(protocol.model, sim_roles),
         "source": "simulated" if sim_roles else "measured",   # settled from the devices' answers once they open
         "procedure": protocol.model.procedure.kind,
@@ -139,13 +136,42 @@ def _storage_errors(folder: RunFolder) -> Iterator[None]:
                          f"{folder.path}") from None
 
 
+def _role_sources(rig, kind: str, procedure, devices: dict) -> dict[str, str]:
+    """The source of each role the procedure uses: the device's answer (contracts §4.3), and
+    "simulated" for a role the rig gives the sim driver whatever it answered."""
+    config_sim = set(rig.model.simulated_roles(kind, procedure))
+    out = {}
+    for role in rig.model.used_roles(kind, procedure):
+        answer = devices.get(role)
+        source = answer.get("source", "measured") if isinstance(answer, dict) else "measured"
+        out[role] = "simulated" if role in config_sim else source
+    return out
+
+
 def run_source(rig, kind: str, procedure, devices: dict) -> str:
     """Where the run's data comes from: simulated if a role it uses is simulated, else peer if one is a peer."""
-    sources = {(devices.get(role) or {}).get("source", "measured") if isinstance(devices.get(role), dict)
-               else "measured" for role in rig.model.used_roles(kind, procedure)}
-    if rig.model.simulated_roles(kind, procedure) or "simulated" in sources:
+    sources = set(_role_sources(rig, kind, procedure, devices).values())
+    if "simulated" in sources:
         return "simulated"
     return "peer" if "peer" in sources else "measured"
+
+
+def simulated_roles(rig, kind: str, procedure, devices: dict) -> list[str]:
+    """The roles whose data the simulator made: the sim driver's, and a device that says so once open
+    (a playback of frames the simulator rendered)."""
+    return [role for role, source in _role_sources(rig, kind, procedure, devices).items() if source == "simulated"]
+
+
+def _simulation_note(sim_roles: list[str], config_sim: list[str]) -> str | None:
+    """What the manifest says of simulated data: the sim drivers' models, and replayed simulator frames."""
+    parts = []
+    if config_sim:
+        parts.append(f"simulated {', '.join(config_sim)}: pull forces are calibrated on the published means of "
+                     "paper 000 (Tables I, II, Sec. V-D) with trial-to-trial scatter, scenes are rendered")
+    replayed = [r for r in sim_roles if r not in config_sim]
+    if replayed:
+        parts.append(f"{', '.join(replayed)} replays frames SureGrip's simulator rendered")
+    return "; ".join(parts) + "; they are not measurements" if parts else None
 
 
 def _open_bench(folder: RunFolder, rig, seed: int, options: RunOptions, resuming: bool):
@@ -181,7 +207,10 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOption
     me = writer()                         # pid and host of this process; the heartbeat is its last trial
     devices = bench.identities()
     source = run_source(rig, kind, model.procedure, devices)
-    folder.update_manifest(status="running", devices=devices, source=source, writer={**me, "heartbeat": None})
+    sim_roles = simulated_roles(rig, kind, model.procedure, devices)
+    note = _simulation_note(sim_roles, rig.model.simulated_roles(kind, model.procedure))
+    folder.update_manifest(status="running", devices=devices, source=source, simulated=bool(sim_roles),
+                           simulated_roles=sim_roles, simulation_note=note, writer={**me, "heartbeat": None})
     todo = [t for t in trials if t.trial not in done]
     observe({"event": "run", "name": model.name, "title": model.title, "procedure": kind, "n_trials": len(trials),
              "factors": {k: list(v) for k, v in model.factors.items()}, "folder": str(folder.path),

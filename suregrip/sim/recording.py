@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from suregrip.devices.realsense_recording import import_pyrealsense2
+from suregrip.devices.realsense_recording import SIMULATED_CAMERA_NAME, import_pyrealsense2
 from suregrip.errors import InputError
 from suregrip.geometry import Intrinsics
 
@@ -85,7 +85,7 @@ def _record(rs, path: Path, frames: list[np.ndarray], intr: Intrinsics, fps: int
     even a valid database, until (or even after) the interpreter exits.
     """
     device = rs.software_device()
-    device.register_info(rs.camera_info.name, "SureGrip simulated D435i")
+    device.register_info(rs.camera_info.name, SIMULATED_CAMERA_NAME)
     device.register_info(rs.camera_info.serial_number, "0000000000")
     sensor = device.add_sensor("Stereo Module")
 
@@ -170,7 +170,7 @@ def _write_ros1_bag(path: Path, frames: list[np.ndarray], intr: Intrinsics, fps:
     )
     static = [
         ("/file_version", "std_msgs/msg/UInt32", t["std_msgs/msg/UInt32"](data=3)),
-        ("/device_0/info", "diagnostic_msgs/msg/KeyValue", kv(key="Name", value="SureGrip simulated D435i")),
+        ("/device_0/info", "diagnostic_msgs/msg/KeyValue", kv(key="Name", value=SIMULATED_CAMERA_NAME)),
         ("/device_0/info", "diagnostic_msgs/msg/KeyValue", kv(key="Serial Number", value="0000000000")),
         ("/device_0/sensor_0/info", "diagnostic_msgs/msg/KeyValue", kv(key="Name", value="Stereo Module")),
         (f"{stream}/info", "realsense_msgs/msg/StreamInfo",

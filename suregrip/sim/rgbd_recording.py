@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from suregrip.devices.realsense_recording import import_pyrealsense2
+from suregrip.devices.realsense_recording import SIMULATED_CAMERA_NAME, import_pyrealsense2
 from suregrip.errors import InputError
 from suregrip.geometry import Intrinsics
 
@@ -71,7 +71,7 @@ def _record(rs, video_stream, path: Path, bgr: list, depth: list, intr: Intrinsi
     hence the explicit `del` once both sensors are stopped and closed.
     """
     device = rs.software_device()
-    device.register_info(rs.camera_info.name, "SureGrip simulated D435i (RGB-D)")
+    device.register_info(rs.camera_info.name, f"{SIMULATED_CAMERA_NAME} (RGB-D)")
     device.register_info(rs.camera_info.serial_number, "0000000000")
     dsensor = device.add_sensor("Stereo Module")
     dprof = dsensor.add_video_stream(video_stream(rs, rs.stream.depth, 0, intr, fps, rs.format.z16, 2))
