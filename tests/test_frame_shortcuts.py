@@ -3,7 +3,8 @@
 Each shortcut was taken for speed (handholds.py, localize.py, mask.py): the footprint centroids by
 one compiled loop, the mask's clean-up on the box its pixels can reach, wall coordinates by
 cv2.multiply with a whole-frame table, the local wall's relief reused for the sections. The plain
-versions are written out here and compared bit for bit, on random inputs and on rendered frames.
+versions (a compiled kernel's *_numpy twin beside it, or written out here) are compared with them,
+on random inputs and on rendered frames.
 """
 
 from __future__ import annotations
@@ -15,13 +16,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from suregrip.perception import handholds as hh
-from suregrip.perception.local_wall import above_wall
+from suregrip.perception.local_wall import above_wall, above_wall_numpy
 from suregrip.perception.localize import (
     circle_centre_ab,
     circle_centre_ab_numpy,
     footprint_centroids_ab,
+    footprint_centroids_ab_numpy,
     region_near,
+    region_near_numpy,
     region_top,
+    region_top_numpy,
 )
 from suregrip.perception.mask import clean_binary_mask, clean_regions, find_regions
 from suregrip.sim.noise import D435iNoise
@@ -34,15 +38,6 @@ def _same_regions(got, want) -> None:
         assert g.box == w.box and g.area_px == w.area_px
         assert np.array_equal(g.contour, w.contour)
         assert np.array_equal(g.mask, w.mask)
-
-
-def _gradient_centroid(a: np.ndarray, b: np.ndarray, x: int, y: int, inside: np.ndarray) -> np.ndarray:
-    """The plain footprint centroid: np.gradient's pixel areas over the whole image, their weighted mean."""
-    a_v, a_u = np.gradient(a.astype(np.float64))
-    b_v, b_u = np.gradient(b.astype(np.float64))
-    h, w = inside.shape
-    area = np.abs(a_u * b_v - a_v * b_u)[y : y + h, x : x + w] * inside
-    return np.array([(area * a[y : y + h, x : x + w]).sum(), (area * b[y : y + h, x : x + w]).sum()]) / area.sum()
 
 
 @pytest.mark.parametrize("scene", ["fig7", "testfield"])
@@ -61,15 +56,15 @@ def test_compiled_footprint_centroids_match_np_gradient(scene: str) -> None:
     masks = np.concatenate([m.ravel() for _, m in regions])
     starts = np.concatenate([[0], np.cumsum([m.size for _, m in regions])[:-1]]).astype(np.int64)
     got = footprint_centroids_ab(a, b, masks, boxes, starts)
-    for (box, inside), ab, cand in zip(regions, got, list(geom.candidates) + [None] * 6, strict=True):
-        want = _gradient_centroid(a, b, box[0], box[1], inside)
-        assert np.allclose(ab, want, rtol=0, atol=1e-4)
-        if cand is not None:       # the pipeline's own centroid is this one
-            assert np.allclose(cand.centroid_ab_mm, want, rtol=0, atol=1e-4)
+    want = footprint_centroids_ab_numpy(a, b, masks, boxes, starts)
+    assert np.isfinite(want).all()
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-4)
+    for cand, ab in zip(geom.candidates, want, strict=False):       # the pipeline's own centroid is this one
+        assert np.allclose(cand.centroid_ab_mm, ab, rtol=0, atol=1e-4)
     # no area at all (a flat image): NaN, which the pipeline answers with the plain mean
     flat = np.zeros((10, 10), np.float32)
-    assert np.isnan(footprint_centroids_ab(flat, flat, np.ones(4, bool), np.array([[3, 3, 2, 2]]),
-                                           np.zeros(1, np.int64))).all()
+    for centroids in (footprint_centroids_ab, footprint_centroids_ab_numpy):
+        assert np.isnan(centroids(flat, flat, np.ones(4, bool), np.array([[3, 3, 2, 2]]), np.zeros(1, np.int64))).all()
 
 
 def _blobs(seed: int, h: int, w: int) -> np.ndarray:
@@ -150,12 +145,10 @@ def test_region_near_depth_and_top_are_the_plain_extremes(scene: str) -> None:
     masks = np.concatenate([m.ravel() for _, m in regions])
     starts = np.concatenate([[0], np.cumsum([m.size for _, m in regions])[:-1]]).astype(np.int64)
     near, top = region_near(raw, masks, boxes, starts), region_top(above, masks, boxes, starts)
-    for ((x, y, w, h), inside), n, t in zip(regions, near, top, strict=True):
-        box = raw[y : y + h, x : x + w][inside]
-        seen = box[box > 0]
-        assert (np.isnan(n) and seen.size == 0) or n == seen.min()
-        assert t == above[y : y + h, x : x + w][inside].max()
+    np.testing.assert_array_equal(near, region_near_numpy(raw, masks, boxes, starts))
+    np.testing.assert_array_equal(top, region_top_numpy(above, masks, boxes, starts))
     assert np.isnan(near[-1]) and top[-1] == -np.inf and np.isfinite(near[:-1]).all()
+    assert (top[:-1] > 0).all()                   # every candidate stands proud of its wall
 
 
 @pytest.mark.parametrize("seed", [0, 5])
@@ -167,10 +160,9 @@ def test_above_wall_is_the_plain_relief_and_threshold(seed: int) -> None:
     wall = (np.random.default_rng(seed).random(raw.shape) * 40 - 10).astype(np.float32)
     d_w = np.float32(812.0)
     above, mask = above_wall(z, valid, d_w, wall, np.float32(4.0))
-    want = (d_w - z) - wall
-    want[~valid] = -np.inf
-    assert np.array_equal(above, want)
-    assert np.array_equal(mask, np.where(want > 4.0, 255, 0).astype(np.uint8))
+    want, want_mask = above_wall_numpy(z, valid, d_w, wall, np.float32(4.0))
+    assert np.array_equal(above, want) and np.array_equal(mask, want_mask)
+    assert np.array_equal(above[valid], (d_w - z[valid]) - wall[valid]) and (above[~valid] == -np.inf).all()
     assert 0 < np.count_nonzero(mask) < mask.size and not valid.all()
 
 

@@ -11,10 +11,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from suregrip.gripper.evaluate import section_spec
 from suregrip.perception import sections
-from suregrip.perception.band_bins import Bands, Bins, RowCuts, bin_bands, bin_bands_numpy
+from suregrip.perception.band_bins import (
+    Bands,
+    Bins,
+    RowCuts,
+    bin_bands,
+    bin_bands_numpy,
+    finish_profiles,
+    finish_profiles_numpy,
+)
 from suregrip.perception.handholds import analyse_frame
 from suregrip.perception.params import DetectParams
 from suregrip.sim.noise import D435iNoise
@@ -77,28 +87,36 @@ def test_compiled_bins_are_the_plain_band_points(gripper, scene, seed):
             np.testing.assert_array_equal(g, w)
 
 
-def _plain_profiles(count, count_obs, sums, n_rows, n_half, smooth_half, cover_half):
-    """np.interp between the filled bins of each row, a NaN-aware mean of 2 smooth_half + 1 bins, a
-    max filter of 2 cover_half + 1 bins of the measured flags."""
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n_rows=st.integers(1, 6), n_half=st.integers(1, 40),
+       fill=st.floats(0.0, 1.0), smooth_half=st.integers(0, 6), cover_half=st.integers(0, 4))
+def test_finish_profiles_is_its_numpy_twin(seed, n_rows, n_half, fill, smooth_half, cover_half):
+    """Random bins (rows with no, one or many filled bins; counts, measured counts, sums) give the same
+    means, bridged and smoothed profiles and coverage in the kernel and its twin."""
+    rng = np.random.default_rng(seed)
     stride, n_bins = 2 * n_half + 2, 2 * n_half + 1
-    c = count.reshape(n_rows, stride)[:, :n_bins]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = sums.reshape(n_rows, stride)[:, :n_bins] / c
-    smooth = np.full_like(mean, np.nan)
-    covered = np.zeros(mean.shape, bool)
-    idx = np.arange(n_bins)
-    for r in range(n_rows):
-        have = np.flatnonzero(c[r] > 0)
-        if have.size >= 2:
-            filled = np.interp(idx, have, mean[r, have], left=np.nan, right=np.nan)
-            for j in range(n_bins):
-                if np.isfinite(filled[j]):
-                    part = filled[max(j - smooth_half, 0): j + smooth_half + 1]
-                    smooth[r, j] = part[np.isfinite(part)].mean()
-        obs = np.flatnonzero(count_obs.reshape(n_rows, stride)[r, :n_bins] > 0)
-        for j in obs:
-            covered[r, max(j - cover_half, 0): j + cover_half + 1] = True
-    return mean, smooth, covered
+    count = np.where(rng.random(n_rows * stride) < fill, rng.integers(1, 6, n_rows * stride), 0).astype(np.int64)
+    count_obs = np.minimum(count, rng.integers(0, 3, count.size)).astype(np.float64)
+    sums = count * rng.normal(10.0, 8.0, count.size)
+    got = finish_profiles(count, sums, count_obs, n_rows, n_bins, stride, smooth_half, cover_half)
+    want = finish_profiles_numpy(count, sums, count_obs, n_rows, n_bins, stride, smooth_half, cover_half)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(np.isnan(got[1]), np.isnan(want[1]))
+    np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(got[2], want[2])
+
+
+def test_finish_profiles_bridges_and_smooths_by_hand():
+    """One row of 7 bins: filled at 1 (2 mm) and 4 (8 mm), measured at 4; a 3-bin mean, coverage of 1."""
+    count = np.array([0, 1, 0, 0, 2, 0, 0, 0], np.int64)            # stride 8: 7 bins and the spare
+    sums = np.array([0, 2.0, 0, 0, 16.0, 0, 0, 0])
+    count_obs = np.array([0, 0, 0, 0, 1.0, 0, 0, 0])
+    for finish in (finish_profiles, finish_profiles_numpy):
+        mean, smooth, covered = finish(count, sums, count_obs, 1, 7, 8, 1, 1)
+        np.testing.assert_array_equal(mean[0], [np.nan, 2, np.nan, np.nan, 8, np.nan, np.nan])
+        # bridged: nan 2 4 6 8 nan nan; the mean of the finite ones within a bin either side
+        np.testing.assert_allclose(smooth[0], [np.nan, 3, 4, 6, 7, np.nan, np.nan], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(covered[0], [0, 0, 0, 1, 1, 1, 0])
 
 
 @pytest.mark.parametrize("scene", ["fig7", "testfield_far"])
@@ -116,9 +134,9 @@ def test_profiles_are_the_plain_definitions(gripper, scene):
     count, count_obs, sums = bins = _empty_bins(bands)
     bin_bands_numpy(geom.rays.band_points(), bands, bins)
     n_rows = len(cands) * len(cos)
-    mean, smooth, covered = _plain_profiles(count, count_obs, sums, n_rows, n_half,
-                                            int(round(spec.smooth_mm / 2 / bin_mm)),
-                                            int(np.ceil(spec.cover_mm / bin_mm)))
+    mean, smooth, covered = finish_profiles_numpy(count, sums, count_obs, n_rows, 2 * n_half + 1, 2 * n_half + 2,
+                                                  int(round(spec.smooth_mm / 2 / bin_mm)),
+                                                  int(np.ceil(spec.cover_mm / bin_mm)))
     np.testing.assert_array_equal(prof.h_mean_mm, mean)
     np.testing.assert_array_equal(np.isnan(prof.h_smooth_mm), np.isnan(smooth))
     np.testing.assert_allclose(prof.h_smooth_mm, smooth, rtol=0, atol=1e-9)   # a running sum, not a fresh one

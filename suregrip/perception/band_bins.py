@@ -13,7 +13,8 @@ branch-free on the pixels left, and each point in the band adds to its bin at on
 wall every pixel of the rectangle is tested.
 
 `bin_bands_numpy` is bin_bands' plain numpy twin (every pixel of each rectangle, bincounts), which
-the tests hold it to bit for bit.
+the tests hold it to bit for bit; `finish_profiles_numpy` is finish_profiles' (np.interp, cumulative
+sums).
 """
 
 from __future__ import annotations
@@ -190,6 +191,43 @@ def bin_bands(points: BandPoints, bands: Bands, cuts: RowCuts, bins: Bins) -> No
                 if measured[uy, x]:
                     count_obs[k] += 1.0
                 sums[k] += np.float64(rel[uy, x])
+
+
+def _window_sums(values: np.ndarray, half: int) -> np.ndarray:
+    """Per row, the sum of values[q] with |q - j| <= half (inside the row), by cumulative sums."""
+    n = values.shape[1]
+    cum = np.zeros((values.shape[0], n + 1))
+    np.cumsum(values, axis=1, out=cum[:, 1:])
+    j = np.arange(n)
+    return cum[:, np.minimum(j + half + 1, n)] - cum[:, np.maximum(j - half, 0)]
+
+
+def finish_profiles_numpy(count: np.ndarray, sums: np.ndarray, count_obs: np.ndarray, n_rows: int, n_bins: int,
+                          stride: int, smooth_half: int,
+                          cover_half: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """finish_profiles in plain numpy: the bin means; np.interp between each row's filled bins (NaN
+    beyond them, a row of fewer than two all NaN) and the mean of the finite bridged values within
+    smooth_half bins, by cumulative sums (the kernel's running sums add in another order: equal
+    within ~1e-9 mm); the measured bins grown by cover_half."""
+    c = count.reshape(n_rows, stride)[:, :n_bins]
+    mean = np.full((n_rows, n_bins), np.nan)
+    np.divide(sums.reshape(n_rows, stride)[:, :n_bins], c, out=mean, where=c > 0)
+    bridged = np.full_like(mean, np.nan)
+    at = np.arange(n_bins)
+    for r in range(n_rows):
+        knots = np.flatnonzero(c[r] > 0)
+        if knots.size >= 2:
+            bridged[r] = np.interp(at, knots, mean[r, knots], left=np.nan, right=np.nan)
+    finite = np.isfinite(bridged)
+    if smooth_half <= 0:
+        smooth = bridged
+    else:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            smooth = _window_sums(np.where(finite, bridged, 0.0), smooth_half) / _window_sums(finite, smooth_half)
+        smooth[~finite] = np.nan
+    measured = count_obs.reshape(n_rows, stride)[:, :n_bins] > 0
+    covered = _window_sums(measured, cover_half) > 0
+    return mean, smooth, covered
 
 
 @njit(cache=True, nogil=True, boundscheck=False)

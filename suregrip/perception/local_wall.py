@@ -245,7 +245,8 @@ def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, 
 def above_wall(z_mm: np.ndarray, valid: np.ndarray, depth_mm: np.float32, wall_mm: np.ndarray,
                margin_mm: np.float32) -> tuple[np.ndarray, np.ndarray]:
     """(above, mask) of a frame square to the wall: above = (depth_mm - z) - wall in float32, -inf
-    where unmeasured; mask 255 where above > margin_mm, else 0. One pass instead of five."""
+    where unmeasured; mask 255 where above > margin_mm, else 0. One pass instead of five (its twin:
+    above_wall_numpy)."""
     height, width = z_mm.shape
     above = np.empty((height, width), np.float32)
     mask = np.empty((height, width), np.uint8)
@@ -258,6 +259,14 @@ def above_wall(z_mm: np.ndarray, valid: np.ndarray, depth_mm: np.float32, wall_m
             above[uy, ux] = v
             mask[uy, ux] = 255 if v > margin_mm else 0
     return above, mask
+
+
+def above_wall_numpy(z_mm: np.ndarray, valid: np.ndarray, depth_mm: np.float32, wall_mm: np.ndarray,
+                     margin_mm: np.float32) -> tuple[np.ndarray, np.ndarray]:
+    """above_wall in plain numpy (the same float32 arithmetic, so the same bits)."""
+    above = (np.float32(depth_mm) - z_mm.astype(np.float32, copy=False)) - wall_mm
+    above[~valid] = -np.inf
+    return above, np.where(above > np.float32(margin_mm), 255, 0).astype(np.uint8)
 
 
 def flat_share(hist: np.ndarray, mode_bin: int, tol_bins: int) -> float:

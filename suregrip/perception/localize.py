@@ -3,6 +3,9 @@
 Every pixel of the region is weighted by the wall area its surface patch covers, the Jacobian of
 pixel -> wall coordinates. The paper's plain mean of points over-weights the flank facing the camera
 (it fills more pixels), which pulls an off-axis hold towards the image centre; it stays as 'mean'.
+
+The compiled kernels (footprint_centroids_ab, region_near, region_top, circle_centre_ab) each sit
+beside a plain numpy twin of the same name ending in _numpy, which the tests hold them to.
 """
 
 from __future__ import annotations
@@ -93,6 +96,29 @@ def footprint_centroids_ab(a_mm: np.ndarray, b_mm: np.ndarray, masks: np.ndarray
     return out
 
 
+def _region_boxes(masks: np.ndarray, boxes: np.ndarray, starts: np.ndarray):
+    """(x, y, w, h, inside) of each region of the kernels' packed layout (inside: its (h, w) bool mask)."""
+    for (x, y, w, h), s in zip(boxes.tolist(), starts.tolist(), strict=True):
+        yield x, y, w, h, masks[s : s + w * h].reshape(h, w).astype(bool, copy=False)
+
+
+def footprint_centroids_ab_numpy(a_mm: np.ndarray, b_mm: np.ndarray, masks: np.ndarray, boxes: np.ndarray,
+                                 starts: np.ndarray) -> np.ndarray:
+    """footprint_centroids_ab in plain numpy: np.gradient's Jacobian over the frame in float64, then
+    each region's area-weighted mean (the kernel sums float32 products: equal within ~1e-4 mm)."""
+    a, b = a_mm.astype(np.float64), b_mm.astype(np.float64)
+    a_v, a_u = np.gradient(a)
+    b_v, b_u = np.gradient(b)
+    area = np.abs(a_u * b_v - a_v * b_u)
+    out = np.full((len(boxes), 2), np.nan)
+    for i, (x, y, w, h, inside) in enumerate(_region_boxes(masks, boxes, starts)):
+        weight = area[y : y + h, x : x + w] * inside
+        total = weight.sum()
+        if total > 0:
+            out[i] = (weight * a[y : y + h, x : x + w]).sum() / total, (weight * b[y : y + h, x : x + w]).sum() / total
+    return out
+
+
 def mean_centroid_ab(a_mm: np.ndarray, b_mm: np.ndarray, inside: np.ndarray) -> np.ndarray:
     """The paper's centroid: the plain mean of the region's points (wall coordinates as (h, w) arrays)."""
     return np.array([a_mm[inside].mean(), b_mm[inside].mean()])
@@ -138,6 +164,28 @@ def region_top(values: np.ndarray, masks: np.ndarray, boxes: np.ndarray, starts:
                     if v > high:
                         high = v
         top[i] = high
+    return top
+
+
+def region_near_numpy(raw: np.ndarray, masks: np.ndarray, boxes: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """region_near in plain numpy: each region's smallest raw count > 0, NaN where it has none."""
+    near = np.full(len(boxes), np.nan)
+    for i, (x, y, w, h, inside) in enumerate(_region_boxes(masks, boxes, starts)):
+        seen = raw[y : y + h, x : x + w][inside]
+        seen = seen[seen > 0]
+        if seen.size:
+            near[i] = seen.min()
+    return near
+
+
+def region_top_numpy(values: np.ndarray, masks: np.ndarray, boxes: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """region_top in plain numpy: each region's largest value ignoring NaN, -inf where there is none."""
+    top = np.full(len(boxes), -np.inf)
+    for i, (x, y, w, h, inside) in enumerate(_region_boxes(masks, boxes, starts)):
+        v = values[y : y + h, x : x + w][inside]
+        v = v[~np.isnan(v)]
+        if v.size:
+            top[i] = v.max()
     return top
 
 
