@@ -50,13 +50,16 @@ if [ ! -x .venv/bin/python ]; then
 fi
 
 # uv itself comes from the lock, by hash, through the venv's own pip; then uv makes the venv hold
-# exactly the lock (removing anything else) and adds this package on top, editable.
+# exactly the lock (removing anything else) and adds this package on top, editable. Bytecode is
+# compiled at install (pip's default, not uv's): where PYTHONDONTWRITEBYTECODE is set (CI, containers)
+# every labrun would otherwise compile matplotlib, pandas and weasyprint from source, ~2 s a command.
 uv_req=$(mktemp)
 trap 'rm -f "$uv_req"' EXIT
 awk '/^uv==/{on=1} on{print} on && !/\\$/{exit}' "$LOCK" > "$uv_req"
 .venv/bin/python -m pip install -q --isolated --disable-pip-version-check --no-deps --require-hashes -r "$uv_req"
 export UV_PYTHON_DOWNLOADS=never UV_NO_PROGRESS=1
-.venv/bin/uv pip sync -q --python .venv/bin/python --require-hashes "$LOCK"
+.venv/bin/uv pip sync -q --python .venv/bin/python --require-hashes --compile-bytecode "$LOCK"
 .venv/bin/uv pip install -q --python .venv/bin/python --no-deps -e .
+.venv/bin/python -m compileall -q -j 0 suregrip > /dev/null
 touch .venv/.installed
 echo "bootstrap: ready ($(.venv/bin/labrun --version), from $LOCK)"
