@@ -65,15 +65,17 @@ def _manifest(out: Path) -> tuple[Path, dict]:
     return path.parent, json.loads(path.read_text())
 
 
-def _playback_run(tmp_path: Path, name: str, frames: list[Path], protocol: Path) -> tuple[Path, dict, str]:
+def _playback_run(tmp_path: Path, name: str, frames: list[Path], protocol: Path) -> tuple[Path, dict, str, str]:
     pose = json.loads(frames[0].with_name(frames[0].name + ".json").read_text())["camera_pose"]
     rig = tmp_path / f"{name}.yaml"
     rig.write_text(f"name: {name}\ngripper: {REPO / 'rigs' / 'psg10.yaml'}\n"
                    f"camera: {{driver: playback, files: [{', '.join(str(f) for f in frames)}]}}\n"
                    f"camera_pose: {json.dumps(pose)}\n")
+    check = labrun("validate", str(protocol), "--rig", str(rig))
+    assert check.returncode == 0, check.stderr
     r = labrun(str(protocol), "--rig", str(rig), "--yes", "--seed", "1", "--out", str(tmp_path / name))
     assert r.returncode == 0, r.stderr[-2000:]
-    return *_manifest(tmp_path / name), r.stdout
+    return *_manifest(tmp_path / name), r.stdout, check.stdout
 
 
 def test_a_run_that_replays_simulated_frames_is_a_simulated_run(tmp_path):
@@ -86,7 +88,8 @@ def test_a_run_that_replays_simulated_frames_is_a_simulated_run(tmp_path):
     # the simulated camera's frames carry the mark in their sidecars
     assert all(json.loads(f.with_name(f.name + ".json").read_text())["simulated"] is True for f in frames)
 
-    run, manifest, stdout = _playback_run(tmp_path, "replay", frames, protocol)
+    run, manifest, stdout, validated = _playback_run(tmp_path, "replay", frames, protocol)
+    assert "simulated camera (replays frames SureGrip's simulator rendered)" in validated
     assert manifest["simulated"] is True and manifest["source"] == "simulated"
     assert manifest["simulated_roles"] == ["camera"] and manifest["devices"]["camera"]["source"] == "simulated"
     assert "replays frames SureGrip's simulator rendered" in manifest["simulation_note"]
@@ -95,7 +98,8 @@ def test_a_run_that_replays_simulated_frames_is_a_simulated_run(tmp_path):
     assert all(json.loads(f.with_name(f.name + ".json").read_text())["simulated"] is True for f in stored)
 
     copies = [_camera_made_copy(f, tmp_path / "camera" / f.name) for f in frames]
-    run, manifest, stdout = _playback_run(tmp_path, "camera", copies, protocol)
+    run, manifest, stdout, validated = _playback_run(tmp_path, "camera", copies, protocol)
+    assert validated.rstrip().endswith("(hardware)")
     assert manifest["simulated"] is False and manifest["source"] == "measured"
     assert manifest["simulated_roles"] == [] and manifest["simulation_note"] is None
     assert "SIMULATED" not in stdout

@@ -140,6 +140,7 @@ def validate(
     rig: Annotated[str | None, typer.Option(help="Rig file to check it against.")] = None,
 ) -> None:
     """Check a protocol and its rig; run nothing."""
+    from suregrip.devices.depth_files import made_by_simulator
     from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
 
     loaded = load_protocol(protocol)
@@ -148,6 +149,9 @@ def validate(
     n = loaded.model.n_trials()
     kind = loaded.model.procedure.kind
     sim_roles = loaded_rig.model.simulated_roles(kind, loaded.model.procedure)
+    if ("camera" in loaded_rig.model.used_roles(kind, loaded.model.procedure) and "camera" not in sim_roles
+            and any(made_by_simulator(f) for f in loaded_rig.playback_files)):
+        sim_roles.append("camera (replays frames SureGrip's simulator rendered)")
     typer.echo(f"{protocol}: ok, {kind}, {n} trials on rig {loaded_rig.model.name} "
                f"({'simulated ' + ', '.join(sim_roles) if sim_roles else 'hardware'})")
 
