@@ -68,6 +68,21 @@ def test_opening_keeps_a_plateau_wider_than_the_square_and_drops_a_narrower_one(
     assert (opening_wall(f, unseen, 9, fallback_mm=-3.0) == -3.0).all()
 
 
+def test_a_hold_seen_alone_in_a_shadow_does_not_lift_the_wall():
+    """An oblique view: a 9-cell hold 20 mm proud, the wall around it lost in its shadow, wall seen
+    further off. A window that holds only the lit hold would erode to its top and the dilation would
+    spread that over the window; a window seen on less than a quarter of its cells gives no wall."""
+    f = np.zeros((80, 80), np.float32)
+    seen = np.ones(f.shape, bool)
+    seen[:, 35:] = False                 # the shadow
+    f[30:39, 55:64] = 20.0
+    seen[30:39, 55:64] = True            # the hold's lit side, 81 of a window's 441 cells
+    wall = opening_wall(f, seen, 21)
+    assert np.abs(wall[seen]).max() == 0.0      # the wall is the seen wall's, under the hold too
+    lifted = opening_wall(f, seen, 21, min_seen_share=0.0)
+    assert (lifted[30:39, 55:64] == 20.0).all()  # what any window's support would give
+
+
 def test_reconstruction_by_dilation_floods_only_the_domes_a_marker_touches():
     mask = np.zeros((40, 60), np.float32)
     mask[5:15, 5:15] = 8.0

@@ -38,14 +38,10 @@ def _oblique_view(tilt_deg: float, yaw_deg: float):
 
 
 def _cases():
-    """(tilt, yaw, seed) of every frame; the one the map path does not yet get right is an xfail."""
-    known = {(50.0, 15.0, 1): "recall 88.5 %: two touching holds merge (the smaller dome 4.5-5 mm above "
-                              "their saddle: split_dynamic_mm) and a shadowed hold is centred 41-49 mm off (issue #16)"}
+    """(tilt, yaw, seed) of every frame."""
     for tilt, yaw in VIEWS_DEG:
         for seed in (0, 1):
-            reason = known.get((tilt, yaw, seed))
-            marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
-            yield pytest.param(tilt, yaw, seed, marks=marks, id=f"tilt{tilt:.0f}-yaw{yaw:+.0f}-seed{seed}")
+            yield pytest.param(tilt, yaw, seed, id=f"tilt{tilt:.0f}-yaw{yaw:+.0f}-seed{seed}")
 
 
 @pytest.mark.parametrize(("tilt_deg", "yaw_deg", "seed"), list(_cases()))

@@ -21,6 +21,10 @@ import numpy as np
 from numba import njit, uint64
 
 _FAR = np.float32(1e6)   # stands for "no data" in the erosion: never the minimum
+#: a window of the erosion that sees less than this share of its cells gives no wall: in an occlusion
+#: shadow it would see only the lit side of a hold, whose lowest point is part-way up the hold, and the
+#: dilation would spread that over the whole window (the wall climbing the holds of an oblique view)
+MIN_SEEN_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -100,25 +104,27 @@ def cells_to_pixels_linear(coarse: np.ndarray, cell_px: int, width: int, height:
 
 
 def opening_wall(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int,
-                 fallback_mm: float = 0.0) -> np.ndarray:
+                 fallback_mm: float = 0.0, min_seen_share: float = MIN_SEEN_SHARE) -> np.ndarray:
     """Grey opening (erode then dilate, flat square of window_cells) of a coarse relief with gaps.
 
-    Unseen cells never win the erosion; where a whole window was unseen the dilation ignores them
-    too, and what is still unknown afterwards (a window with no data at all) takes fallback_mm.
+    Unseen cells never win the erosion; a window seen on less than min_seen_share of its cells
+    erodes to nothing, which the dilation ignores, and what is still unknown afterwards (no window
+    around a cell saw enough) takes fallback_mm.
     A square flat element reproduces any plane exactly (its minimum and maximum sit in opposite
     corners), so a tilted wall has no relief of its own.
     """
-    wall = _opening(relief_coarse, seen, window_cells)
+    wall = _opening(relief_coarse, seen, window_cells, min_seen_share)
     wall[wall <= -_FAR / 2] = fallback_mm
     return wall
 
 
-def _opening(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int) -> np.ndarray:
+def _opening(relief_coarse: np.ndarray, seen: np.ndarray, window_cells: int, min_seen_share: float) -> np.ndarray:
     """opening_wall before the fallback: cells with no data in their window hold -_FAR (a fresh array)."""
-    return _opening_nan(np.where(seen, relief_coarse, np.nan).astype(np.float32, copy=False), window_cells)
+    return _opening_nan(np.where(seen, relief_coarse, np.nan).astype(np.float32, copy=False), window_cells,
+                        min_seen_share)
 
 
-def _opening_nan(f0: np.ndarray, window_cells: int) -> np.ndarray:
+def _opening_nan(f0: np.ndarray, window_cells: int, min_seen_share: float) -> np.ndarray:
     """_opening of a float32 relief that is already NaN where unseen (f0 is not modified)."""
     k = max(int(window_cells) | 1, 3)
     # past the image edge the wall is continued by point reflection (2 f(edge) - f(mirror)), which
@@ -129,20 +135,25 @@ def _opening_nan(f0: np.ndarray, window_cells: int) -> np.ndarray:
     f *= np.float32(2)
     f -= mirror
     f[r:-r, r:-r] = f0
-    f[~np.isfinite(f)] = _FAR
+    seen = np.isfinite(f)
+    f[~seen] = _FAR
+    # the erosion's windows (one centred on each cell of f) that see too little give no wall
+    n_seen = cv2.boxFilter(seen.view(np.uint8).astype(np.float32), -1, (k, k), normalize=False,
+                           borderType=cv2.BORDER_CONSTANT)
+    thin = n_seen < np.float32(min_seen_share * k * k)
     if np.any(f.view(np.int32) == np.int32(-(2**31))):
         # a -0.0: the sign of a zero wall could then depend on the order the zeros are met in;
         # keep cv2's order (erode and dilate with the square)
         kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
         low = cv2.erode(f, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(_FAR))
-        low[low >= _FAR / 2] = -_FAR
+        low[(low >= _FAR / 2) | thin] = -_FAR
         wall = cv2.dilate(low, kernel, borderType=cv2.BORDER_CONSTANT, borderValue=float(-_FAR))[r:-r, r:-r]
         return np.ascontiguousarray(wall)
     # the same erosion (_FAR beyond the border) and the part of the dilation that is kept (it never
     # reaches past the eroded image) as sliding windows, the erosion's over a further r of _FAR
     low = cv2.copyMakeBorder(f, r, r, r, r, cv2.BORDER_CONSTANT, value=float(_FAR))
     low = _sliding(_sliding(low, k, 1, cv2.min), k, 0, cv2.min)
-    low[low >= _FAR / 2] = -_FAR
+    low[(low >= _FAR / 2) | thin] = -_FAR
     return _sliding(_sliding(low, k, 1, cv2.max), k, 0, cv2.max)
 
 
@@ -199,7 +210,8 @@ def _nanmedian(values: np.ndarray) -> float:
 
 def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, window_mm: float,
                         cell_wall_mm: float, smooth_cells: int = 3, wall_band_mm: float = 3.0,
-                        coarse: tuple[np.ndarray, np.ndarray] | None = None) -> LocalWall:
+                        coarse: tuple[np.ndarray, np.ndarray] | None = None,
+                        min_seen_share: float = MIN_SEEN_SHARE) -> LocalWall:
     """Local wall of a full-resolution relief image (mm above a reference plane, valid = measured).
 
     cell_wall_mm: how many mm of wall one coarse cell spans (to size the window in cells).
@@ -207,6 +219,7 @@ def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, 
     softens the flat element's terraces; the opening stays below the relief, the smoothing
     barely moves it. wall_band_mm: cells within this of the opening count as wall when its
     noise bias is corrected. coarse: coarse_mean(relief_mm, valid, cell_px), if the caller has it.
+    min_seen_share: see opening_wall.
     """
     coarse, seen = coarse_mean(relief_mm, valid, cell_px) if coarse is None else coarse
     window_cells = int(round(window_mm / max(cell_wall_mm, 1e-6)))
@@ -214,7 +227,7 @@ def estimate_local_wall(relief_mm: np.ndarray, valid: np.ndarray, cell_px: int, 
     # open a smoothed copy, then lift the result by the mean residual of the wall cells near it
     base = _smooth_seen(coarse, seen, smooth_cells)
     # coarse, and so base, are NaN wherever unseen: the opening needs no masking of its own
-    wall_c = _opening_nan(base, window_cells)
+    wall_c = _opening_nan(base, window_cells, min_seen_share)
     unknown = wall_c <= -_FAR / 2
     if unknown.any():      # a window with no data at all: the median of the frame (rare, so only then)
         wall_c[unknown] = _nanmedian(coarse) if seen.any() else 0.0
