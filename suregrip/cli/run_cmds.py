@@ -101,7 +101,7 @@ def import_cmd(
     from suregrip.protocol.loading import load_protocol
     from suregrip.protocol.schema import GRIP_CASES
     from suregrip.runner.import_run import check_importable, import_trials
-    from suregrip.store.recorded_trials import read_index
+    from suregrip.store.import_index import read_index
 
     loaded = load_protocol(protocol)
     check_importable(loaded)

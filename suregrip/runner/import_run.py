@@ -17,7 +17,8 @@ from suregrip.protocol.loading import LoadedProtocol
 from suregrip.runner import provenance
 from suregrip.runner.run import RunResult
 from suregrip.store.columns import BASE_COLUMNS, COLUMNS
-from suregrip.store.recorded_trials import IndexRow, describe_span, read_trial, sha256_of
+from suregrip.store.import_index import IndexRow, sha256_of
+from suregrip.store.recorded_trials import describe_span, read_trial
 from suregrip.store.run_folder import RunFolder
 
 KIND = "grip_state"
