@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -20,6 +19,7 @@ from suregrip.analysis.model import RunData
 from suregrip.errors import InputError
 from suregrip.store.columns import COLUMNS
 from suregrip.store.reading import load_runs
+from tests.conftest import SEVEN_PROTOCOL_RUNS
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "results" / "paper"
@@ -282,22 +282,12 @@ def test_empty_run_and_published_not_pooled(paper_copy: Path, tmp_path: Path):
 
 # simulated runs ---------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def sim_runs(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("runs")
-    exe = str(Path(sys.executable).with_name("labrun"))
-    env = dict(os.environ, COLUMNS="160")
-    procs = [subprocess.Popen([exe, f"protocols/{p}.yaml", "--yes", "--seed", "1", "--out", str(out)], cwd=REPO,
-                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-             for p in PROTOCOLS]
-    for p, proc in zip(PROTOCOLS, procs, strict=True):
-        _, err = proc.communicate(timeout=900)   # a hang bound, not a speed goal
-        assert proc.returncode == 0, f"{p}: {err[-2000:]}"
-    return out
+# protocol_runs (conftest): each protocol run once a session on the simulated rig, seed 1; the tests that read it
+# share one xdist worker, so it is built once (make test: --dist loadgroup)
 
-
-def test_simulated_runs(sim_runs: Path):
-    runs = load_runs([sim_runs])
+@pytest.mark.xdist_group(SEVEN_PROTOCOL_RUNS)
+def test_simulated_runs(protocol_runs: dict[str, Path]):
+    runs = load_runs([protocol_runs[p] for p in PROTOCOLS])          # map_wall's run is not one of these six
     assert sorted(r.protocol for r in runs) == sorted(PROTOCOLS)
     res = analyse(runs)
     assert set(res.tables) == {"table_i", "table_ii", "table_iii", "table_iv", "samples", "grip_state"}
@@ -317,8 +307,9 @@ def test_simulated_runs(sim_runs: Path):
     assert res.tables["table_iv"].summary["slope_error_mean_deg"] < 10
 
 
-def test_failed_trials_left_out_and_counted(sim_runs: Path, tmp_path: Path):
-    src = next((sim_runs / "pull_cone").iterdir())
+@pytest.mark.xdist_group(SEVEN_PROTOCOL_RUNS)
+def test_failed_trials_left_out_and_counted(protocol_runs: dict[str, Path], tmp_path: Path):
+    src = protocol_runs["pull_cone"]
     dst = tmp_path / "pull_cone" / src.name
     shutil.copytree(src, dst, ignore=shutil.ignore_patterns("samples"))
 

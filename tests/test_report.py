@@ -11,7 +11,6 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,13 +22,12 @@ from suregrip.errors import InputError
 from suregrip.report.html import compare_table, key_columns, numeric, render_html
 from suregrip.report.tex import latex_escape, tabular, write_tex_tables
 from suregrip.report.writer import write_report
-from tests.conftest import REPO
+from tests.conftest import REPO, SEVEN_PROTOCOL_RUNS
 
-# the session fixtures below run all seven protocols: one worker builds them once (make test: --dist loadgroup)
-pytestmark = pytest.mark.xdist_group("seven_protocol_runs")
+# the session fixtures below read the seven protocols' runs (conftest): one worker builds them once
+pytestmark = pytest.mark.xdist_group(SEVEN_PROTOCOL_RUNS)
 
 PROTOCOLS = ("pull_cone", "finger_combinations", "detect_localize", "slope_cone60", "evaluate_samples", "grip_state")
-ALL_PROTOCOLS = (*PROTOCOLS, "map_wall")              # every protocol kind of protocols/
 XSS = "<script>alert(1)</script>"
 TABLE_I_PUBLISHED = {  # paper 000, Table I: mean F_p [N] by θ_s (rows) and θ_p (columns)
     50: (5.35, 7.83, 8.40, 10.73), 60: (11.75, 15.15, 23.20, 17.75), 70: (20.75, 24.10, 33.13, 47.78)}
@@ -188,27 +186,11 @@ def published_result(root: Path) -> AnalysisResult:
     return res
 
 
-# -- fixtures: real run folders, one report written once -----------------------------------------------------------
+# -- fixtures: real run folders (conftest's protocol_runs), one report written once ---------------------------------
 
 @pytest.fixture(scope="session")
-def run_dirs(tmp_path_factory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("runs")
-    exe = str(Path(sys.executable).with_name("labrun"))
-    procs = {p: subprocess.Popen([exe, str(REPO / "protocols" / f"{p}.yaml"), "--yes", "--seed", "1",
-                                  "--out", str(out)], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                 text=True) for p in ALL_PROTOCOLS}
-    dirs = {}
-    for name, proc in procs.items():
-        _, err = proc.communicate(timeout=180)
-        assert proc.returncode == 0, err[-2000:]
-        (d,) = [p for p in (out / name).iterdir() if (p / "manifest.json").exists()]
-        dirs[name] = d
-    return dirs
-
-
-@pytest.fixture(scope="session")
-def sim_result(run_dirs) -> AnalysisResult:
-    runs = [load_run(run_dirs[p]) for p in PROTOCOLS]
+def sim_result(protocol_runs) -> AnalysisResult:
+    runs = [load_run(protocol_runs[p]) for p in PROTOCOLS]
     runs[0].manifest = {**runs[0].manifest, "operator": XSS}
     return result_from(runs, messages=["pull_cone: 1 trial with status failed left out of Table I",
                                        "a note with <b>markup</b> & an ampersand"])
@@ -276,14 +258,14 @@ def test_html_banners(html, sim_result, paper_result, tmp_path):
     assert 'id="banner-simulated"' not in plain and 'id="banner-published"' not in plain
 
 
-def test_html_shows_tables_thresholds_provenance(html, sim_result, run_dirs):
+def test_html_shows_tables_thresholds_provenance(html, sim_result, protocol_runs):
     t1 = sim_result.tables["table_i"].frame
     assert f"{t1.iloc[0, 1]:.2f}" in html
     for name in ("F_p_min_N", "theta_s_min_deg", "W_th_grasp", "W_th_release", "GR_min", "f_u_min"):
         assert f'id="th-{name}"' in html
     assert "smallest inclination whose weakest pull angle holds at least F*" in html
     assert "[0.58, 0.89]" in html and "2 – 3.90" in html                 # interval and SF range
-    manifest = json.loads((run_dirs["pull_cone"] / "manifest.json").read_text())
+    manifest = json.loads((protocol_runs["pull_cone"] / "manifest.json").read_text())
     assert manifest["protocol"]["sha256"][:12] in html
     assert manifest["software"]["git_commit"][:10] in html
     assert "+dirty" in html or manifest["software"]["git_dirty"] is False
@@ -338,7 +320,7 @@ def test_empty_result_and_bad_data_do_not_crash(tmp_path):
         assert p.read_text().count("\\begin{tabular}") == p.read_text().count("\\end{tabular}") == 1
 
 
-def test_missing_samples_leave_the_figure_out(sim_result, run_dirs, tmp_path):
+def test_missing_samples_leave_the_figure_out(sim_result, protocol_runs, tmp_path):
     grip = copy.copy(next(r for r in sim_result.runs if r.procedure == "grip_state"))
     shutil.copytree(grip.path, tmp_path / "g")
     for p in (tmp_path / "g" / "samples").iterdir():
@@ -561,32 +543,31 @@ def test_pdf_fetches_nothing(tmp_path):
     assert out.stat().st_size > 500 and hits == []
 
 
-def test_with_the_analysis_layer(run_dirs, tmp_path):
-    from suregrip.analysis.analyse import analyse
-    from suregrip.store.reading import load_runs
-
-    result = analyse(load_runs([p.parent.parent for p in run_dirs.values()][:1]))
-    compare = analyse(load_runs([REPO / "results" / "paper"]))
-    out = write_report(result, tmp_path / "r", compare=compare)
-    text = out["html"].read_text()
-    assert 'id="banner-simulated"' in text and "Figure could not be drawn" not in text
-    assert len(re.findall(r'<svg class="figure-svg"', text)) >= 6
-    if compare is not None:
-        assert "was " in text[text.index('<section id="comparison">'):]
-    assert out["pdf"].stat().st_size > 10_000 and all(p.is_file() for p in out["tex"])
-
-
 # -- one report of every protocol kind, analysed for real, beside the papers' values ---------------------------------
 
 @pytest.fixture(scope="session")
-def full_report(run_dirs, tmp_path_factory):
+def full_report(protocol_runs, tmp_path_factory):
+    """The runs found in the seven protocols' results folder (as `labrun report results/` finds them), analysed
+    for real and reported beside the papers' published values, analysed the same way."""
     from suregrip.analysis.analyse import analyse
     from suregrip.store.reading import load_runs
 
-    result = analyse(load_runs([run_dirs[p] for p in ALL_PROTOCOLS]))
+    results = next(iter(protocol_runs.values())).parent.parent
+    result = analyse(load_runs([results]))
+    assert sorted(r.path for r in result.runs) == sorted(protocol_runs.values())    # the seven runs, no other
     published = analyse(load_runs([REPO / "results" / "paper"]))
     out = tmp_path_factory.mktemp("full")
     return result, write_report(result, out, compare=published), out
+
+
+def test_with_the_analysis_layer(full_report):
+    """`labrun report results/` of simulated runs: banner, figures, the comparison, every format."""
+    _, out, _ = full_report
+    text = out["html"].read_text()
+    assert 'id="banner-simulated"' in text and "Figure could not be drawn" not in text
+    assert len(re.findall(r'<svg class="figure-svg"', text)) >= 6
+    assert "was " in text[text.index('<section id="comparison">'):]
+    assert out["pdf"].stat().st_size > 10_000 and all(p.is_file() for p in out["tex"])
 
 
 def test_one_report_holds_every_kind_and_the_comparison(full_report):
