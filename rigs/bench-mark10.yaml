@@ -10,7 +10,8 @@ gripper: psg10.yaml
 
 camera:
   driver: playback
-  files: [recordings/cone60.db3]      # a 60° cone recorded with `labrun record`
+  files: [recordings/cone60.db3]      # a 60° cone the simulator rendered (`labrun record` of rigs/sim.yaml):
+                                      # a run that uses the camera is simulated; record your wall for real frames
 
 gauge:
   driver: mark10
