@@ -41,6 +41,7 @@ def detect(
     = None,
 ) -> None:
     """Find handholds in one depth frame or point cloud and rate each for the gripper (JSON on stdout)."""
+    from suregrip.devices.depth_files import made_by_simulator
     from suregrip.gripper.metrics import Thresholds
     from suregrip.perception.params import DetectParams
     from suregrip.protocol.loading import load_gripper
@@ -57,7 +58,7 @@ def detect(
         if debug_dir is not None:
             write_stages(det, debug_dir)
     result = det.to_json(model)
-    result["simulated"] = _made_by_simulator(path)
+    result["simulated"] = made_by_simulator(path)
     near = _slopes_to_two_decimals(det, result, theta_min_deg)
     if table:
         from suregrip.report.console import print_detection
@@ -67,14 +68,6 @@ def detect(
             typer.echo(f"below θ_s,min = {theta_min_deg:g}° although shown rounded to it: {'; '.join(near)}")
     else:
         typer.echo(json.dumps(result, indent=1))
-
-
-def _made_by_simulator(path: Path) -> bool:
-    """A frame or recording SureGrip's simulator rendered (its sidecar or camera name says so); a point
-    cloud carries no such mark."""
-    from suregrip.devices.depth_files import made_by_simulator
-
-    return path.suffix.lower() not in (".pcd", ".ply") and made_by_simulator(path)
 
 
 def _slopes_to_two_decimals(det, result: dict, theta_min_deg: float) -> list[str]:
@@ -156,7 +149,8 @@ def map_cmd(
                                                     "(default: all the views see).")] = None,
 ) -> None:
     """Fuse hand-eye depth frames and their camera poses into one world terrain map (relief, views per cell)."""
-    from suregrip.devices.terrain_files import load_views, read_poses, save_map
+    from suregrip.devices.depth_files import made_by_simulator
+    from suregrip.devices.terrain_files import load_views, map_frames, save_map
     from suregrip.perception.terrain_map import fuse_views
 
     if not (cell_mm > 0 and cell_mm <= 50):
@@ -175,8 +169,7 @@ def map_cmd(
     if len(views) > 1 and s["cells_multi_view"] == 0:
         raise InputError(f"the {len(views)} frames do not overlap: no map cell is seen by two of them; check the "
                          "poses (camera-to-world, mm) and the frames")
-    files = frames or [f for f, _ in read_poses(poses)]        # load_views read these: the poses file lists them
-    simulated = any(_made_by_simulator(Path(f)) for f in files)
+    simulated = any(made_by_simulator(f) for f in map_frames(frames, poses))
     save_map(out, tmap, {"simulated": True} if simulated else None)
     made = "SIMULATED frames: " if simulated else ""
     typer.echo(f"{made}{out}: {s['cols']}x{s['rows']} cells of {s['cell_mm']:g} mm from {len(views)} frames; "

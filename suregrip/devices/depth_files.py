@@ -79,9 +79,10 @@ def _read_sidecar(path: Path) -> dict:
 
 def made_by_simulator(path: str | Path) -> bool:
     """Whether a depth file holds frames SureGrip's simulator rendered, not a camera's: its sidecar
-    says `"simulated": true` (labrun render, a run's frames from a simulated camera), or a recording's
-    camera is the simulated D435i (labrun record of a simulated rig). A playback of it is then a
-    simulated camera, wherever its data appear."""
+    says `"simulated": true` (labrun render, a run's frames from a simulated camera; frames rendered
+    before that mark say it in their `truth`), or a recording's camera is the simulated D435i (labrun
+    record of a simulated rig). A playback of it is then a simulated camera, wherever its data appear.
+    A file without a sidecar (a point cloud, a camera's PNG) is not."""
     p = Path(path)
     if p.suffix.lower() in RECORDING_SUFFIXES:
         from suregrip.devices.realsense_recording import SIMULATED_CAMERA_NAME, camera_name

@@ -133,6 +133,20 @@ def read_poses(path: str | Path) -> list[tuple[Path, CameraPose]]:
     return out
 
 
+def _frame_list(frames: list[Path] | None, entries: list[tuple[Path, CameraPose]]) -> list[Path]:
+    """The frames of a map: those given, else the poses file's own list."""
+    if frames:
+        return [Path(f) for f in frames]
+    if not entries:
+        raise InputError("labrun map: give depth frames, or a --poses file that lists them")
+    return [f for f, _ in entries]
+
+
+def map_frames(frames: list[Path] | None, poses_file: Path | None) -> list[Path]:
+    """The frame files load_views reads for these arguments."""
+    return _frame_list(frames, read_poses(poses_file) if poses_file is not None and not frames else [])
+
+
 def load_views(frames: list[Path] | None, poses_file: Path | None) -> list[DepthView]:
     """Depth frames with their intrinsics (sidecars) and camera-to-world poses.
 
@@ -140,10 +154,7 @@ def load_views(frames: list[Path] | None, poses_file: Path | None) -> list[Depth
     without one, from each frame's sidecar "camera_pose". No frames: the poses file's own list.
     """
     entries = read_poses(poses_file) if poses_file is not None else []
-    if not frames:
-        if not entries:
-            raise InputError("labrun map: give depth frames, or a --poses file that lists them")
-        frames = [f for f, _ in entries]
+    frames = _frame_list(frames, entries)
     by_path = {f.resolve(): pose for f, pose in entries}
     by_name: dict[str, list[CameraPose]] = {}
     for f, pose in entries:
@@ -178,4 +189,4 @@ def _side(path: Path) -> dict:
 
 
 __all__ = ["HEIGHTMAP_KIND", "is_heightmap_sidecar", "load_map", "load_views", "map_as_depth_image",
-           "read_poses", "save_map"]
+           "map_frames", "read_poses", "save_map"]
