@@ -8,7 +8,6 @@ or, in a RealSense recording, the camera name sim/recording.py writes (read back
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -105,4 +104,3 @@ def test_a_run_that_replays_simulated_frames_is_a_simulated_run(tmp_path):
     assert "SIMULATED" not in stdout
     stored = sorted((run / "samples").glob("trial*_depth*.npy"))
     assert all("simulated" not in json.loads(f.with_name(f.name + ".json").read_text()) for f in stored)
-    shutil.rmtree(tmp_path / "camera")
