@@ -14,7 +14,11 @@ import numpy as np
 
 from suregrip.devices.depth_files import load_depth, made_by_simulator, save_depth
 from suregrip.devices.playback import PlaybackCamera
+from suregrip.devices.realsense_recording import SIMULATED_CAMERA_NAME, camera_name
+from suregrip.devices.rgbd_recording import iter_rgbd_frames
+from suregrip.geometry import Intrinsics
 from suregrip.runner.bench import device_source
+from suregrip.sim.rgbd_recording import write_rgbd_recording
 from tests.conftest import REPO, labrun
 
 RECORDING = REPO / "rigs" / "recordings" / "cone60.db3"     # written by `labrun record` of the simulated rig
@@ -32,6 +36,20 @@ def test_the_simulators_recording_plays_back_as_a_simulated_camera():
     identity = cam.identify()
     assert "rendered by SureGrip's simulator" in identity
     assert device_source(cam, identity) == "simulated"
+
+
+def test_a_recording_being_played_still_tells_its_camera_name(tmp_path):
+    """librealsense refuses a second load of a file its pipelines' context holds: the name is asked
+    in a context of its own, so a playback in progress (or one winding down) does not fail it."""
+    intr = Intrinsics(64, 48, 50.0, 50.0, 31.5, 23.5, 0.001)
+    path = tmp_path / "rgbd.db3"
+    write_rgbd_recording(path, [np.full((48, 64, 3), 20 * i, np.uint8) for i in range(4)],
+                         [np.full((48, 64), 400 + i, np.uint16) for i in range(4)], intr)
+    frames = iter_rgbd_frames(path)
+    next(frames)                                          # the pipeline is playing the file
+    assert camera_name(path) == f"{SIMULATED_CAMERA_NAME} (RGB-D)"
+    assert len(list(frames)) == 3                          # and the playback goes on undisturbed
+    assert camera_name(path) == f"{SIMULATED_CAMERA_NAME} (RGB-D)"
 
 
 def test_rendered_frames_are_simulated_and_a_cameras_frames_are_measured(tmp_path):

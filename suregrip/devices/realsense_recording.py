@@ -278,13 +278,26 @@ def read_recording(path: str | Path, frame_index: int = 0) -> tuple[np.ndarray, 
     raise missing_frames_error(path, missing, len(expected), PLAY_ATTEMPTS)
 
 
+_NAME_CONTEXT = None
+
+
+def _name_context(rs: ModuleType):
+    """A context of its own for camera_name's load_device: in the pipelines' context a file played a
+    moment ago can still be loaded (its playback winds down after stop), and a second load of it is
+    refused ("device already in context")."""
+    global _NAME_CONTEXT
+    if _NAME_CONTEXT is None:
+        _NAME_CONTEXT = rs.context()
+    return _NAME_CONTEXT
+
+
 def camera_name(path: str | Path) -> str:
     """The camera name a recording carries (librealsense's camera_info.name of its playback device;
     "" when the file gives none): how a playback tells a simulator's recording from a camera's."""
     path = Path(path)
     _check_file(path)
     rs = import_pyrealsense2()
-    ctx = _context(rs)
+    ctx = _name_context(rs)
     try:
         device = ctx.load_device(str(path))
     except RuntimeError as exc:
