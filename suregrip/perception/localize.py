@@ -137,11 +137,9 @@ def region_near(raw: np.ndarray, masks: np.ndarray, boxes: np.ndarray, starts: n
         low = np.inf
         for r in range(h):
             y, row = uint64(y0 + r), o + r * w
-            for c in range(w):          # unsigned indices: no wraparound test per access
-                if masks[uint64(row + c)]:
-                    d = raw[y, uint64(x0 + c)]
-                    if d > 0 and d < low:
-                        low = d
+            for c in range(w):          # unsigned indices and a select, no branch: the loop vectorises
+                d = np.float64(raw[y, uint64(x0 + c)])
+                low = min(low, d if masks[uint64(row + c)] & (d > 0) else np.inf)
         if low < np.inf:
             near[i] = low
     return near
@@ -155,14 +153,12 @@ def region_top(values: np.ndarray, masks: np.ndarray, boxes: np.ndarray, starts:
     for i in range(n):
         x0, y0, w, h = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
         o = starts[i]
-        high = -np.inf
+        high = np.float32(-np.inf)       # in the values' own type (float32 relief): more SIMD lanes
         for r in range(h):
             y, row = uint64(y0 + r), o + r * w
-            for c in range(w):
-                if masks[uint64(row + c)]:
-                    v = values[y, uint64(x0 + c)]
-                    if v > high:
-                        high = v
+            for c in range(w):          # as region_near: a select (NaN != NaN never counts)
+                v = values[y, uint64(x0 + c)]
+                high = max(high, v if masks[uint64(row + c)] & (v == v) else np.float32(-np.inf))
         top[i] = high
     return top
 
