@@ -4,7 +4,6 @@ the renderer's truth. The holds' tops are found without the detector (sim.truth.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,19 +11,16 @@ import pytest
 from suregrip.devices.cloud_files import load_cloud_mm
 from suregrip.geometry import CameraPose
 from suregrip.gripper.evaluate import detect_cloud
+from suregrip.sim.climblab import DATA_DIR
 from suregrip.sim.truth import relief_peaks_xy_mm
 from tests.conftest import labrun
 from tests.test_perception_oblique import four_cones, matches
 
-CLIMBLAB = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "climblab"
-DATA = CLIMBLAB if CLIMBLAB.is_dir() else Path("/work/shared/data/climblab")
-BOARDS = {"vertical": DATA / "vertical_bouldering_holds.pcd", "leaning": DATA / "leaning_bouldering_holds.pcd"}
+BOARDS = {"vertical": DATA_DIR / "vertical_bouldering_holds.pcd", "leaning": DATA_DIR / "leaning_bouldering_holds.pcd"}
 
 
 @pytest.mark.parametrize("board", ["vertical", "leaning"])
 def test_real_boards_give_each_hold_once(gripper, board):
-    if not BOARDS[board].is_file():
-        pytest.skip(f"{BOARDS[board]} not present")
     det = detect_cloud(load_cloud_mm(BOARDS[board]), gripper)
     assert det.wall.fitted and det.wall.inlier_share > 0.4
     tops = relief_peaks_xy_mm(det.map)
