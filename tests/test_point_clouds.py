@@ -11,7 +11,10 @@ import pytest
 from suregrip.devices.cloud_files import load_cloud_mm
 from suregrip.geometry import CameraPose
 from suregrip.gripper.evaluate import detect_cloud
+from suregrip.perception.world_points import world_points
 from suregrip.sim.climblab import DATA_DIR
+from suregrip.sim.noise import D435iNoise
+from suregrip.sim.scenes import fig7_scene
 from suregrip.sim.truth import relief_peaks_xy_mm
 from tests.conftest import labrun
 from tests.test_perception_oblique import four_cones, matches
@@ -55,6 +58,21 @@ def test_synthetic_cloud_with_and_without_pose(gripper):
     b = np.array([h.centroid_camera_mm for h in fitted.handholds])
     assert len(a) == len(b) == 4
     assert np.linalg.norm(a[:, None] - b[None], axis=2).min(axis=1).max() < 3.0
+
+
+def test_a_camera_cloud_centres_a_rock_on_its_footprint(gripper):
+    """The cloud one D435i frame of the paper's four holds gives (their far flanks unseen): the cone
+    and the cap are centred on their seen outline's circle, the rock (not round) on its footprint."""
+    rs = fig7_scene()
+    pts = world_points(rs.frame(D435iNoise(), 0), rs.intr, rs.pose)
+    world = np.column_stack([pts.x_mm, pts.y_mm, pts.z_mm]).astype(np.float64)
+    det = detect_cloud(rs.pose.to_camera(world), gripper, pose=rs.pose)
+    axes = np.array([h["axis_world_mm"] for h in rs.truth["holds"]])
+    found = np.array([h.centroid_world_mm[:2] for h in det.handholds])
+    error = np.linalg.norm(found[:, None] - axes[None], axis=2)
+    print(f"\nfig7 camera cloud: centroid errors {np.round(error.min(axis=0), 1)} mm")
+    assert len(found) == 4 and (np.sort(error.argmin(axis=1)) == np.arange(4)).all()
+    assert error.min(axis=0).max() < 6.0
 
 
 def test_cli_detects_a_ply_cloud_and_draws_it(tmp_path):

@@ -154,7 +154,8 @@ def _outline_centroid(region: Region, rays: WallRays, params: DetectParams, foot
                       pixel_mm2: float) -> np.ndarray | None:
     """centroid='outline': the seen outline's circle centre when much of the region's surround went
     unmeasured (more than outline_unseen_share) and the seen outline spans outline_min_arc_deg of
-    that circle, else the footprint centroid (see localize.seen_outline). None for a region so
+    that circle and is one (outline_circle_share of it on the circle), else the footprint centroid
+    (see localize.seen_outline). None for a region so
     surrounded of less wall than shadowed_min_area_mm2 (pixel_mm2 a pixel's): a piece of a hold cut
     off by a shadow or the view's edge."""
     x, y, w, h = region.box
@@ -172,7 +173,15 @@ def _outline_centroid(region: Region, rays: WallRays, params: DetectParams, foot
     centre = circle_centre_ab(a, b)
     if centre is None or _arc_deg(a, b, centre) < params.outline_min_arc_deg:
         return footprint_ab
+    if _circle_share(a, b, centre) < params.outline_circle_share:
+        return footprint_ab
     return centre
+
+
+def _circle_share(a_mm: np.ndarray, b_mm: np.ndarray, centre_ab: np.ndarray, tol_mm: float = 2.0) -> float:
+    """The share of the points within tol_mm of the circle about centre_ab through their median radius."""
+    r = np.hypot(a_mm - centre_ab[0], b_mm - centre_ab[1])
+    return float(np.mean(np.abs(r - np.median(r)) <= tol_mm))
 
 
 def uses_wall_map(params: DetectParams, pose: CameraPose | None) -> bool:

@@ -39,6 +39,11 @@ class DetectParams:
     # ... and only when the seen outline covers at least outline_min_arc_deg around that centre: a
     # circle through a shorter arc (a hold seen as a sliver, its far side in shadow) is not fixed by it
     outline_min_arc_deg: float = 120.0
+    # ... and only when that outline is a circle: outline_circle_share of its points within 2 mm of the
+    # circle (a cone or a cap: 0.9 and more through D435i noise; the fig7 rock's outline: 0.3, whose
+    # circle centre lies 22-28 mm off); a hold of another shape keeps its footprint centroid. Natural
+    # holds spread over 0.1-0.8; their circle centres and footprints score alike against Tohoku's points
+    outline_circle_share: float = 0.5
     # ... and a region of less wall than shadowed_min_area_mm2 whose surround went partly unseen (more
     # than outline_unseen_share) is taken for a piece of a hold cut off by a shadow or the view's
     # edge, and dropped; a smaller hold seen whole is kept (down to min_area_px). 1500 mm2 (a 44 mm
@@ -86,6 +91,9 @@ class DetectParams:
             raise InputError("detect parameters: split_dynamic_mm and split_cap_mm must be >= 0")
         if not 0 <= self.outline_min_arc_deg <= 360 or self.shadowed_min_area_mm2 < 0:
             raise InputError("detect parameters: outline_min_arc_deg must lie in [0, 360], shadowed_min_area_mm2 >= 0")
+        if not 0 <= self.outline_circle_share <= 1:
+            raise InputError(f"detect parameters: outline_circle_share = {self.outline_circle_share} "
+                             "must lie in [0, 1]")
         if self.centroid not in ("footprint", "mean", "outline"):
             raise InputError(
                 f"detect parameters: centroid must be 'footprint', 'mean' or 'outline', not {self.centroid!r}"
