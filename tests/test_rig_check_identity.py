@@ -60,6 +60,21 @@ def test_rig_check_passes_the_mark10_peer(tmp_path):
     assert gauge["ok"] and gauge["identity"].startswith("Mark-10 M5-100")
 
 
+def test_rig_check_table_says_where_each_device_reads_from(tmp_path):
+    """A rig mixes sources: the table names each device's (a peer gauge beside simulated roles), and its
+    title claims no single one for the rig."""
+    with Mark10Peer() as peer:
+        r = labrun("rig", "check", str(_rig(tmp_path, peer.port)))
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = {line.split("│")[1].strip(): [c.strip() for c in line.split("│")[1:-1]]
+            for line in r.stdout.splitlines() if line.startswith("│") and line.split("│")[1].strip()}
+    header = next(line for line in r.stdout.splitlines() if "role" in line and "source" in line)
+    column = [c.strip() for c in header.split("┃")[1:-1]].index("source")
+    assert rows["gauge"][column] == "peer"
+    assert {rows[role][column] for role in ("camera", "servo", "limb")} == {"simulated"}
+    assert "(simulated)" not in r.stdout and "(hardware)" not in r.stdout
+
+
 def test_identify_refuses_a_model_reply_that_is_not_a_model():
     """A gauge that answers RM with a reading (its output left streaming by something else) is refused."""
     with Mark10Peer() as peer:

@@ -55,12 +55,13 @@ def print_frame(title: str, df, note: str | None = None) -> None:
 def print_rig_check(result: dict) -> None:
     """One row per device: who answered and what it read."""
     console = Console(width=max(Console().width, 120))
-    kind = "simulated" if result["simulated"] else "hardware"
-    table = Table(title=f"rig {result['rig']} ({kind})", title_justify="left")
-    for col in ("role", "driver", "ok", "identity", "reading"):
+    # where each device's data comes from, by who answered (a rig mixes them: a peer gauge, a
+    # simulated limb); "-" for a device that did not answer
+    table = Table(title=f"rig {result['rig']}", title_justify="left")
+    for col in ("role", "driver", "ok", "source", "identity", "reading"):
         table.add_column(col)
     for d in result["devices"]:
         reading = ", ".join(f"{k} {v}" for k, v in d["reading"].items()) if d["ok"] else d["error"]
-        table.add_row(d["role"], d["driver"], "[green]yes[/]" if d["ok"] else "[red]no[/]", d["identity"] or "-",
-                      reading)
+        table.add_row(d["role"], d["driver"], "[green]yes[/]" if d["ok"] else "[red]no[/]",
+                      d.get("source") or "-", d["identity"] or "-", reading)
     console.print(table)
