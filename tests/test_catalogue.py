@@ -99,7 +99,10 @@ def test_a_damaged_manifest_or_journal_line_hides_no_other_run(tmp_path):
     try:
         rows = {r["run"]: r for r in list_runs(cat)}
         assert set(rows) == {t["run"] for t in truth}
-        assert rows[truth[1]["run"]]["status"] is None and rows[truth[1]["run"]]["trials_ok"] == truth[1]["trials_ok"]
+        damaged = rows[truth[1]["run"]]
+        # nothing says where its data came from: not listed as measured
+        assert damaged["status"] == "manifest unreadable" and damaged["source"] == "unknown"
+        assert damaged["trials_ok"] == truth[1]["trials_ok"]
         assert "kept" in rows[truth[2]["run"]]["notes"]
         for t in truth[2:]:
             assert rows[t["run"]]["operator"] == t["operator"] and rows[t["run"]]["trials_failed"] == t["trials_failed"]

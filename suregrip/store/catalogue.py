@@ -6,7 +6,8 @@ The views, for `labrun runs --sql` (docs/contracts.md):
 
 - runs(run, path, protocol, procedure, rig, source, simulated, status, trials_ok, trials_failed,
   trials_excluded, start, "end", operator, seed, notes): one row per run folder, `source` being
-  measured | peer | simulated | published.
+  measured | peer | simulated | published, or unknown with status 'manifest unreadable' (a damaged
+  manifest.json: nothing says where its data came from).
 - manifests(run, path, manifest): the whole manifest as JSON (json_extract_string(manifest, '$.rig.name')).
 - trials(run, <every trials.csv column as text>): every row of every trials.csv; cast with TRY_CAST.
 - journal_marks(run, event, trial, text, reason, time): the notes and exclusions of labrun note / exclude.
@@ -214,13 +215,15 @@ def open_catalogue(roots: list[Path], with_samples: bool = False) -> Catalogue:
                coalesce(json_extract_string({m}, '$.protocol.name'), split_part(mf.run, '/', 1)) AS protocol,
                json_extract_string({m}, '$.procedure') AS procedure,
                coalesce(json_extract_string({m}, '$.rig.name'), json_extract_string({m}, '$.rig')) AS rig,
-               CASE WHEN json_extract_string({m}, '$.source') = 'published' THEN 'published'
+               CASE WHEN {m} IS NULL THEN 'unknown'
+                    WHEN json_extract_string({m}, '$.source') = 'published' THEN 'published'
                     WHEN coalesce(TRY_CAST(json_extract({m}, '$.simulated') AS BOOLEAN), false) THEN 'simulated'
                     WHEN json_extract_string({m}, '$.source') = 'peer'
                          OR {_peer_sql(f"json_extract_string({m}, '$.rig.text')")} THEN 'peer'
                     ELSE 'measured' END AS source,
                coalesce(TRY_CAST(json_extract({m}, '$.simulated') AS BOOLEAN), false) AS simulated,
-               json_extract_string({m}, '$.status') AS status,
+               CASE WHEN {m} IS NULL THEN 'manifest unreadable' ELSE json_extract_string({m}, '$.status') END
+                   AS status,
                coalesce(t.trials_ok, 0) AS trials_ok, coalesce(t.trials_failed, 0) AS trials_failed,
                coalesce(marks.trials_excluded, 0) AS trials_excluded, coalesce(marks.excluded, false) AS excluded,
                json_extract_string({m}, '$.start') AS start, json_extract_string({m}, '$.end') AS "end",
