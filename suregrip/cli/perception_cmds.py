@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from suregrip.cli.app import app
+from suregrip.cli.paths import image_file, output_file, output_folder
 from suregrip.errors import InputError
 
 
@@ -46,6 +47,10 @@ def detect(
     from suregrip.perception.params import DetectParams
     from suregrip.protocol.loading import load_gripper
 
+    if overlay is not None:
+        image_file(overlay, "--overlay")
+    if debug_dir is not None:
+        output_folder(debug_dir, "--debug-dir")
     model = load_gripper(gripper)
     params = DetectParams(wall=wall, margin_mm=margin_mm)  # type: ignore[arg-type]
     thresholds = Thresholds(theta_min_deg, gr_min, fu_min)
@@ -126,6 +131,7 @@ def render(
         raise InputError(f"scene {scene!r} is not built in; choose one of {', '.join(BUILTIN)}")
     if not 150 <= distance_mm <= 5000:
         raise InputError(f"--distance-mm {distance_mm}: give a camera distance between 150 and 5000 mm")
+    output_file(out, "OUT", (".npy", ".png"), kind="depth image")
     rendered = BUILTIN[scene](distance_mm)
     depth = rendered.frame(None if clean else D435iNoise(), seed)
     truth = dict(rendered.truth, seed=seed, noise=not clean, simulated=True)
@@ -155,6 +161,7 @@ def map_cmd(
 
     if not (cell_mm > 0 and cell_mm <= 50):
         raise InputError(f"--cell-mm {cell_mm}: give a cell size between 0 and 50 mm")
+    output_file(out, "--out", (".npy",), kind="terrain map")
     bounds_mm = None
     if bounds is not None:
         try:

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from suregrip.cli.app import app
+from suregrip.cli.paths import output_folder
 from suregrip.errors import InputError
 
 
@@ -50,9 +51,9 @@ def report(
     unknown = formats - {"html", "pdf", "tex"}
     if unknown or not formats:
         raise InputError(f"--format {format!r}: choose from html, pdf, tex (comma separated)")
+    target = output_folder(out or Path("reports") / (results[0].resolve().name or "report"), "--out")
     runs = _load_for_analysis(results, exclude)
     other = analyse(load_runs([compare])) if compare is not None else None
-    target = out or Path("reports") / (results[0].resolve().name or "report")
     kept = [r for r in runs if r.excluded is None and r.source != "published"] or runs
     groups = by_kind(kept)
     if pool or len(groups) <= 1:

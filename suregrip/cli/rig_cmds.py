@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from suregrip.cli.app import app
+from suregrip.cli.paths import output_file
 
 rig_app = typer.Typer(help="Rig files: check that every device answers.", no_args_is_help=True)
 app.add_typer(rig_app, name="rig")
@@ -55,6 +56,7 @@ def record(
     from suregrip.protocol.loading import load_rig
     from suregrip.runner.record import record as record_frames
 
+    output_file(out, "OUT", kind="recording", make_folder=False, example_suffix=".db3")
     path, identity = record_frames(load_rig(rig), out, frames, seed, scene)
     typer.echo(f"{path}: {frames} frames from {identity}")
 

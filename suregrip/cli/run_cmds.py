@@ -11,6 +11,7 @@ from typing import Annotated
 import typer
 
 from suregrip.cli.app import app
+from suregrip.cli.paths import output_folder
 from suregrip.errors import InputError
 
 
@@ -35,6 +36,7 @@ def run_cmd(
     loaded = load_protocol(protocol)
     loaded_rig = load_rig(resolve_rig_path(rig, loaded))
     check_protocol_against_rig(loaded, loaded_rig)
+    output_folder(out, "--out")
     with _watched(yes, live, live_port) as options:
         result = start_run(loaded, loaded_rig, out, seed, options, operator)
     _report_run(result)
@@ -105,6 +107,7 @@ def import_cmd(
 
     loaded = load_protocol(protocol)
     check_importable(loaded)
+    output_folder(out, "--out")
     rows = read_index(index, GRIP_CASES)
     result = import_trials(loaded, rows, out, index_path=index)
     for row in result.folder.read_trials().itertuples():

@@ -73,7 +73,10 @@ def overlay_bgr(det: Detected, scale: int | None = None) -> np.ndarray:
 def write_png(path: str | Path, bgr: np.ndarray) -> Path:
     p = Path(path)
     if not p.parent.is_dir():
-        raise InputError(f"{p}: folder {p.parent} does not exist; create it or give another --overlay path")
+        state = "is a file, not a folder" if p.parent.exists() else "does not exist"
+        raise InputError(f"{p}: folder {p.parent} {state}; create it or give another --overlay path")
+    if p.is_dir() or not cv2.haveImageWriter(str(p)):
+        raise InputError(f"{p}: not a picture file name; end it in an image suffix (.png, .jpg, ...)")
     if not cv2.imwrite(str(p), bgr):
         raise InputError(f"{p}: could not write the picture (give a .png path)")
     return p
@@ -82,6 +85,8 @@ def write_png(path: str | Path, bgr: np.ndarray) -> Path:
 def write_stages(det: Detected, folder: str | Path) -> list[Path]:
     """--debug-dir: each stage's image as a PNG (the input, observed mask, local wall, labels, overlay)."""
     d = Path(folder)
+    if d.exists() and not d.is_dir():
+        raise InputError(f"{d}: is a file, not a folder; give --debug-dir a folder")
     d.mkdir(parents=True, exist_ok=True)
     out = [write_png(d / "0_input.png", base_image(det))]
     g = det.geometry
