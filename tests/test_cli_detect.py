@@ -88,6 +88,8 @@ BAD = {
     "4-D array": (lambda t: _write(t, "4d.npy", np.zeros((1, 1, 480, 640), np.uint16)), [], "2-D"),
     "all zero": (lambda t: _write(t, "z.npy", np.zeros((480, 640), np.uint16)), [], "no valid pixels"),
     "all NaN": (lambda t: _write(t, "n.npy", np.full((480, 640), np.nan, np.float32)), [], "no valid pixels"),
+    "float ones": (lambda t: _write(t, "f1.npy", np.ones((480, 640), np.float32)), [], "looks like metres"),
+    "uint16 ones": (lambda t: _write(t, "u1.npy", np.ones((480, 640), np.uint16)), [], "below 20 mm"),
     "negative int": (lambda t: _write(t, "neg.npy", np.full((480, 640), -5, np.int32)), [], "outside 0..65535"),
     "wrong size": (lambda t: _write(t, "w.npy", np.full((240, 320), 450, np.uint16)), [], "intrinsics say"),
     "no intrinsics": (lambda t: _write(t, "ni.npy", np.full((480, 640), 450, np.uint16), False), [],
@@ -149,6 +151,36 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, case):
     assert len(lines) == 1, r.stderr
     assert fragment in lines[0]
     assert r.stdout == ""
+
+
+def test_a_float_frame_in_metres_is_refused_not_an_empty_wall(tmp_path, fig7_file):
+    """Float frames hold mm (sidecar depth_units 0.001): the fig7 frame saved as float32 metres would be a wall
+    at 0 mm with no handhold; it is refused with what to do, and the same frame in float mm detects as uint16."""
+    side = fig7_file.with_name("fig7.npy.json").read_text()
+    depth = np.load(fig7_file)
+    for name, arr in (("metres.npy", depth.astype(np.float32) / 1000), ("mm.npy", depth.astype(np.float32))):
+        np.save(tmp_path / name, arr)
+        (tmp_path / (name + ".json")).write_text(side)
+    r = labrun("detect", str(tmp_path / "metres.npy"))
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    (line,) = r.stderr.strip().splitlines()
+    assert str(tmp_path / "metres.npy") in line and "metres" in line and "x 1000" in line
+    r_mm, r_u16 = labrun("detect", str(tmp_path / "mm.npy")), labrun("detect", str(fig7_file))
+    assert r_mm.returncode == 0, r_mm.stderr
+    assert json.loads(r_mm.stdout)["handholds"] == json.loads(r_u16.stdout)["handholds"]
+
+
+@pytest.mark.parametrize("wall", ["auto", "mode", "local", "plane"])
+def test_no_frame_gives_a_wall_at_0_mm(wall):
+    """Most pixels measured a few tenths of a mm (and a strip a real 450 mm): the wall would be the 0 mm bin."""
+    from suregrip.errors import InputError
+    from suregrip.gripper.evaluate import detect
+    from suregrip.perception.params import DetectParams
+
+    z = np.full((480, 640), 0.3, np.float32)
+    z[:20] = 450.0
+    with pytest.raises(InputError, match="nearer than a depth camera measures"):
+        detect(z, Intrinsics.d435i_640x480(), params=DetectParams(wall=wall))
 
 
 def test_usage_errors_are_one_line_too():

@@ -16,6 +16,7 @@ import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics
+from suregrip.perception.depth_frame import check_depth_range
 
 RECORDING_SUFFIXES = (".bag", ".db3")
 #: the largest frame read from a file: 16.8 M pixels (a D4xx frame is 1280 x 720 at most)
@@ -227,6 +228,10 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
         raise InputError(f"{p}: image is {depth.shape[1]}x{depth.shape[0]} but the intrinsics say "
                          f"{intr.width}x{intr.height}")
     _check_camera(p, intr)
+    try:
+        check_depth_range(depth, intr)
+    except InputError as exc:
+        raise InputError(f"{p}: {str(exc).removeprefix('depth frame: ')}") from None
     pose = None
     if pose_file is not None:
         pose = load_pose_file(pose_file)

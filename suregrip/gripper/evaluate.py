@@ -12,7 +12,7 @@ from suregrip.gripper.metrics import GraspMetrics, Thresholds, grasp_metrics_sta
 from suregrip.gripper.model import GripperModel
 from suregrip.perception.board_plane import tilted_board_pose
 from suregrip.perception.cloud_map import CloudWall, cloud_wall, cloud_wall_map
-from suregrip.perception.depth_frame import depth_to_mm
+from suregrip.perception.depth_frame import check_depth_range, depth_to_mm
 from suregrip.perception.handholds import FrameGeometry, analyse_frame, uses_wall_map
 from suregrip.perception.params import DetectParams
 from suregrip.perception.sections import SectionProfiles, SectionSpec, split_profiles, stacked_window_profiles
@@ -116,6 +116,7 @@ def detect(depth_raw: np.ndarray, intr: Intrinsics, gripper: GripperModel | None
     gripper = gripper or GripperModel()
     params = params or DetectParams()
     thresholds = thresholds or Thresholds()
+    check_depth_range(depth_raw, intr)
     if uses_wall_map(params, pose):
         return detect_posed_frame(DepthView(depth_raw, intr, pose), gripper, params, thresholds)
     geom = analyse_frame(depth_raw, intr, params, gripper.reach_mm, pose)

@@ -10,6 +10,36 @@ from suregrip.errors import InputError
 from suregrip.geometry import Intrinsics
 
 NO_DEPTH = "depth frame has no valid pixels (all zero or NaN)"
+#: the nearest depth a frame's wall may lie at, mm. No RealSense D4xx measures this close (the D405, the nearest,
+#: from about 70 mm; a D435 from about 100-280 mm with the resolution), so a frame whose measured depths all lie
+#: below it is in other units — typically float metres read as the mm (float) or counts (uint16) it should hold —
+#: not a wall a finger's width from the lens. Well below every camera's minimum, so no real frame trips it.
+MIN_DEPTH_MM = 20.0
+
+
+def check_depth_range(depth_raw: np.ndarray, intr: Intrinsics) -> None:
+    """Refuse a frame whose measured depths (finite, > 0, in mm by the intrinsics' depth units) are all below
+    MIN_DEPTH_MM: detection on it would find a wall at 0 mm and nothing on it."""
+    d = np.asarray(depth_raw)
+    if d.dtype.kind not in "iuf" or d.size == 0:
+        return
+    if d.dtype.kind == "f":
+        seen = d[np.isfinite(d)]
+        largest = seen.max() if seen.size else 0.0
+    else:
+        largest = d.max()
+    if largest <= 0:
+        return                                   # no depth at all: NO_DEPTH, said where the pixels are counted
+    largest_mm = float(largest) * intr.depth_scale_mm
+    if largest_mm >= MIN_DEPTH_MM:
+        return
+    if d.dtype.kind == "f":
+        hint = ("it looks like metres: give depth in mm (metres x 1000), or uint16 counts with the sidecar's "
+                "depth_units")
+    else:
+        hint = f"check depth_units ({intr.depth_units:g} m per count) and that the frame holds depth counts"
+    raise InputError(f"depth frame: every measured depth is below {MIN_DEPTH_MM:g} mm (the largest is "
+                     f"{largest_mm:.3g} mm), nearer than a depth camera measures; {hint}")
 
 
 def depth_to_mm(depth_raw: np.ndarray, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray]:

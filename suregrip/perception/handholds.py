@@ -12,7 +12,7 @@ import numpy as np
 
 from suregrip.errors import InputError
 from suregrip.geometry import CameraPose, Intrinsics, deproject
-from suregrip.perception.depth_frame import NO_DEPTH, check_layout, depth_to_mm
+from suregrip.perception.depth_frame import MIN_DEPTH_MM, NO_DEPTH, check_layout, depth_to_mm
 from suregrip.perception.local_wall import (
     LocalWall,
     above_wall,
@@ -209,11 +209,22 @@ def _square_frame(plane: WallPlane, up_camera: np.ndarray) -> WallFrame:
     return WallFrame(np.array([0.0, 0.0, plane.depth_on_axis_mm]), *_square_axes(tuple(up_camera.tolist())))
 
 
+def _checked_wall_depth(d_w: float) -> float:
+    """The wall's depth on the optical axis, if a camera could have measured it: never a wall at 0 mm (the mode
+    of a frame in the wrong units) that would pass as an empty wall."""
+    if d_w < MIN_DEPTH_MM:
+        raise InputError(f"depth frame: the wall comes out at {d_w:.3g} mm, nearer than a depth camera measures "
+                         f"({MIN_DEPTH_MM:g} mm at least); check the frame's depth units (mm, or counts with "
+                         "depth_units)")
+    return d_w
+
+
 def _wall_of_counts(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_camera: np.ndarray) -> WallEstimate:
     """estimate_wall on uint16 counts without a plane: the mode, then one threshold for the mask (or
     the local wall), straight on the counts."""
     scale = intr.depth_scale_mm
     d_w, hist, mode_bin, bin_mm = _mode_hist(raw, scale)
+    _checked_wall_depth(d_w)
     wall = params.wall
     if wall == "auto":
         wall = "mode" if _is_flat(hist, mode_bin, bin_mm, params) else "local"
@@ -242,6 +253,7 @@ def estimate_wall(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_ca
         zs = z[::4, ::4]
         ok = zs > 0
         plane = fit_wall_plane(deproject(uu[ok], vv[ok], zs[ok], intr))
+        _checked_wall_depth(plane.depth_on_axis_mm)
         vv, uu = np.mgrid[0 : intr.height, 0 : intr.width]
         relief = np.where(valid, plane.relief_mm(deproject(uu, vv, z, intr)), -np.inf)
         mask = (relief > params.margin_mm).astype(np.uint8) * 255
@@ -254,7 +266,7 @@ def estimate_wall(raw: np.ndarray, intr: Intrinsics, params: DetectParams, up_ca
         raise InputError(NO_DEPTH)
     hist = np.bincount(np.floor(half + 0.5).astype(np.int64).ravel())
     hist[0] -= half.size - n_valid
-    d_w = float(np.argmax(hist))
+    d_w = _checked_wall_depth(float(np.argmax(hist)))
     if wall == "auto":
         wall = "mode" if _is_flat(hist, int(d_w), 1.0, params) else "local"
     plane = WallPlane.square(d_w)
