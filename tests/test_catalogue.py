@@ -118,3 +118,24 @@ def test_the_command_line_filters_as_the_api_does(thousand):
                                                                    "(see labrun --help)"]
     r = labrun("runs", str(root), "--since", "yesterday")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "YYYY-MM-DD" in r.stderr
+
+
+@pytest.mark.parametrize("columns", [60, 80, 160])
+def test_run_ids_never_wrap_in_the_table(tmp_path, columns):
+    """The run id is what resume, note and exclude take: each appears whole on one line at any width (the other
+    columns fold, or are left out with a note when even folded they do not fit)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    truth = make_run_folders(tmp_path, 6)
+    add_note(tmp_path / truth[0]["run"], "a long note about the gauge that was re-zeroed twice before trial 3 " * 3)
+    exe = Path(sys.executable).with_name("labrun")
+    r = subprocess.run([str(exe), "runs", str(tmp_path)], capture_output=True, text=True, cwd=REPO, timeout=120,
+                       env=dict(os.environ, COLUMNS=str(columns)))
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert max(len(line) for line in lines) <= columns
+    for t in truth:
+        assert sum(t["run"] in line for line in lines) == 1, (t["run"], r.stdout)

@@ -141,16 +141,57 @@ def runs(
     if as_json:
         typer.echo(json.dumps(rows, indent=1, default=str))
         return
+    _print_runs_table(rows, columns, keep_order=sql is not None)
+    typer.echo(f"{len(rows)} row(s)", err=True)
+
+
+#: the columns of `labrun runs` that go first when the terminal is too narrow for all (protocol is in the run id)
+RUNS_LEFT_OUT_FIRST = ("procedure", "trials_excluded", "protocol", "rig", "source", "notes", "operator")
+#: the narrowest a column other than the run id is drawn (its values fold over lines to fit)
+RUNS_MIN_COLUMN = 8
+
+
+def _print_runs_table(rows: list[dict], columns: list[str], keep_order: bool) -> None:
+    """The rows as a table as wide as the terminal ($COLUMNS; 200 when piped). The run id is what people copy
+    into resume, note and exclude: its column never wraps, the others fold; columns that do not fit even
+    folded are left out (the last of an --sql query's, else RUNS_LEFT_OUT_FIRST), with a note on stderr."""
+    import os
+
     from rich.console import Console
     from rich.table import Table
 
+    console = Console()
+    if not console.is_terminal and "COLUMNS" not in os.environ:
+        console = Console(width=200)
+    cells = [["" if r.get(c) is None else str(r.get(c)) for c in columns] for r in rows]
+    whole = {i for i, c in enumerate(columns) if c == "run"}
+    whole_w = sum(max([len(columns[i])] + [len(row[i]) for row in cells]) for i in whole)
+    shown = list(range(len(columns)))
+    order = list(reversed(shown)) if keep_order else (
+        [columns.index(c) for c in RUNS_LEFT_OUT_FIRST if c in columns]
+        + [i for i in reversed(shown) if columns[i] not in RUNS_LEFT_OUT_FIRST])
+    order = [i for i in order if i not in whole]
+
+    def width(kept: list[int]) -> int:        # heavy-head box: 2 of padding and 1 of rule a column, 1 rule more
+        return whole_w + RUNS_MIN_COLUMN * (len(kept) - len(whole)) + 3 * len(kept) + 1
+
+    left_out = []
+    while order and width(shown) > console.width:
+        i = order.pop(0)
+        shown.remove(i)
+        left_out.append(columns[i])
     table = Table(show_lines=False, header_style="bold")
-    for c in columns:
-        table.add_column(c, overflow="fold")
-    for r in rows:
-        table.add_row(*("" if r.get(c) is None else str(r.get(c)) for c in columns))
-    Console(width=200).print(table)
-    typer.echo(f"{len(rows)} row(s)", err=True)
+    for i in shown:
+        if i in whole:
+            table.add_column(columns[i], no_wrap=True, overflow="ignore", min_width=whole_w)
+        else:
+            table.add_column(columns[i], overflow="fold")
+    for row in cells:
+        table.add_row(*(row[i] for i in shown))
+    console.print(table)
+    if left_out:
+        typer.echo(f"note: left out to fit {console.width} columns: {', '.join(left_out)} (a wider terminal or "
+                   "--json shows them)", err=True)
 
 
 @app.command()
