@@ -139,3 +139,12 @@ def test_run_ids_never_wrap_in_the_table(tmp_path, columns):
     assert max(len(line) for line in lines) <= columns
     for t in truth:
         assert sum(t["run"] in line for line in lines) == 1, (t["run"], r.stdout)
+
+
+@pytest.mark.parametrize("flag, value", [("--status", "bogus"), ("--source", "fake")])
+def test_unknown_status_or_source_is_refused(tmp_path, flag, value):
+    make_run_folders(tmp_path, 2)
+    r = labrun("runs", str(tmp_path), flag, value)
+    assert r.returncode == 2 and r.stdout == ""
+    (line,) = r.stderr.strip().splitlines()
+    assert value in line and ("complete, aborted" in line if flag == "--status" else "measured, peer" in line)

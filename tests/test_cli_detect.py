@@ -190,6 +190,13 @@ def test_usage_errors_are_one_line_too():
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
 
 
+def test_labrun_alone_prints_the_help_not_an_empty_error():
+    for args, shows in (((), "Commands"), (("rig",), "check")):
+        r = labrun(*args)
+        assert r.returncode == 2 and "Usage: labrun" in r.stdout and shows in r.stdout
+        assert "error" not in r.stderr and "Traceback" not in r.stderr
+
+
 def test_render_rejects_unknown_scene(tmp_path):
     r = labrun("render", "moon", str(tmp_path / "m.npy"))
     assert r.returncode == 2 and "not built in" in r.stderr

@@ -48,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except Exception as exc:  # a usage error from the argument parser (typer's vendored click)
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+            if not exc.format_message():     # `labrun` (or `labrun rig`) alone: the help is printed already
+                return 2
             typer.echo(f"labrun: error: {exc.format_message()} (see labrun --help)", err=True)
             return 2
         raise

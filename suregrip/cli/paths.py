@@ -76,5 +76,6 @@ def image_file(path: Path, what: str) -> Path:
 
     output_file(path, what, kind="picture", make_folder=False, example_suffix=".png")
     if not cv2.haveImageWriter(str(path)):
-        raise InputError(f"{path}: {what} is an image; end its name in an image suffix cv2 writes ({', '.join(IMAGE_SUFFIXES)})")
+        raise InputError(f"{path}: {what} is an image; end its name in an image suffix cv2 writes "
+                         f"({', '.join(IMAGE_SUFFIXES)})")
     return path

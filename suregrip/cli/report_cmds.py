@@ -116,7 +116,8 @@ def runs(
     protocol: Annotated[str | None, typer.Option(help="Only runs of this protocol.")] = None,
     operator: Annotated[str | None, typer.Option(help="Only runs by this operator.")] = None,
     rig: Annotated[str | None, typer.Option(help="Only runs on this rig (its name).")] = None,
-    status: Annotated[str | None, typer.Option(help="running, complete or aborted.")] = None,
+    status: Annotated[str | None, typer.Option(help="starting, running, complete, aborted, stopped or "
+                                                    "failed_to_start.")] = None,
     source: Annotated[str | None, typer.Option(help="measured, peer, simulated or published.")] = None,
     since: Annotated[str | None, typer.Option(help="Only runs started on or after YYYY-MM-DD.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the rows as a JSON list.")] = False,
@@ -124,8 +125,11 @@ def runs(
                                             "journal_marks and samples (docs/contracts.md).")] = None,
 ) -> None:
     """List every run folder (protocol, rig, source, status, trials ok/failed, start, operator, notes)."""
-    from suregrip.store.catalogue import COLUMNS, list_runs, open_catalogue, query
+    from suregrip.store.catalogue import COLUMNS, SOURCES, STATUSES, list_runs, open_catalogue, query
 
+    for flag, value, known in (("--status", status, STATUSES), ("--source", source, SOURCES)):
+        if value is not None and value not in known:
+            raise InputError(f"{flag} {value!r}: not one of {', '.join(known)}")
     roots = dirs or [Path("results")]
     cat = open_catalogue(roots, with_samples=bool(sql and "samples" in sql.lower()))
     try:
