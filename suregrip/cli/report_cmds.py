@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from suregrip.cli.app import app
+from suregrip.cli.paths import output_folder
 from suregrip.errors import InputError
 
 
@@ -50,9 +51,9 @@ def report(
     unknown = formats - {"html", "pdf", "tex"}
     if unknown or not formats:
         raise InputError(f"--format {format!r}: choose from html, pdf, tex (comma separated)")
+    target = output_folder(out or Path("reports") / (results[0].resolve().name or "report"), "--out")
     runs = _load_for_analysis(results, exclude)
     other = analyse(load_runs([compare])) if compare is not None else None
-    target = out or Path("reports") / (results[0].resolve().name or "report")
     kept = [r for r in runs if r.excluded is None and r.source != "published"] or runs
     groups = by_kind(kept)
     if pool or len(groups) <= 1:
@@ -115,7 +116,8 @@ def runs(
     protocol: Annotated[str | None, typer.Option(help="Only runs of this protocol.")] = None,
     operator: Annotated[str | None, typer.Option(help="Only runs by this operator.")] = None,
     rig: Annotated[str | None, typer.Option(help="Only runs on this rig (its name).")] = None,
-    status: Annotated[str | None, typer.Option(help="running, complete or aborted.")] = None,
+    status: Annotated[str | None, typer.Option(help="starting, running, complete, aborted, stopped or "
+                                                    "failed_to_start.")] = None,
     source: Annotated[str | None, typer.Option(help="measured, peer, simulated or published.")] = None,
     since: Annotated[str | None, typer.Option(help="Only runs started on or after YYYY-MM-DD.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the rows as a JSON list.")] = False,
@@ -123,8 +125,11 @@ def runs(
                                             "journal_marks and samples (docs/contracts.md).")] = None,
 ) -> None:
     """List every run folder (protocol, rig, source, status, trials ok/failed, start, operator, notes)."""
-    from suregrip.store.catalogue import COLUMNS, list_runs, open_catalogue, query
+    from suregrip.store.catalogue import COLUMNS, SOURCES, STATUSES, list_runs, open_catalogue, query
 
+    for flag, value, known in (("--status", status, STATUSES), ("--source", source, SOURCES)):
+        if value is not None and value not in known:
+            raise InputError(f"{flag} {value!r}: not one of {', '.join(known)}")
     roots = dirs or [Path("results")]
     cat = open_catalogue(roots, with_samples=bool(sql and "samples" in sql.lower()))
     try:
@@ -140,16 +145,57 @@ def runs(
     if as_json:
         typer.echo(json.dumps(rows, indent=1, default=str))
         return
+    _print_runs_table(rows, columns, keep_order=sql is not None)
+    typer.echo(f"{len(rows)} row(s)", err=True)
+
+
+#: the columns of `labrun runs` that go first when the terminal is too narrow for all (protocol is in the run id)
+RUNS_LEFT_OUT_FIRST = ("procedure", "trials_excluded", "protocol", "rig", "source", "notes", "operator")
+#: the narrowest a column other than the run id is drawn (its values fold over lines to fit)
+RUNS_MIN_COLUMN = 8
+
+
+def _print_runs_table(rows: list[dict], columns: list[str], keep_order: bool) -> None:
+    """The rows as a table as wide as the terminal ($COLUMNS; 200 when piped). The run id is what people copy
+    into resume, note and exclude: its column never wraps, the others fold; columns that do not fit even
+    folded are left out (the last of an --sql query's, else RUNS_LEFT_OUT_FIRST), with a note on stderr."""
+    import os
+
     from rich.console import Console
     from rich.table import Table
 
+    console = Console()
+    if not console.is_terminal and "COLUMNS" not in os.environ:
+        console = Console(width=200)
+    cells = [["" if r.get(c) is None else str(r.get(c)) for c in columns] for r in rows]
+    whole = {i for i, c in enumerate(columns) if c == "run"}
+    whole_w = sum(max([len(columns[i])] + [len(row[i]) for row in cells]) for i in whole)
+    shown = list(range(len(columns)))
+    order = list(reversed(shown)) if keep_order else (
+        [columns.index(c) for c in RUNS_LEFT_OUT_FIRST if c in columns]
+        + [i for i in reversed(shown) if columns[i] not in RUNS_LEFT_OUT_FIRST])
+    order = [i for i in order if i not in whole]
+
+    def width(kept: list[int]) -> int:        # heavy-head box: 2 of padding and 1 of rule a column, 1 rule more
+        return whole_w + RUNS_MIN_COLUMN * (len(kept) - len(whole)) + 3 * len(kept) + 1
+
+    left_out = []
+    while order and width(shown) > console.width:
+        i = order.pop(0)
+        shown.remove(i)
+        left_out.append(columns[i])
     table = Table(show_lines=False, header_style="bold")
-    for c in columns:
-        table.add_column(c, overflow="fold")
-    for r in rows:
-        table.add_row(*("" if r.get(c) is None else str(r.get(c)) for c in columns))
-    Console(width=200).print(table)
-    typer.echo(f"{len(rows)} row(s)", err=True)
+    for i in shown:
+        if i in whole:
+            table.add_column(columns[i], no_wrap=True, overflow="ignore", min_width=whole_w)
+        else:
+            table.add_column(columns[i], overflow="fold")
+    for row in cells:
+        table.add_row(*(row[i] for i in shown))
+    console.print(table)
+    if left_out:
+        typer.echo(f"note: left out to fit {console.width} columns: {', '.join(left_out)} (a wider terminal or "
+                   "--json shows them)", err=True)
 
 
 @app.command()
