@@ -35,9 +35,10 @@ JOURNAL, TRIALS, SAMPLES = "journal.jsonl", "trials.csv", "samples"   # as in ru
 COLUMNS = ("run", "protocol", "procedure", "rig", "source", "status", "trials_ok", "trials_failed",
            "trials_excluded", "start", "operator", "notes")
 FILTERS = ("protocol", "operator", "rig", "status", "source")
-#: the values of the runs view's `status` (the manifest's, contracts §4.3) and `source` columns
-STATUSES = ("starting", "running", "complete", "aborted", "stopped", "failed_to_start")
-SOURCES = ("measured", "peer", "simulated", "published")
+#: the values of the runs view's `status` (the manifest's, contracts §4.3) and `source` columns; a run whose
+#: manifest cannot be read is 'manifest unreadable' and 'unknown'
+STATUSES = ("starting", "running", "complete", "aborted", "stopped", "failed_to_start", "manifest unreadable")
+SOURCES = ("measured", "peer", "simulated", "published", "unknown")
 
 
 def _list(paths: list[Path]) -> str:
