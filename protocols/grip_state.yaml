@@ -50,7 +50,7 @@ instructions:
     Mount the hand-eye camera on the left front limb, looking at the gripper and the wall. Check that
     visual odometry tracks before the first trial.
   trial: >-
-    Case {case}: keep clear of the limb and confirm; it moves 20 mm up the wall in 5 s.
+    Case {case}: keep clear of the limb and confirm; it moves 20 mm up the wall in 5 s, then back to its start.
   on_change:
     case: >-
       Set up case {case}. grasp_success: close the gripper on the hold so that the spines hook.

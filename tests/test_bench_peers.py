@@ -312,3 +312,36 @@ def test_a_gauge_that_cannot_open_leaves_a_run_that_says_it_never_started(tmp_pa
     assert len(r.stderr.strip().splitlines()) == 1 and "did not start" in r.stderr, r.stderr
     manifest = json.loads((_run_dir(tmp_path / "out") / "manifest.json").read_text())
     assert manifest["status"] == "failed_to_start" and "no-such-port" in manifest["error"]
+
+
+def _grip_state_on_the_limb_peer(tmp_path: Path, bus_port: str) -> tuple[Path, Path]:
+    """grip_state.yaml with 1 s lines instead of 5 s and 3 repetitions (12 trials, past the 9 lines of 20 mm the leg
+    has room for from its start), and bench-limb.yaml pointed at the peer."""
+    text = (REPO / "protocols" / "grip_state.yaml").read_text()
+    assert "duration_s: 5.0" in text and "repetitions: 5" in text and "move_mm: [0.0, 20.0, 0.0]" in text
+    protocol = tmp_path / "grip_state.yaml"
+    protocol.write_text(text.replace("duration_s: 5.0", "duration_s: 1.0").replace("repetitions: 5", "repetitions: 3"))
+    rig_text = (REPO / "rigs" / "bench-limb.yaml").read_text()
+    assert rig_text.count("/tmp/suregrip/dynamixel") == 2
+    rig = tmp_path / "bench-limb.yaml"
+    rig.write_text(rig_text.replace("/tmp/suregrip/dynamixel", bus_port)
+                   .replace("gripper: psg10.yaml", f"gripper: {REPO / 'rigs' / 'psg10.yaml'}"))
+    return protocol, rig
+
+
+def test_grip_state_runs_every_trial_on_the_dynamixel_leg(tmp_path):
+    """Each trial is one 20 mm line up the wall from the same start pose: the leg goes back after each, so every
+    trial ends ok (the leg had room for 9 lines when it never came back) and the leg ends where it began."""
+    servos = {1: "XL330-M288", 2: "XM430-W350", 3: "XM430-W350", 4: "XM430-W350"}   # as `labrun peer dynamixel`
+    with DynamixelPeer(servos, obstacle_position={1: OBSTACLE_POSITION}) as bus:
+        protocol, rig = _grip_state_on_the_limb_peer(tmp_path, bus.port)
+        start = [bus.value(i, 132, 4, signed=True) for i in (2, 3, 4)]          # Present Position
+        r = labrun("run", str(protocol), "--rig", str(rig), "--yes", "--out", str(tmp_path / "out"))
+        end = [bus.value(i, 132, 4, signed=True) for i in (2, 3, 4)]
+    assert r.returncode == 0, r.stderr[-3000:]
+    run = _run_dir(tmp_path / "out")
+    assert json.loads((run / "manifest.json").read_text())["status"] == "complete"
+    df = pd.read_csv(run / "trials.csv")
+    assert len(df) == 12 and (df["status"] == "ok").all(), df[["trial", "status", "error"]]
+    assert sorted(df["case"].value_counts().tolist()) == [3, 3, 3, 3]
+    assert all(abs(a - b) <= 2 for a, b in zip(start, end, strict=True)), (start, end)   # back at its start

@@ -265,6 +265,38 @@ def _camera_odometry(ctx: Context) -> Callable[[LimbSample], LimbSample]:
     return seen
 
 
+#: a limb this close to where its trial started is back (well inside a Dynamixel leg's 1-pulse steps at reach)
+BACK_TOLERANCE_MM = 0.05
+
+
+def _back_to_start(ctx: Context, start_mm: np.ndarray, quiet: bool = False) -> None:
+    """Move the limb back in a straight line to where the trial started, at the trial's own speed.
+
+    A trial of the paper (001, Sec. 4.3) is one 5 s line from the case's set-up; the next trial starts from
+    the same pose, so twenty trials do not walk the leg off its reach. `quiet`: the trial already failed,
+    and a return that fails too is only noted (the trial's own error is the one to report).
+    """
+    p = ctx.procedure
+    limb = ctx.bench.limb
+    try:
+        back = start_mm - np.asarray(limb.pose_mm(), float)
+        distance = float(np.linalg.norm(back))
+        if distance <= BACK_TOLERANCE_MM:
+            return
+        speed = float(np.linalg.norm(p.move_mm)) / p.duration_s
+        duration = max(distance / speed if speed > 0 else p.duration_s, 2.0 / p.rate_hz)
+        ctx.live(f"back to the trial's start: {distance:.1f} mm")
+        for _ in limb.move_straight(back, duration, p.rate_hz):
+            pass
+    except (DeviceError, InputError) as exc:
+        if not quiet:
+            device, port, cause = ((exc.device, exc.port, exc.cause) if isinstance(exc, DeviceError)
+                                   else ("limb", None, str(exc)))
+            raise DeviceError(device, port, f"the trial's line is done but the move back to its start failed: "
+                                            f"{cause}") from None
+        ctx.bench.operator.note(f"trial {ctx.trial}: the limb could not move back to the trial's start: {exc}")
+
+
 def run_grip_state(ctx: Context) -> list[dict]:
     p = ctx.procedure
     case = str(ctx.condition["case"])
@@ -279,8 +311,10 @@ def run_grip_state(ctx: Context) -> list[dict]:
     seen = _camera_odometry(ctx) if p.odometry == "camera" else None
     t, cmd, vo, var, live_w = [], [], [], [], []
     decision = None
+    limb = ctx.bench.limb
+    start_mm = np.asarray(limb.pose_mm(), float)
     try:
-        for s in ctx.bench.limb.move_straight(np.asarray(p.move_mm), p.duration_s, p.rate_hz):
+        for s in limb.move_straight(np.asarray(p.move_mm), p.duration_s, p.rate_hz):
             if seen is not None:
                 s = seen(s)
             t.append(s.t_s)
@@ -298,8 +332,13 @@ def run_grip_state(ctx: Context) -> list[dict]:
         series = evaluate_trial(np.asarray(t), np.asarray(cmd), np.asarray(vo), np.asarray(var), p.baseline_s,
                                 p.window)
     except InputError as exc:
+        _back_to_start(ctx, start_mm, quiet=True)
         raise DeviceError("limb", None, f"odometry: {exc}") from None
+    except Exception:                       # not on Ctrl-C: an interrupted limb stays where it stopped
+        _back_to_start(ctx, start_mm, quiet=True)     # so that a retry starts where the trial did
+        raise
     ctx.folder.write_samples(ctx.trial, "gripstate", pd.DataFrame(series.frame()))
+    _back_to_start(ctx, start_mm)
     final = classify(series.t_s, series.W, gripper, p.W_th_grasp, p.W_th_release, settle=p.window)
     return [{"case": case, "gripper": gripper,
              "W_min": round(series.W_min, 4), "W_max": round(series.W_max, 4),

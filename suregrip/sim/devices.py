@@ -127,7 +127,7 @@ class SimLimb:
     def __init__(self, world: SimWorld, lag_s: float = 0.1, compliance_mm: float = 0.3,
                  vo_noise_mm: float = 0.05) -> None:
         self.world, self.lag_s, self.compliance_mm, self.vo_noise_mm = world, lag_s, compliance_mm, vo_noise_mm
-        self._pose = np.zeros(3)
+        self._pose = np.zeros(3)                   # where the tool is, from where the run's first move began
 
     def identify(self) -> str:
         return "simulated limb with hand-eye visual odometry"
@@ -156,13 +156,14 @@ class SimLimb:
                 actual[i] = actual[i - 1] + alpha * (cmd[i] - actual[i - 1])
         sigma = self.vo_noise_mm * (1.0 + rng.uniform(0.0, 1.0, len(t)))
         vo = actual + rng.normal(0.0, 1.0, actual.shape) * sigma[:, None]
+        start = np.array(self._pose, float)
         for i in range(len(t)):
-            self._pose = actual[i]
-            self.world.limb_offset_mm = actual[i]      # a hand-eye camera rides along
+            self._pose = start + actual[i]
+            self.world.limb_offset_mm = self._pose     # a hand-eye camera rides along
             yield LimbSample(float(t[i]), cmd[i], vo[i], float(sigma[i] ** 2))
 
     def pose_mm(self) -> np.ndarray:
-        """Forward-kinematics position of the end effector relative to where the last move began."""
+        """Position of the end effector relative to where its first move began (moves add up, as a real limb's do)."""
         return np.array(self._pose, float)
 
     def close(self) -> None:
