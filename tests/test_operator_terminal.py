@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -113,3 +115,33 @@ def test_every_instruction_and_its_keys_stand_whole_on_the_screen(tmp_path, colu
     assert shown == expected
     # each trial left its result line on the screen or in the scroll-back above it
     assert "trial 4/4" in "\n".join(screen.display) or any("F_p =" in line for line in screen.display)
+
+
+def _labrun_without_terminal(*args: str) -> subprocess.CompletedProcess:
+    """labrun with standard input from /dev/null, as from a script or a pipe: nobody can answer."""
+    exe = Path(sys.executable).with_name("labrun")
+    env = dict(os.environ, COLUMNS="160")
+    return subprocess.run([str(exe), *args], stdin=subprocess.DEVNULL, capture_output=True, text=True, cwd=REPO,
+                          env=env, timeout=120)
+
+
+def test_a_run_nobody_can_answer_is_refused_before_anything_is_written(tmp_path):
+    out = tmp_path / "results"
+    r = _labrun_without_terminal(str(REPO / "protocols" / "pull_cone.yaml"), "--out", str(out))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "labrun: error: operator: no terminal to answer at; run with --yes, or from a terminal"], r.stderr
+    assert not out.exists(), sorted(out.rglob("*"))       # nothing written: no run folder, so no 'running' run
+
+
+def test_a_protocol_that_asks_nothing_runs_without_a_terminal(tmp_path):
+    """Nothing to confirm (no instructions) and nothing to retry (on_error: skip): no terminal is needed."""
+    doc = yaml.safe_load((REPO / "protocols" / "pull_cone.yaml").read_text())
+    doc.pop("instructions")
+    doc.update(on_error="skip", repetitions=1, factors={"surface_incline_deg": [60], "pull_angle_deg": [0]})
+    protocol = tmp_path / "pull_cone.yaml"
+    protocol.write_text(yaml.safe_dump(doc, sort_keys=False))
+    r = _labrun_without_terminal(str(protocol), "--out", str(tmp_path / "results"))
+    assert r.returncode == 0, r.stderr[-2000:]
+    (run,) = (tmp_path / "results" / "pull_cone").iterdir()
+    assert json.loads((run / "manifest.json").read_text())["status"] == "complete"

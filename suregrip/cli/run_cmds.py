@@ -30,11 +30,12 @@ def run_cmd(
 ) -> None:
     """Run a protocol on a rig, trial by trial, recording everything (same as `labrun PROTOCOL.yaml`)."""
     from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
-    from suregrip.runner.run import start_run
+    from suregrip.runner.run import check_operator, start_run
 
     loaded = load_protocol(protocol)
     loaded_rig = load_rig(resolve_rig_path(rig, loaded))
     check_protocol_against_rig(loaded, loaded_rig)
+    check_operator(loaded.model, yes)          # before the --live page, and before any run folder
     with _watched(yes, live, live_port) as options:
         result = start_run(loaded, loaded_rig, out, seed, options, operator)
     _report_run(result)

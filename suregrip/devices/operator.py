@@ -18,6 +18,13 @@ from suregrip.errors import SureGripError
 
 #: the keys of a confirmation, shown on the line the answer is typed on
 CONFIRM_KEYS = "[Enter = done, s = skip]"
+#: what a run that would ask the operator says when there is nobody to ask
+NO_TERMINAL = "operator: no terminal to answer at; run with --yes, or from a terminal"
+
+
+def has_terminal() -> bool:
+    """Whether the operator can answer: standard input is a terminal."""
+    return bool(sys.stdin) and sys.stdin.isatty()
 
 
 class ConsoleOperator:
@@ -32,8 +39,8 @@ class ConsoleOperator:
         self.on_note: Callable[[str], None] | None = None
 
     def _ask(self, text: str, keys: str) -> str:
-        if not sys.stdin or not sys.stdin.isatty():
-            raise SureGripError("operator: no terminal to answer at; run with --yes, or from a terminal")
+        if not has_terminal():
+            raise SureGripError(NO_TERMINAL)
         with self.step_aside():
             self.console.print(Text(text, style="bold"))
             return self.console.input(Text(f"  {keys} > ")).strip()

@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 
 from suregrip.errors import InputError
-from suregrip.runner.run import RunOptions, RunResult, _storage_errors, continue_run
+from suregrip.runner.run import RunOptions, RunResult, _storage_errors, check_resume_operator, continue_run
 from suregrip.store.run_folder import RunFolder
 from suregrip.store.run_lock import RunLock
 
@@ -61,5 +61,6 @@ def _resume_locked(folder: RunFolder, options: RunOptions, force: bool) -> RunRe
     rig = load_rig(m["rig"]["path"])
     if not force and rig.text != m["rig"]["text"]:
         raise InputError(f"{rig.path}: the rig file changed since the run started; resume with --force to accept it")
+    check_resume_operator(folder, protocol, int(m["seed"]), options)     # before the journal hears of a resume
     folder.append("resume", pid=os.getpid(), retry_failed=options.retry_failed)
     return continue_run(folder, protocol, rig, int(m["seed"]), options, resuming=True)

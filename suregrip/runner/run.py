@@ -18,6 +18,7 @@ from pathlib import Path
 from rich.console import Console
 
 from suregrip.devices.interfaces import DeviceError
+from suregrip.devices.operator import NO_TERMINAL, has_terminal
 from suregrip.errors import InputError, SureGripError
 from suregrip.protocol.design import Trial, check_seed, expand
 from suregrip.runner import provenance
@@ -69,8 +70,23 @@ def now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
 
+def asks_operator(model) -> bool:
+    """Whether a run of this protocol without --yes may ask the operator (an instruction to confirm, a failed
+    trial to retry with on_error: pause, a camera to place at each view of a map): erring on the side of yes."""
+    i, p = model.instructions, model.procedure
+    return bool(i.setup or i.trial or any(i.on_change.values()) or model.on_error == "pause"
+                or (p.kind == "map" and len(p.views) > 1))
+
+
+def check_operator(model, assume_yes: bool) -> None:
+    """Refuse, before anything is written, a run whose operator questions nobody could answer."""
+    if not assume_yes and asks_operator(model) and not has_terminal():
+        raise InputError(NO_TERMINAL)
+
+
 def start_run(protocol, rig, results_dir: Path, seed: int | None, options: RunOptions,
               operator_name: str | None = None) -> RunResult:
+    check_operator(protocol.model, options.assume_yes)      # no run folder for a run that cannot be operated
     seed = check_seed(seed) if seed is not None else (protocol.model.order.seed or 0)
     try:
         folder = RunFolder.create(results_dir, protocol.model.name)
@@ -188,6 +204,21 @@ def _open_bench(folder: RunFolder, rig, seed: int, options: RunOptions, resuming
                          "the protocol again)") from None
 
 
+def _done(folder: RunFolder, options: RunOptions) -> dict[int, list[dict]]:
+    """The trials the journal has ended that this run will not redo (a failed one is redone with retry_failed)."""
+    done = folder.finished_rows_all(options.lenient)
+    if options.retry_failed:
+        done = {t: rows for t, rows in done.items() if rows[0].get("status") != "failed"}
+    return done
+
+
+def check_resume_operator(folder: RunFolder, protocol, seed: int, options: RunOptions) -> None:
+    """check_operator for a resume that has trials left to run (one that only finishes the run asks nothing)."""
+    done = _done(folder, options)
+    if any(t.trial not in done for t in expand(protocol.model, seed)):
+        check_operator(protocol.model, options.assume_yes)
+
+
 def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOptions, resuming: bool) -> RunResult:
     """The trials the journal has not ended (and the failed ones with retry_failed), then the run's end.
     `resuming`: a bench that cannot open leaves the run as it was, instead of marking it failed_to_start."""
@@ -196,9 +227,7 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOption
     kind = model.procedure.kind
     columns = BASE_COLUMNS + [c for c in COLUMNS[kind]]
     columns += [f for f in list(model.factors) + list(model.fixed) if f not in columns]
-    done = folder.finished_rows_all(options.lenient)
-    if options.retry_failed:
-        done = {t: rows for t, rows in done.items() if rows[0].get("status") != "failed"}
+    done = _done(folder, options)
     bench = _open_bench(folder, rig, seed, options, resuming)
     op = bench.operator
     op.step_aside = options.step_aside
