@@ -96,7 +96,7 @@ def bench_scene(name: str, rs: RenderedScene, frames: int, pool_size: int, param
 
 def oblique_scene(tilt_deg: float, yaw_deg: float) -> RenderedScene:
     """Four truncated cones (55-75°) seen from 0.45 m, tilted up the wall and turned sideways."""
-    from suregrip.perception.terrain_map import look_at
+    from suregrip.geometry import look_at
     from suregrip.sim.scene import Scene, TruncatedCone
     from suregrip.sim.scenes import render_scene
 

@@ -15,9 +15,10 @@ import time
 
 import numpy as np
 
+from suregrip.geometry import look_at
 from suregrip.gripper.evaluate import detect
 from suregrip.gripper.model import GripperModel
-from suregrip.perception.terrain_map import DepthView, fuse_views, look_at
+from suregrip.perception.terrain_map import DepthView, fuse_views
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Scene, TruncatedCone
 from suregrip.sim.scenes import render_scene

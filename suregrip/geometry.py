@@ -115,3 +115,19 @@ def project(points_camera_mm: np.ndarray, intr: Intrinsics) -> np.ndarray:
     """Pinhole projection to pixel coordinates (u, v)."""
     p = np.asarray(points_camera_mm, dtype=float)
     return np.stack([p[..., 0] / p[..., 2] * intr.fx + intr.ppx, p[..., 1] / p[..., 2] * intr.fy + intr.ppy], -1)
+
+
+def look_at(eye_mm, target_mm, up=(0.0, 1.0, 0.0)) -> CameraPose:
+    """Camera-to-world pose of a camera at eye_mm looking at target_mm, image up along world `up`."""
+    eye = np.asarray(eye_mm, float)
+    fwd = np.asarray(target_mm, float) - eye
+    if np.linalg.norm(fwd) < 1e-9:
+        raise InputError("look_at: eye and target coincide")
+    fwd /= np.linalg.norm(fwd)
+    down = -np.asarray(up, float)
+    down = down - (down @ fwd) * fwd
+    if np.linalg.norm(down) < 1e-9:
+        raise InputError("look_at: up is parallel to the viewing direction")
+    down /= np.linalg.norm(down)
+    right = np.cross(down, fwd)
+    return CameraPose(np.stack([right, down, fwd], axis=1), eye)

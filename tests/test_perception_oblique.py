@@ -13,12 +13,11 @@ import functools
 import numpy as np
 import pytest
 
-from suregrip.geometry import CameraPose
+from suregrip.geometry import CameraPose, look_at
 from suregrip.gripper.evaluate import detect
 from suregrip.perception.terrain_map import (
     DepthView,
     TerrainMap,
-    look_at,
     proud_bounds_mm,
     samples_map,
     single_view_map,
@@ -204,3 +203,30 @@ def test_a_views_map_of_its_holds_surround_has_the_whole_maps_cells(tilt_deg, ya
     np.testing.assert_array_equal(part.relief_mm[inner], whole.relief_mm[row : row + rows, col : col + cols][inner])
     np.testing.assert_array_equal(part.spread_mm, whole.spread_mm[row : row + rows, col : col + cols])
     np.testing.assert_array_equal(part.views, whole.views[row : row + rows, col : col + cols])
+
+
+def test_render_a_tilted_view_and_detect_it_through_the_wall_map(tmp_path):
+    """`labrun render --tilt-deg --yaw-deg` writes the hand-eye view and its pose; `labrun detect` takes the
+    pose from the sidecar, goes through the wall map and puts each of the four holds on its axis."""
+    import json
+
+    from tests.conftest import labrun
+
+    view = tmp_path / "view.npy"
+    r = labrun("render", "fig7", str(view), "--tilt-deg", "35", "--yaw-deg", "15")
+    assert r.returncode == 0, r.stderr
+    side = json.loads(view.with_name("view.npy.json").read_text())
+    axis = np.asarray(side["camera_pose"]["rotation"])[:, 2]
+    off_normal = np.degrees(np.arccos(np.cos(np.radians(35.0)) * np.cos(np.radians(15.0))))   # 37.7°
+    assert abs(np.degrees(np.arccos(-axis[2])) - off_normal) < 0.1 and side["simulated"] is True
+    r = labrun("detect", str(view))
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert "wall_map" in out and out["simulated"] is True
+    axes = np.array([h["axis_world_mm"] for h in side["truth"]["holds"]])
+    found = np.array([h["centroid_world_mm"][:2] for h in out["handholds"]])
+    error = np.linalg.norm(found[:, None] - axes[None], axis=2)
+    assert len(found) == 4 and (np.sort(error.argmin(axis=1)) == np.arange(4)).all()
+    assert error.min(axis=0).max() < 5.0
+    r = labrun("render", "fig7", str(tmp_path / "x.npy"), "--tilt-deg", "90")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--tilt-deg" in r.stderr

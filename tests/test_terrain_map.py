@@ -15,10 +15,10 @@ import pytest
 from suregrip.cli import main
 from suregrip.devices.depth_files import load_depth, save_depth
 from suregrip.devices.terrain_files import load_map, save_map
-from suregrip.geometry import CameraPose, Intrinsics, deproject
+from suregrip.geometry import CameraPose, Intrinsics, deproject, look_at
 from suregrip.gripper.evaluate import detect
 from suregrip.perception.gap_fill import fill_gaps
-from suregrip.perception.terrain_map import DepthView, fuse_views, look_at
+from suregrip.perception.terrain_map import DepthView, fuse_views
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Scene, TruncatedCone
 from suregrip.sim.scenes import render_scene

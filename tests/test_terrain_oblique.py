@@ -14,8 +14,8 @@ import functools
 import numpy as np
 import pytest
 
+from suregrip.geometry import look_at
 from suregrip.gripper.evaluate import detect
-from suregrip.perception.terrain_map import look_at
 from suregrip.sim.climblab import TEST_FIELD, load_graspable_points, load_heightfield
 from suregrip.sim.noise import D435iNoise
 from suregrip.sim.scene import Scene

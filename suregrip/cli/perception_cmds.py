@@ -121,18 +121,26 @@ def render(
     distance_mm: Annotated[float, typer.Option(help="Camera distance from the wall, mm.")] = 450.0,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     clean: Annotated[bool, typer.Option("--clean", help="No sensor noise or holes (still 1 mm quantised).")] = False,
+    tilt_deg: Annotated[float, typer.Option(help="Tilt the camera this far off the wall's normal (below the "
+                                                 "target, looking up the wall), as a hand-eye camera.")] = 0.0,
+    yaw_deg: Annotated[float, typer.Option(help="... and turn it this far to the side.")] = 0.0,
 ) -> None:
-    """Render a simulated D435i depth frame of a built-in scene, with ground truth beside it."""
+    """Render a simulated D435i depth frame of a built-in scene, with ground truth and the camera pose beside it."""
     from suregrip.devices.depth_files import save_depth
     from suregrip.sim.noise import D435iNoise
-    from suregrip.sim.scenes import BUILTIN
+    from suregrip.sim.scenes import BUILTIN, oblique_view
 
     if scene not in BUILTIN:
         raise InputError(f"scene {scene!r} is not built in; choose one of {', '.join(BUILTIN)}")
     if not 150 <= distance_mm <= 5000:
         raise InputError(f"--distance-mm {distance_mm}: give a camera distance between 150 and 5000 mm")
+    for flag, value in (("--tilt-deg", tilt_deg), ("--yaw-deg", yaw_deg)):
+        if not -75 <= value <= 75:
+            raise InputError(f"{flag} {value}: give an angle between -75 and 75 degrees")
     output_file(out, "OUT", (".npy", ".png"), kind="depth image")
     rendered = BUILTIN[scene](distance_mm)
+    if tilt_deg or yaw_deg:
+        rendered = oblique_view(rendered, tilt_deg, yaw_deg)
     depth = rendered.frame(None if clean else D435iNoise(), seed)
     truth = dict(rendered.truth, seed=seed, noise=not clean, simulated=True)
     save_depth(out, depth, rendered.intr, rendered.pose, {"simulated": True, "truth": truth})

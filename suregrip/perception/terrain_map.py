@@ -295,19 +295,3 @@ def proud_bounds_mm(coarse: TerrainMap, min_height_mm: float,
     xs, ys = coarse.x_mm, coarse.y_mm
     return (float(xs[col]) - pad_mm, float(xs[col + w - 1]) + pad_mm,
             float(ys[row + h - 1]) - pad_mm, float(ys[row]) + pad_mm)
-
-
-def look_at(eye_mm, target_mm, up=(0.0, 1.0, 0.0)) -> CameraPose:
-    """Camera-to-world pose of a camera at eye_mm looking at target_mm, image up along world `up`."""
-    eye = np.asarray(eye_mm, float)
-    fwd = np.asarray(target_mm, float) - eye
-    if np.linalg.norm(fwd) < 1e-9:
-        raise InputError("look_at: eye and target coincide")
-    fwd /= np.linalg.norm(fwd)
-    down = -np.asarray(up, float)
-    down = down - (down @ fwd) * fwd
-    if np.linalg.norm(down) < 1e-9:
-        raise InputError("look_at: up is parallel to the viewing direction")
-    down /= np.linalg.norm(down)
-    right = np.cross(down, fwd)
-    return CameraPose(np.stack([right, down, fwd], axis=1), eye)

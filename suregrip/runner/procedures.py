@@ -17,14 +17,14 @@ from suregrip.devices.depth_files import save_depth
 from suregrip.devices.interfaces import DeviceError, LimbSample
 from suregrip.devices.terrain_files import save_map
 from suregrip.errors import InputError
-from suregrip.geometry import SQUARE_TO_WALL, CameraPose
+from suregrip.geometry import SQUARE_TO_WALL, CameraPose, look_at
 from suregrip.gripper.cone import cone_contacts
 from suregrip.gripper.evaluate import detect
 from suregrip.gripper.model import GripperModel
 from suregrip.gripstate.classify import DecisionStream, classify
 from suregrip.gripstate.evaluation import GripStateMonitor, evaluate_trial
 from suregrip.gripstate.odometry import RGBDOdometry
-from suregrip.perception.terrain_map import DepthView, TerrainMap, fuse_views, look_at
+from suregrip.perception.terrain_map import DepthView, TerrainMap, fuse_views
 from suregrip.protocol.fingers import format_fingers, parse_fingers
 from suregrip.sim.scene import TruncatedCone
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from suregrip.geometry import CameraPose, Intrinsics
+from suregrip.geometry import CameraPose, Intrinsics, look_at
 from suregrip.sim.climblab import BOULDER_1M, TEST_FIELD, load_heightfield
 from suregrip.sim.noise import D435iNoise, to_z16
 from suregrip.sim.render import render_depth_mm
@@ -70,6 +70,18 @@ def climblab_scene(which: str = "boulder", distance_mm: float = 450.0) -> Render
     x0, x1, y0, y1 = grid.extent_mm
     pose = CameraPose.square_to_wall((x0 + x1) / 2, (y0 + y1) / 2, distance_mm)
     return render_scene(Scene(base=grid, name=f"climblab-{which}"), pose)
+
+
+def oblique_view(rendered: RenderedScene, tilt_deg: float, yaw_deg: float = 0.0) -> RenderedScene:
+    """The same scene from the same distance to the point the square-on camera looks at, tilted
+    tilt_deg from the wall's normal (the camera below, looking up the wall) and turned yaw_deg to
+    the side: a hand-eye camera's view, with its pose."""
+    pose = rendered.pose
+    distance = float(pose.position_mm[2])
+    target = np.array([pose.position_mm[0], pose.position_mm[1], 0.0])
+    t, y = np.radians(tilt_deg), np.radians(yaw_deg)
+    eye = target + distance * np.array([np.sin(y) * np.cos(t), -np.sin(t), np.cos(y) * np.cos(t)])
+    return render_scene(rendered.scene, look_at(eye, target), rendered.intr)
 
 
 BUILTIN = {
