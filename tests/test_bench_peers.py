@@ -314,6 +314,21 @@ def test_a_gauge_that_cannot_open_leaves_a_run_that_says_it_never_started(tmp_pa
     assert manifest["status"] == "failed_to_start" and "no-such-port" in manifest["error"]
 
 
+def test_a_peer_rig_that_cannot_open_says_peer_in_its_manifest_as_in_the_catalogue(tmp_path):
+    """A run whose devices never opened is labelled by its rig file: a port where `labrun peer` serves is
+    a peer's, in the manifest as in `labrun runs` (which used to say peer while the manifest said measured)."""
+    absent = f"/tmp/suregrip/absent-{tmp_path.name}"
+    rig = _rig(tmp_path, f"{{driver: mark10, port: {absent}}}", f"{absent}-servo")
+    r = labrun("run", str(_protocol(tmp_path)), "--rig", str(rig), "--yes", "--out", str(tmp_path / "out"))
+    assert r.returncode == 2 and "did not start" in r.stderr, r.stderr
+    manifest = json.loads((_run_dir(tmp_path / "out") / "manifest.json").read_text())
+    assert manifest["status"] == "failed_to_start" and manifest["source"] == "peer"
+    listed = json.loads(labrun("runs", str(tmp_path / "out"), "--json").stdout)
+    assert [row["source"] for row in listed] == ["peer"]
+    checked = labrun("validate", str(_protocol(tmp_path)), "--rig", str(rig))          # and so does validate
+    assert checked.returncode == 0 and checked.stdout.rstrip().endswith("(peer gauge, servo)"), checked.stdout
+
+
 def _grip_state_on_the_limb_peer(tmp_path: Path, bus_port: str) -> tuple[Path, Path]:
     """grip_state.yaml with 1 s lines instead of 5 s and 3 repetitions (12 trials, past the 9 lines of 20 mm the leg
     has room for from its start), and bench-limb.yaml pointed at the peer."""

@@ -156,8 +156,12 @@ def validate(
     if ("camera" in loaded_rig.model.used_roles(kind, loaded.model.procedure) and "camera" not in sim_roles
             and any(made_by_simulator(f) for f in loaded_rig.playback_files)):
         sim_roles.append("camera (replays frames SureGrip's simulator rendered)")
+    from suregrip.runner.run import peer_roles
+
+    peers = [r for r in peer_roles(loaded_rig, loaded.model.procedure) if r not in sim_roles]
+    parts = [f"simulated {', '.join(sim_roles)}"] * bool(sim_roles) + [f"peer {', '.join(peers)}"] * bool(peers)
     typer.echo(f"{protocol}: ok, {kind}, {n} trials on rig {loaded_rig.model.name} "
-               f"({'simulated ' + ', '.join(sim_roles) if sim_roles else 'hardware'})")
+               f"({'; '.join(parts) if parts else 'hardware'})")
 
 
 @app.command()

@@ -26,6 +26,7 @@ from suregrip.runner.bench import build_bench
 from suregrip.runner.events import Observer, Observers
 from suregrip.runner.procedures import PROCEDURES, Context, TrialFailed
 from suregrip.store.columns import BASE_COLUMNS, COLUMNS
+from suregrip.store.folders import PEER_PORT_PREFIXES
 from suregrip.store.run_folder import RunFolder
 from suregrip.store.run_lock import RunLock, writer
 
@@ -110,7 +111,9 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, options: RunOp
         "simulated_roles": sim_roles,
         "simulation_note": _simulation_note(sim_roles, sim_roles),
         "calibration_note": _calibration_note(protocol.model, sim_roles),
-        "source": "simulated" if sim_roles else "measured",   # settled from the devices' answers once they open
+        # settled from the devices' answers once they open; until then (and for a run whose devices never
+        # open) by the rig file, as the catalogue and the reporter read it
+        "source": "simulated" if sim_roles else ("peer" if peer_roles(rig, protocol.model.procedure) else "measured"),
         "procedure": protocol.model.procedure.kind,
         "n_trials": protocol.model.n_trials(),
     }
@@ -118,6 +121,17 @@ def start_run(protocol, rig, results_dir: Path, seed: int | None, options: RunOp
         folder.write_manifest(manifest)
         folder.append("run_start", seed=seed, n_trials=manifest["n_trials"])
         return continue_run(folder, protocol, rig, seed, options, resuming=False)
+
+
+def peer_roles(rig, procedure) -> list[str]:
+    """The roles the procedure uses whose port or host is where `labrun peer` serves (store.folders)."""
+    out = []
+    for role in rig.model.used_roles(procedure.kind, procedure):
+        cfg = getattr(rig.model, role)
+        where = [str(v) for v in (getattr(cfg, "port", None), getattr(cfg, "host", None)) if v is not None]
+        if any(w.startswith(PEER_PORT_PREFIXES) for w in where):
+            out.append(role)
+    return out
 
 
 def _calibration_note(model, sim_roles: list[str]) -> str | None:
