@@ -44,8 +44,9 @@ def trial_result(kind: str, row: dict) -> float | None:
 
 
 def _spark(values: list[float], width: int = 24) -> str:
+    """The last `width` values in [0, 1] as bars; a value not yet known (NaN: W before its window fills) is a gap."""
     tail = values[-width:]
-    return "".join(SPARK[min(7, max(0, int(v * 8)))] for v in tail)
+    return "".join(SPARK[min(7, max(0, int(v * 8)))] if math.isfinite(v) else " " for v in tail)
 
 
 class TerminalView:
@@ -139,7 +140,7 @@ class TerminalView:
         self._w.append(ev["W"])
         said = f" → {ev['decision']}" if ev.get("decision") else ""
         self.now = (f"trial {ev['trial']}/{self.n_trials} {escape(self._trial_label)}  "
-                    f"W {ev['W']:.2f} {_spark(self._w)}{said}")
+                    f"W {ev['W']:.2f} {_spark(self._w)}{said}".replace("W nan", "W -"))   # not yet known
 
     def _on_live(self, ev: dict) -> None:
         self.now = f"trial {ev['trial']}/{self.n_trials} {escape(self._trial_label)}  {escape(ev['text'])}"
