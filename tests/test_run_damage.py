@@ -159,7 +159,7 @@ def test_a_file_for_out_is_one_line(tmp_path):
     (tmp_path / "afile").write_text("")
     r = labrun(str(REPO / "protocols" / "pull_cone.yaml"), "--yes", "--out", str(tmp_path / "afile"))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-    assert "cannot make a run folder there (Not a directory" in r.stderr and "give --out a folder" in r.stderr
+    assert "afile: is a file, not a folder" in r.stderr and "give --out a folder" in r.stderr
 
 
 def test_a_full_disk_stops_the_run_with_one_line_and_resume_finishes_it(tmp_path):
