@@ -23,12 +23,8 @@ def check_depth_range(depth_raw: np.ndarray, intr: Intrinsics) -> None:
     d = np.asarray(depth_raw)
     if d.dtype.kind not in "iuf" or d.size == 0:
         return
-    if d.dtype.kind == "f":
-        seen = d[np.isfinite(d)]
-        largest = seen.max() if seen.size else 0.0
-    else:
-        largest = d.max()
-    if largest <= 0:
+    largest = np.fmax.reduce(d, axis=None) if d.dtype.kind == "f" else d.max()    # fmax: NaN only if all are
+    if not largest > 0:
         return                                   # no depth at all: NO_DEPTH, said where the pixels are counted
     largest_mm = float(largest) * intr.depth_scale_mm
     if largest_mm >= MIN_DEPTH_MM:
