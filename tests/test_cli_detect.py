@@ -200,3 +200,82 @@ def test_labrun_alone_prints_the_help_not_an_empty_error():
 def test_render_rejects_unknown_scene(tmp_path):
     r = labrun("render", "moon", str(tmp_path / "m.npy"))
     assert r.returncode == 2 and "not built in" in r.stderr
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--theta-min-deg", "200"), ("--theta-min-deg", "0"),
+                                             ("--theta-min-deg", "nan"), ("--gr-min", "1.5"), ("--gr-min", "-0.1"),
+                                             ("--fu-min", "-3"), ("--fu-min", "6")])
+def test_out_of_range_thresholds_are_one_line_naming_the_flag(fig7_file, flag, value):
+    r = labrun("detect", str(fig7_file), flag, value)
+    assert r.returncode == 2 and r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and flag in lines[0] and "Traceback" not in r.stderr, r.stderr
+    if flag == "--fu-min" and value == "6":
+        assert "5 upper fingers" in lines[0]          # the PSG-10 has five upper fingers
+
+
+def test_thresholds_are_checked_where_they_are_made():
+    from suregrip.errors import InputError
+    from suregrip.gripper.metrics import Thresholds
+
+    for bad in ({"theta_s_min_deg": 200.0}, {"GR_min": 1.5}, {"f_u_min": -3}, {"f_u_min": 2.5}):
+        with pytest.raises(InputError, match=next(iter(bad))):
+            Thresholds(**bad)
+    assert Thresholds(90.0, 1.0, 0).theta_s_min_deg == 90.0      # the bounds themselves are allowed
+
+
+@pytest.fixture(scope="module")
+def oblique_map(tmp_path_factory):
+    d = tmp_path_factory.mktemp("oblique")
+    assert labrun("render", "fig7", str(d / "v.npy"), "--tilt-deg", "35").returncode == 0
+    r = labrun("map", str(d / "v.npy"), "--out", str(d / "m.npy"))
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def _title_and_header(stdout: str) -> tuple[str, str]:
+    lines = stdout.splitlines()
+    head = next(i for i, x in enumerate(lines) if "┃ id" in x)
+    return " ".join(" ".join(lines[:head - 1]).split()), lines[head]      # the title wraps at words
+
+
+def test_the_table_of_a_map_gives_its_grid_not_the_virtual_camera_distance(oblique_map):
+    m = oblique_map / "m.npy"
+    j = labrun("detect", str(m))
+    assert j.returncode == 0, j.stderr
+    grid = json.loads(j.stdout)["wall_map"]               # contracts §4.2: detection ran on a wall map
+    side = json.loads((oblique_map / "m.npy.json").read_text())["summary"]
+    assert (grid["rows"], grid["cols"], grid["cell_mm"]) == (side["rows"], side["cols"], side["cell_mm"])
+    r = labrun("detect", str(m), "--table")
+    assert r.returncode == 0, r.stderr
+    title, header = _title_and_header(r.stdout)
+    assert "wall at" not in title and "100000" not in title
+    assert f"wall map of {side['cols']} x {side['rows']} cells of {side['cell_mm']:g} mm" in title
+    assert "area cells" in header and "area px" not in header
+    # the posed frame itself: its camera's wall distance is real, its areas are map cells too
+    v = labrun("detect", str(oblique_map / "v.npy"), "--table")
+    title, header = _title_and_header(v.stdout)
+    assert "wall at 450 mm" in title and "wall map of" in title and "area cells" in header
+
+
+def test_table_slopes_read_by_themselves(oblique_map):
+    """'-' is a finger without contact, '?' a contact the camera did not see; no cell is '-?' (both at once)."""
+    j = json.loads(labrun("detect", str(oblique_map / "m.npy")).stdout)
+    r = labrun("detect", str(oblique_map / "m.npy"), "--table")
+    rows = [x for x in r.stdout.splitlines() if x.startswith("│")]
+    assert len(rows) == len(j["handholds"]) > 0
+    unseen = 0
+    for h, row in zip(j["handholds"], rows, strict=True):
+        cells = row.split("│")[-2].split()
+        assert len(cells) == len(h["fingers"])
+        for f, c in zip(h["fingers"], cells, strict=True):
+            if not f["contact"]:
+                assert c == "-"
+            elif f["slope_deg"] is None:
+                assert c == "?"
+                unseen += 1
+            else:
+                assert c == str(round(f["slope_deg"]))
+    assert unseen                                   # this view hides some contacts
+    legend = r.stdout[r.stdout.index("└"):]
+    assert "'-' no contact" in legend and "'?' a contact the camera did not observe" in legend

@@ -43,7 +43,7 @@ def detect(
 ) -> None:
     """Find handholds in one depth frame or point cloud and rate each for the gripper (JSON on stdout)."""
     from suregrip.devices.depth_files import made_by_simulator
-    from suregrip.gripper.metrics import Thresholds
+    from suregrip.gripper.metrics import ThresholdError, Thresholds
     from suregrip.perception.params import DetectParams
     from suregrip.protocol.loading import load_gripper
 
@@ -53,8 +53,13 @@ def detect(
         output_folder(debug_dir, "--debug-dir")
     model = load_gripper(gripper)
     params = DetectParams(wall=wall, margin_mm=margin_mm)  # type: ignore[arg-type]
-    thresholds = Thresholds(theta_min_deg, gr_min, fu_min)
-    det = _detect_input(path, model, params, thresholds, intrinsics, depth_units, frame, pose)
+    try:
+        thresholds = Thresholds(theta_min_deg, gr_min, fu_min)
+        thresholds.check_for(model)
+    except ThresholdError as exc:
+        flag = {"theta_s_min_deg": "--theta-min-deg", "GR_min": "--gr-min", "f_u_min": "--fu-min"}[exc.field]
+        raise InputError(f"{flag} {exc.value}: {exc.rule}") from None
+    det, terrain = _detect_input(path, model, params, thresholds, intrinsics, depth_units, frame, pose)
     if overlay is not None or debug_dir is not None:
         from suregrip.report.overlay import overlay_bgr, write_png, write_stages
 
@@ -63,12 +68,16 @@ def detect(
         if debug_dir is not None:
             write_stages(det, debug_dir)
     result = det.to_json(model)
+    if terrain is not None and "wall_map" not in result:
+        # a map file: detection ran on its cells (its virtual camera only reads them), contracts §4.2
+        result["wall_map"] = {"cell_mm": terrain.cell_mm, "origin_mm": [round(v, 2) for v in terrain.origin_mm],
+                              "rows": int(terrain.shape[0]), "cols": int(terrain.shape[1])}
     result["simulated"] = made_by_simulator(path)
     near = _slopes_to_two_decimals(det, result, theta_min_deg)
     if table:
         from suregrip.report.console import print_detection
 
-        print_detection(result, path, thresholds)
+        print_detection(result, path, thresholds, map_file=terrain is not None)
         if near:
             typer.echo(f"below θ_s,min = {theta_min_deg:g}° although shown rounded to it: {'; '.join(near)}")
     else:
@@ -94,7 +103,8 @@ def _slopes_to_two_decimals(det, result: dict, theta_min_deg: float) -> list[str
 
 def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None, depth_units: float | None,
                   frame: int | None, pose: Path | None):
-    """labrun detect's input, read and detected: a point cloud, else a depth frame, recording or map."""
+    """labrun detect's input, read and detected: a point cloud, else a depth frame, recording or map; and the
+    wall map a map file held (None for any other input)."""
     from suregrip.devices.cloud_files import CLOUD_SUFFIXES, load_cloud_mm
     from suregrip.devices.depth_files import load_depth, load_pose_file, parse_intrinsics_flag
     from suregrip.gripper.evaluate import detect as run_detect
@@ -107,10 +117,10 @@ def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None,
             raise InputError(f"{path}: is a point cloud; {', '.join(given)} do not apply to it (give --pose for "
                              "its wall, or none for a RANSAC plane)")
         cloud_pose = load_pose_file(pose) if pose is not None else None
-        return detect_cloud(load_cloud_mm(path), model, params, thresholds, cloud_pose)
+        return detect_cloud(load_cloud_mm(path), model, params, thresholds, cloud_pose), None
     flags = parse_intrinsics_flag(intrinsics) if intrinsics is not None else None
     image = load_depth(path, flags, depth_units, frame, pose)
-    return run_detect(image.depth, image.intr, model, params, thresholds, image.pose)
+    return run_detect(image.depth, image.intr, model, params, thresholds, image.pose), image.terrain
 
 
 @app.command()

@@ -36,6 +36,7 @@ class DepthImage:
     intr: Intrinsics
     pose: CameraPose | None
     source: Path
+    terrain: object | None = None  # the TerrainMap a map file holds (the frame is its virtual camera's), else None
 
 
 def sidecar_path(path: Path) -> Path:

@@ -106,7 +106,7 @@ def map_as_depth_image(path: Path, side: dict, distance_mm: float = VIRTUAL_DIST
         depth, intr, pose = tmap.as_depth_frame(distance_mm)
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from None
-    return DepthImage(depth, intr, pose, path)
+    return DepthImage(depth, intr, pose, path, terrain=tmap)
 
 
 def read_poses(path: str | Path) -> list[tuple[Path, CameraPose]]:

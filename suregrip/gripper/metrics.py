@@ -6,7 +6,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from suregrip.errors import InputError
 from suregrip.gripper.model import GripperModel
+
+
+class ThresholdError(InputError):
+    """A threshold out of its range; `field` names it, so a caller can name its own flag or key instead."""
+
+    def __init__(self, field: str, value: object, rule: str) -> None:
+        self.field, self.value, self.rule = field, value, rule
+        super().__init__(f"thresholds: {field} = {value} {rule}")
 
 
 @dataclass(frozen=True)
@@ -17,6 +26,24 @@ class Thresholds:
     GR_min: float = 0.4
     f_u_min: int = 2
     require_observed: bool = True   # a contact the camera did not see is a guess; it never qualifies
+
+    def __post_init__(self) -> None:
+        # `not (lo <= x <= hi)` also refuses NaN
+        if not 0 < self.theta_s_min_deg <= 90:
+            raise ThresholdError("theta_s_min_deg", self.theta_s_min_deg,
+                                 "must lie in (0, 90] degrees (a contact slope; the paper's is 60)")
+        if not 0 <= self.GR_min <= 1:
+            raise ThresholdError("GR_min", self.GR_min, "must lie in [0, 1] (a share of the fingers; the paper's is 0.4)")
+        if isinstance(self.f_u_min, bool) or not float(self.f_u_min).is_integer() or self.f_u_min < 0:
+            raise ThresholdError("f_u_min", self.f_u_min,
+                                 "must be a whole number >= 0 (a count of upper fingers; the paper's is 2)")
+
+    def check_for(self, gripper: GripperModel) -> None:
+        """Refuse an f_u_min that no grasp of this gripper can reach (more than its upper fingers)."""
+        n_upper = int(np.count_nonzero(gripper.is_upper))
+        if self.f_u_min > n_upper:
+            raise ThresholdError("f_u_min", self.f_u_min,
+                                 f"is more than the gripper's {n_upper} upper fingers: give 0 to {n_upper}")
 
 
 @dataclass(frozen=True)

@@ -12,31 +12,47 @@ def _fmt(v: list | None, nd: int = 1) -> str:
     return "-" if v is None else "(" + ", ".join(f"{x:.{nd}f}" if x is not None else "?" for x in v) + ")"
 
 
-def print_detection(result: dict, source: Path, thresholds) -> None:
+def _slope_cell(f: dict) -> str:
+    """A finger's slope in whole degrees; '-' no contact, '?' a contact the camera did not observe (no slope)."""
+    if not f["contact"]:
+        return "-"
+    if not f["observed"] or f["slope_deg"] is None:
+        return "?"
+    return f"{round(f['slope_deg']):d}"      # an int: never '-0'
+
+
+
+def print_detection(result: dict, source: Path, thresholds, map_file: bool = False) -> None:
+    """The `labrun detect --table` view. On the wall-map path (a map file, a posed oblique frame, a cloud) areas
+    are map cells and the title gives the map's grid; a map file's virtual camera distance is not a wall depth."""
     console = Console(width=max(Console().width, 132))
     holds = result["handholds"]
     made = "SIMULATED frame (rendered by SureGrip's simulator, not measured): " if result.get("simulated") else ""
-    title = (f"{made}{source}: wall at {result['wall_depth_mm']:.0f} mm, {len(holds)} handhold(s); "
+    grid = result.get("wall_map")
+    where = []
+    if not (map_file and grid):
+        where.append(f"wall at {result['wall_depth_mm']:.0f} mm")
+    if grid:
+        where.append(f"wall map of {grid['cols']} x {grid['rows']} cells of {grid['cell_mm']:g} mm")
+    title = (f"{made}{source}: {', '.join(where)}, {len(holds)} handhold(s); "
              f"suitable = GR >= {thresholds.GR_min:g} and f_u >= {thresholds.f_u_min}, "
              f"θ_s >= {thresholds.theta_s_min_deg:g}°")
     table = Table(title=title, title_justify="left")
     frame = "world" if holds and holds[0]["centroid_world_mm"] is not None else "camera"
-    for col in ("id", f"{frame} (x, y, z) mm", "area px", "GR", "f_u", "verdict",
+    area = "area cells" if grid else "area px"
+    for col in ("id", f"{frame} (x, y, z) mm", area, "GR", "f_u", "verdict",
                 "qualifying fingers", "slopes f1..f10 (°)"):
-        table.add_column(col, justify="right" if col in ("id", "area px", "GR", "f_u") else "left")
+        table.add_column(col, justify="right" if col in ("id", area, "GR", "f_u") else "left")
     for h in holds:
         q = [str(f["finger"]) for f in h["fingers"] if f["qualifies"]]
-        slopes = " ".join(
-            ("-" if f["slope_deg"] is None else f"{f['slope_deg']:.0f}") + ("" if f["observed"] else "?")
-            for f in h["fingers"]
-        )
         table.add_row(
             str(h["id"]), _fmt(h[f"centroid_{frame}_mm"]), str(h["area_px"]),
             f"{h['GR']:.1f}", str(h["f_u"]), "[green]suitable[/]" if h["suitable"] else "[red]unsuitable[/]",
-            ",".join(q) or "none", slopes,
+            ",".join(q) or "none", " ".join(_slope_cell(f) for f in h["fingers"]),
         )
     console.print(table)
-    console.print("'?' marks a contact the camera did not observe; it never qualifies.")
+    console.print("slopes: '-' no contact; '?' a contact the camera did not observe (no slope measured); "
+                  "neither qualifies.")
 
 
 def print_frame(title: str, df, note: str | None = None) -> None:
