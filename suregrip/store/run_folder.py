@@ -108,6 +108,11 @@ class RunFolder:
     @classmethod
     def open(cls, path: str | Path) -> RunFolder:
         p = Path(path)
+        give = "give a run folder, e.g. results/pull_cone/<YYYYmmdd-HHMMSS-id>/"
+        if not p.exists():
+            raise InputError(f"{p}: does not exist; {give}")
+        if not p.is_dir():
+            raise InputError(f"{p}: is a file, not a run folder; {give}")
         if not (p / MANIFEST).is_file():
             raise InputError(f"{p}: not a run folder (no {MANIFEST}); give results/<protocol>/<run>/")
         return cls(p)
