@@ -17,10 +17,11 @@ def table_i(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def table_i_wide(df: pd.DataFrame) -> pd.DataFrame:
-    """Table I's layout: one row per inclination, one column per pull angle, 'mean ± SD (n)' in N."""
+    """Table I's layout: one row per inclination, one column per pull angle, 'mean ± SD (n)' in N; a cell of
+    one trial is 'mean (1)' (the SD of one sample is undefined), as in the report (report.shapes.mean_sd_n)."""
     t = table_i(df)
-    sd = t.sd_N.fillna(0.0)
-    t["cell"] = [f"{m:.2f} ± {s:.2f} ({n})" for m, s, n in zip(t.mean_N, sd, t.n, strict=True)]
+    t["cell"] = [f"{m:.2f} ± {s:.2f} ({n})" if n >= 2 and pd.notna(s) else f"{m:.2f} ({n})"
+                 for m, s, n in zip(t.mean_N, t.sd_N, t.n, strict=True)]
     wide = t.pivot(index="surface_incline_deg", columns="pull_angle_deg", values="cell")
     wide.columns = [f"θ_p = {c}°" for c in wide.columns]
     return wide.reset_index().rename(columns={"surface_incline_deg": "θ_s [°]"})

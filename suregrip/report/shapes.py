@@ -39,11 +39,12 @@ class Part:
 
 
 def mean_sd_n(mean: object, sd: object, n: object) -> str:
-    """'11.75 ± 0.80 (4)'; without an SD (one trial, or published means only) '11.75 (1)'."""
+    """'11.75 ± 0.80 (4)'; without an SD (one trial, or published means only) '11.75 (1)': the SD of one
+    sample is undefined, never '± 0.00', whatever the frame holds for it."""
     if is_missing(mean):
         return "–"
     count = "" if is_missing(n) else f" ({int(n)})"
-    if is_missing(sd) or not math.isfinite(float(sd)):
+    if is_missing(sd) or not math.isfinite(float(sd)) or (not is_missing(n) and int(n) < 2):
         return f"{float(mean):.2f}{count}"
     return f"{float(mean):.2f} ± {float(sd):.2f}{count}"
 
