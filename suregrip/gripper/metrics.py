@@ -33,7 +33,8 @@ class Thresholds:
             raise ThresholdError("theta_s_min_deg", self.theta_s_min_deg,
                                  "must lie in (0, 90] degrees (a contact slope; the paper's is 60)")
         if not 0 <= self.GR_min <= 1:
-            raise ThresholdError("GR_min", self.GR_min, "must lie in [0, 1] (a share of the fingers; the paper's is 0.4)")
+            raise ThresholdError("GR_min", self.GR_min,
+                                 "must lie in [0, 1] (a share of the fingers; the paper's is 0.4)")
         if isinstance(self.f_u_min, bool) or not float(self.f_u_min).is_integer() or self.f_u_min < 0:
             raise ThresholdError("f_u_min", self.f_u_min,
                                  "must be a whole number >= 0 (a count of upper fingers; the paper's is 2)")
