@@ -21,7 +21,6 @@ def _slope_cell(f: dict) -> str:
     return f"{round(f['slope_deg']):d}"      # an int: never '-0'
 
 
-
 def print_detection(result: dict, source: Path, thresholds, map_file: bool = False) -> None:
     """The `labrun detect --table` view. On the wall-map path (a map file, a posed oblique frame, a cloud) areas
     are map cells and the title gives the map's grid; a map file's virtual camera distance is not a wall depth."""
