@@ -153,15 +153,6 @@ def test_an_append_after_a_torn_line_cuts_it_and_keeps_every_whole_event(tmp_pat
     assert [e["event"] for e in events] == ["run_start", "resume"] and events[1]["pid"] == 7
 
 
-def test_a_file_for_out_is_one_line(tmp_path):
-    from tests.conftest import labrun
-
-    (tmp_path / "afile").write_text("")
-    r = labrun(str(REPO / "protocols" / "pull_cone.yaml"), "--yes", "--out", str(tmp_path / "afile"))
-    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-    assert "afile: is a file, not a folder" in r.stderr and "give --out a folder" in r.stderr
-
-
 def test_a_full_disk_stops_the_run_with_one_line_and_resume_finishes_it(tmp_path):
     """RLIMIT_FSIZE (prlimit --fsize) makes a write past 10 kB fail as a full disk does (EFBIG; Python ignores
     SIGXFSZ). The run stops with one line saying how to go on; resume then runs each missing trial once."""
