@@ -99,3 +99,12 @@ def test_rig_check_names_each_device_that_does_not_answer(tmp_path):
     failed = [line for line in r.stderr.splitlines() if line.startswith("labrun: ")]
     assert len(failed) == 2 and "gauge (mark10)" in failed[0] and "servo (dynamixel)" in failed[1]
     assert "Traceback" not in r.stderr
+
+
+def test_record_from_the_sim_camera_without_a_scene_says_it_filmed_a_bare_wall(tmp_path):
+    r = labrun("record", str(REPO / "rigs" / "sim.yaml"), str(tmp_path / "bare.db3"), "--frames", "1")
+    assert r.returncode == 0, r.stderr
+    assert "bare wall" in r.stderr and "--scene" in r.stderr
+    r = labrun("record", str(REPO / "rigs" / "sim.yaml"), str(tmp_path / "cone.db3"), "--frames", "1",
+               "--scene", "cone60")
+    assert r.returncode == 0 and "bare wall" not in r.stderr

@@ -57,8 +57,12 @@ def record(
     from suregrip.runner.record import record as record_frames
 
     output_file(out, "OUT", kind="recording", make_folder=False, example_suffix=".db3")
-    path, identity = record_frames(load_rig(rig), out, frames, seed, scene)
+    loaded = load_rig(rig)
+    path, identity = record_frames(loaded, out, frames, seed, scene)
     typer.echo(f"{path}: {frames} frames from {identity}")
+    if scene is None and loaded.model.camera.driver == "sim":
+        typer.echo("note: no --scene, so the simulated camera filmed a bare wall; give --scene fig7 (or cone60, "
+                   "climblab-testfield, ...) for holds", err=True)
 
 
 @app.command()
