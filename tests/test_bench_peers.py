@@ -36,6 +36,12 @@ def _protocol(tmp_path: Path, on_error: str = "pause") -> Path:
     return p
 
 
+#: the servo peers answer from a thread of the test process: on this shared 2-core VM, busy with the other test
+#: worker, a reply can come later than a real bus's 0.1 s (the driver's default), which would fail a trial on a
+#: timeout that no device caused; these rigs give them a second
+PEER_REPLY_TIMEOUT_S = 1.0
+
+
 def _rig(tmp_path: Path, gauge: str, servo_port: str) -> Path:
     p = tmp_path / "peers.yaml"
     p.write_text(f"""name: peers
@@ -43,7 +49,7 @@ gripper: {REPO / 'rigs' / 'psg10.yaml'}
 camera: {{driver: playback, files: [{RECORDING}]}}
 gauge: {gauge}
 servo: {{driver: dynamixel, port: {servo_port}, id: 1, open_position: 2048, close_position: 3072,
-        grip_current_mA: 300, grip_detect_mA: 150}}
+        grip_current_mA: 300, grip_detect_mA: 150, reply_timeout_s: {PEER_REPLY_TIMEOUT_S}}}
 """)
     return p
 
@@ -339,8 +345,10 @@ def _grip_state_on_the_limb_peer(tmp_path: Path, bus_port: str) -> tuple[Path, P
     rig_text = (REPO / "rigs" / "bench-limb.yaml").read_text()
     assert rig_text.count("/tmp/suregrip/dynamixel") == 2
     rig = tmp_path / "bench-limb.yaml"
+    assert rig_text.count("reply_timeout_s: 0.1") == 1
     rig.write_text(rig_text.replace("/tmp/suregrip/dynamixel", bus_port)
-                   .replace("gripper: psg10.yaml", f"gripper: {REPO / 'rigs' / 'psg10.yaml'}"))
+                   .replace("gripper: psg10.yaml", f"gripper: {REPO / 'rigs' / 'psg10.yaml'}")
+                   .replace("reply_timeout_s: 0.1", f"reply_timeout_s: {PEER_REPLY_TIMEOUT_S}"))
     return protocol, rig
 
 

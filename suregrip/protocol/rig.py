@@ -131,6 +131,7 @@ class DynamixelServo(Strict):
     grip_current_mA: float = Field(300.0, gt=0, description="Goal current while closing (current-based position).")
     grip_detect_mA: float = Field(150.0, gt=0, description="|present current| at or above this means it holds.")
     move_timeout_s: float = Field(3.0, gt=0, le=60)
+    reply_timeout_s: float = Field(0.1, gt=0, le=5, description="Least time the servo gets to answer.")
 
 
 class DHJoint(Strict):
