@@ -70,8 +70,7 @@ def detect(
     result = det.to_json(model)
     if terrain is not None and "wall_map" not in result:
         # a map file: detection ran on its cells (its virtual camera only reads them), contracts §4.2
-        result["wall_map"] = {"cell_mm": terrain.cell_mm, "origin_mm": [round(v, 2) for v in terrain.origin_mm],
-                              "rows": int(terrain.shape[0]), "cols": int(terrain.shape[1])}
+        result["wall_map"] = terrain.grid_json()
     result["simulated"] = made_by_simulator(path)
     near = _slopes_to_two_decimals(det, result, theta_min_deg)
     if table:

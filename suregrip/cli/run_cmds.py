@@ -146,6 +146,7 @@ def validate(
     """Check a protocol and its rig; run nothing."""
     from suregrip.devices.depth_files import made_by_simulator
     from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
+    from suregrip.runner.run import peer_roles
 
     loaded = load_protocol(protocol)
     loaded_rig = load_rig(resolve_rig_path(rig, loaded))
@@ -156,8 +157,6 @@ def validate(
     if ("camera" in loaded_rig.model.used_roles(kind, loaded.model.procedure) and "camera" not in sim_roles
             and any(made_by_simulator(f) for f in loaded_rig.playback_files)):
         sim_roles.append("camera (replays frames SureGrip's simulator rendered)")
-    from suregrip.runner.run import peer_roles
-
     peers = [r for r in peer_roles(loaded_rig, loaded.model.procedure) if r not in sim_roles]
     parts = [f"simulated {', '.join(sim_roles)}"] * bool(sim_roles) + [f"peer {', '.join(peers)}"] * bool(peers)
     typer.echo(f"{protocol}: ok, {kind}, {n} trials on rig {loaded_rig.model.name} "

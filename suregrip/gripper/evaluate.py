@@ -85,8 +85,7 @@ class Detection:
         out = {"wall_depth_mm": round(self.wall_depth_mm, 1),
                "handholds": [h.to_json(gripper) for h in self.handholds]}
         if self.map is not None:
-            out["wall_map"] = {"cell_mm": self.map.cell_mm, "origin_mm": [round(v, 2) for v in self.map.origin_mm],
-                               "rows": int(self.map.shape[0]), "cols": int(self.map.shape[1])}
+            out["wall_map"] = self.map.grid_json()
         return out
 
 

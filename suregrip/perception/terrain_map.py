@@ -92,6 +92,11 @@ class TerrainMap:
     def seen(self) -> np.ndarray:
         return np.isfinite(self.relief_mm)
 
+    def grid_json(self) -> dict:
+        """The grid a detection on this map reports (`wall_map`, contracts §4.2): cell, origin, rows, cols."""
+        return {"cell_mm": self.cell_mm, "origin_mm": [round(v, 2) for v in self.origin_mm],
+                "rows": int(self.shape[0]), "cols": int(self.shape[1])}
+
     def summary(self) -> dict:
         seen = self.views > 0
         v = self.views[seen]
