@@ -146,7 +146,6 @@ def validate(
     """Check a protocol and its rig; run nothing."""
     from suregrip.devices.depth_files import made_by_simulator
     from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
-    from suregrip.runner.run import peer_roles
 
     loaded = load_protocol(protocol)
     loaded_rig = load_rig(resolve_rig_path(rig, loaded))
@@ -157,6 +156,10 @@ def validate(
     if ("camera" in loaded_rig.model.used_roles(kind, loaded.model.procedure) and "camera" not in sim_roles
             and any(made_by_simulator(f) for f in loaded_rig.playback_files)):
         sim_roles.append("camera (replays frames SureGrip's simulator rendered)")
+    # the runner (pandas, numpy) only once the protocol is known to be sound: a design too large to list is
+    # refused above within a small memory limit (test_a_ten_billion_trial_design_is_counted_not_built)
+    from suregrip.runner.run import peer_roles
+
     peers = [r for r in peer_roles(loaded_rig, loaded.model.procedure) if r not in sim_roles]
     parts = [f"simulated {', '.join(sim_roles)}"] * bool(sim_roles) + [f"peer {', '.join(peers)}"] * bool(peers)
     typer.echo(f"{protocol}: ok, {kind}, {n} trials on rig {loaded_rig.model.name} "
