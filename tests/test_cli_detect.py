@@ -82,7 +82,7 @@ BAD = {
     "missing file": (lambda t: t / "nope.npy", [], "file not found"),
     "a folder": (lambda t: t, [], "is a folder"),
     "garbage npy": (lambda t: _bytes(t / "g.npy", b"not numpy"), ["--intrinsics", INTR], "not a readable .npy"),
-    "unknown suffix": (lambda t: _bytes(t / "d.tiff", b"x"), [], "unknown depth file type"),
+    "unknown suffix": (lambda t: _bytes(t / "d.tiff", b"x"), [], "point clouds (.pcd, .ply)"),
     "8-bit png": (lambda t: _png8(t), ["--intrinsics", INTR], "16-bit"),
     "float64 of strings": (lambda t: _write(t, "s.npy", np.array([["a"]])), [], "dtype"),
     "4-D array": (lambda t: _write(t, "4d.npy", np.zeros((1, 1, 480, 640), np.uint16)), [], "2-D"),

@@ -105,7 +105,7 @@ def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None,
     """labrun detect's input, read and detected: a point cloud, else a depth frame, recording or map; and the
     wall map a map file held (None for any other input)."""
     from suregrip.devices.cloud_files import CLOUD_SUFFIXES, load_cloud_mm
-    from suregrip.devices.depth_files import load_depth, load_pose_file, parse_intrinsics_flag
+    from suregrip.devices.depth_files import DEPTH_SUFFIXES, load_depth, load_pose_file, parse_intrinsics_flag
     from suregrip.gripper.evaluate import detect as run_detect
     from suregrip.gripper.evaluate import detect_cloud
 
@@ -117,6 +117,9 @@ def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None,
                              "its wall, or none for a RANSAC plane)")
         cloud_pose = load_pose_file(pose) if pose is not None else None
         return detect_cloud(load_cloud_mm(path), model, params, thresholds, cloud_pose), None
+    if path.suffix.lower() not in DEPTH_SUFFIXES and path.exists() and not path.is_dir():
+        raise InputError(f"{path}: unknown input type {path.suffix!r}; labrun detect reads depth images (.npy, "
+                         f"16-bit .png), recordings (.bag, .db3) and point clouds (.pcd, .ply)")
     flags = parse_intrinsics_flag(intrinsics) if intrinsics is not None else None
     image = load_depth(path, flags, depth_units, frame, pose)
     return run_detect(image.depth, image.intr, model, params, thresholds, image.pose), image.terrain

@@ -19,6 +19,7 @@ from suregrip.geometry import CameraPose, Intrinsics
 from suregrip.perception.depth_frame import check_depth_range
 
 RECORDING_SUFFIXES = (".bag", ".db3")
+DEPTH_SUFFIXES = (".npy", ".png", *RECORDING_SUFFIXES)   # what load_depth reads
 #: the largest frame read from a file: 16.8 M pixels (a D4xx frame is 1280 x 720 at most)
 MAX_FRAME_PIXELS = 4096 * 4096
 #: a sidecar or pose file larger than this is not one (they hold a dozen numbers)
