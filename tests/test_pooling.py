@@ -65,6 +65,9 @@ def test_a_peer_rig_is_its_own_source(tmp_path):
     real = _copy(tmp_path, "real", simulated=False, rig="bench-mark10")
     (run_peer, run_real) = load_runs([peer, real])
     assert (run_peer.kind, run_real.kind) == ("peer", "measured")
+    # the catalogue reads the same rig text the same way (its SQL uses the store's pattern)
+    rows = json.loads(labrun("runs", str(tmp_path), "--json").stdout)
+    assert {r["run"]: r["source"] for r in rows} == {"pull_cone/peer": "peer", "pull_cone/real": "measured"}
     with pytest.raises(InputError, match="peer: 1"):
         analyse([run_peer, run_real])
 

@@ -26,7 +26,7 @@ from suregrip.runner.bench import build_bench
 from suregrip.runner.events import Observer, Observers
 from suregrip.runner.procedures import PROCEDURES, Context, TrialFailed
 from suregrip.store.columns import BASE_COLUMNS, COLUMNS
-from suregrip.store.folders import PEER_PORT_PREFIXES
+from suregrip.store.folders import is_peer_address
 from suregrip.store.run_folder import RunFolder
 from suregrip.store.run_lock import RunLock, writer
 
@@ -129,7 +129,7 @@ def peer_roles(rig, procedure) -> list[str]:
     for role in rig.model.used_roles(procedure.kind, procedure):
         cfg = getattr(rig.model, role)
         where = [str(v) for v in (getattr(cfg, "port", None), getattr(cfg, "host", None)) if v is not None]
-        if any(w.startswith(PEER_PORT_PREFIXES) for w in where):
+        if any(is_peer_address(w) for w in where):
             out.append(role)
     return out
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import duckdb
 
 from suregrip.errors import InputError
-from suregrip.store.folders import MANIFEST, PEER_PORT_PREFIXES, find_run_folders
+from suregrip.store.folders import MANIFEST, PEER_LINE_PATTERN, find_run_folders
 
 JOURNAL, TRIALS, SAMPLES = "journal.jsonl", "trials.csv", "samples"   # as in run_folder.py (which needs pandas)
 
@@ -63,8 +63,9 @@ class Catalogue:
 
 
 def _peer_sql(text_expr: str) -> str:
-    alts = "|".join(re.escape(p) for p in PEER_PORT_PREFIXES)
-    return f"regexp_matches(coalesce({text_expr}, ''), '(?m)^\\s*(port|host)\\s*:\\s*[''\"]?({alts})')"
+    """SQL of store.folders.rig_text_names_peer (RE2 reads the same pattern)."""
+    literal = ("(?m)" + PEER_LINE_PATTERN).replace("'", "''")
+    return f"regexp_matches(coalesce({text_expr}, ''), '{literal}')"
 
 
 def _size(path: str) -> int:

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
 import pandas as pd
 
 from suregrip.errors import InputError
-from suregrip.store.folders import PEER_PORT_PREFIXES, find_run_folders
+from suregrip.store.folders import find_run_folders, rig_text_names_peer
 from suregrip.store.record import RunData
 from suregrip.store.run_folder import JOURNAL, MANIFEST, SAMPLES, TRIALS, journal_entries
 
@@ -62,8 +61,7 @@ def _is_peer(manifest: dict) -> bool:
     text = rig.get("text") if isinstance(rig, dict) else None
     if not isinstance(text, str):
         return False
-    ports = re.findall(r"^\s*(?:port|host)\s*:\s*['\"]?([^\s'\"#]+)", text, flags=re.M)
-    return any(p.startswith(PEER_PORT_PREFIXES) for p in ports)
+    return rig_text_names_peer(text)
 
 
 def _journal_events(folder: Path, messages: list[str]) -> tuple[list[dict], bool]:
