@@ -15,6 +15,7 @@ import sys
 import typer
 
 from suregrip.cli.app import app
+from suregrip.cli.writing import named_stdout, output_failure
 from suregrip.errors import SureGripError
 
 # the modules add their commands to `app`; the order they are imported in is the order of `labrun --help`
@@ -33,7 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     if args and not args[0].startswith("-") and args[0] not in COMMANDS and args[0].endswith((".yaml", ".yml")):
         args.insert(0, "run")            # `labrun PROTOCOL.yaml` is `labrun run PROTOCOL.yaml`
     try:
-        code = app(args=args, prog_name="labrun", standalone_mode=False)
+        with named_stdout():
+            code = app(args=args, prog_name="labrun", standalone_mode=False)
         if isinstance(code, int) and code:
             if code == 130:          # typer turns a Ctrl-C outside the run loop into exit code 130
                 typer.echo("labrun: interrupted", err=True)
@@ -46,6 +48,12 @@ def main(argv: list[str] | None = None) -> int:
     except (typer.Abort, KeyboardInterrupt):
         typer.echo("labrun: interrupted", err=True)
         return 130
+    except OSError as exc:           # a write no command's `writing` block names: standard output, a full disk
+        line = output_failure(exc)
+        if line is None:
+            raise
+        typer.echo(f"labrun: error: {line}", err=True)
+        return 2
     except Exception as exc:  # a usage error from the argument parser (typer's vendored click)
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
             if not exc.format_message():     # `labrun` (or `labrun rig`) alone: the help is printed already

@@ -10,6 +10,7 @@ import typer
 
 from suregrip.cli.app import app
 from suregrip.cli.paths import image_file, output_file, output_folder
+from suregrip.cli.writing import writing
 from suregrip.errors import InputError
 
 
@@ -64,9 +65,11 @@ def detect(
         from suregrip.report.overlay import overlay_bgr, write_png, write_stages
 
         if overlay is not None:
-            write_png(overlay, overlay_bgr(det))
+            with writing(overlay, "the overlay", "--overlay"):
+                write_png(overlay, overlay_bgr(det))
         if debug_dir is not None:
-            write_stages(det, debug_dir)
+            with writing(debug_dir, "the stage images", "--debug-dir"):
+                write_stages(det, debug_dir)
     result = det.to_json(model)
     if terrain is not None and "wall_map" not in result:
         # a map file: detection ran on its cells (its virtual camera only reads them), contracts §4.2
@@ -152,7 +155,8 @@ def render(
         rendered = oblique_view(rendered, tilt_deg, yaw_deg)
     depth = rendered.frame(None if clean else D435iNoise(), seed)
     truth = dict(rendered.truth, seed=seed, noise=not clean, simulated=True)
-    save_depth(out, depth, rendered.intr, rendered.pose, {"simulated": True, "truth": truth})
+    with writing(out, "the depth image", "OUT"):
+        save_depth(out, depth, rendered.intr, rendered.pose, {"simulated": True, "truth": truth})
     typer.echo(str(out))
 
 
@@ -194,7 +198,8 @@ def map_cmd(
         raise InputError(f"the {len(views)} frames do not overlap: no map cell is seen by two of them; check the "
                          "poses (camera-to-world, mm) and the frames")
     simulated = any(made_by_simulator(f) for f in map_frames(frames, poses))
-    save_map(out, tmap, {"simulated": True} if simulated else None)
+    with writing(out, "the terrain map", "--out"):
+        save_map(out, tmap, {"simulated": True} if simulated else None)
     made = "SIMULATED frames: " if simulated else ""
     typer.echo(f"{made}{out}: {s['cols']}x{s['rows']} cells of {s['cell_mm']:g} mm from {len(views)} frames; "
                f"{s['cells_seen']} cells seen ({s['cells_multi_view']} by 2+ views), views per seen cell mean "

@@ -10,6 +10,7 @@ import typer
 
 from suregrip.cli.app import app
 from suregrip.cli.paths import output_folder
+from suregrip.cli.writing import writing
 from suregrip.errors import InputError
 
 
@@ -65,7 +66,8 @@ def report(
                 for kind, group in groups.items()]
     for folder, group in jobs:
         result = analyse(group, safety_factor, pool=pool)
-        written = write_report(result, folder, formats, other)
+        with writing(folder, "the report", "--out"):
+            written = write_report(result, folder, formats, other)
         for kind, path in written.items():
             paths = path if isinstance(path, list) else [path]
             typer.echo(f"{kind}: {paths[0] if len(paths) == 1 else f'{len(paths)} files in {paths[0].parent}'}")
@@ -206,8 +208,10 @@ def note(
 ) -> None:
     """Append a note on a run or one of its trials to its journal (shown by labrun runs and the report)."""
     from suregrip.store.marks import add_note
+    from suregrip.store.run_folder import JOURNAL
 
-    add_note(run, text, trial)
+    with writing(run / JOURNAL, "the note", again="run labrun note again"):
+        add_note(run, text, trial)
     typer.echo(f"noted on {run}" + (f" trial {trial}" if trial is not None else ""))
 
 
@@ -220,7 +224,9 @@ def exclude(
 ) -> None:
     """Leave a trial (or the whole run) out of labrun report and derive, with a reason, via the journal."""
     from suregrip.store.marks import add_exclusion
+    from suregrip.store.run_folder import JOURNAL
 
-    add_exclusion(run, reason, trial, include)
+    with writing(run / JOURNAL, "the exclusion" if not include else "the inclusion", again="run labrun exclude again"):
+        add_exclusion(run, reason, trial, include)
     what = f"trial {trial} of {run}" if trial is not None else str(run)
     typer.echo(f"{'included again' if include else 'excluded'}: {what}")

@@ -11,6 +11,7 @@ import typer
 
 from suregrip.cli.app import app
 from suregrip.cli.paths import output_file
+from suregrip.cli.writing import writing
 
 rig_app = typer.Typer(help="Rig files: check that every device answers.", no_args_is_help=True)
 app.add_typer(rig_app, name="rig")
@@ -58,7 +59,8 @@ def record(
 
     output_file(out, "OUT", kind="recording", make_folder=False, example_suffix=".db3")
     loaded = load_rig(rig)
-    path, identity = record_frames(loaded, out, frames, seed, scene)
+    with writing(out, "the recording", "OUT"):
+        path, identity = record_frames(loaded, out, frames, seed, scene)
     typer.echo(f"{path}: {frames} frames from {identity}")
     if scene is None and loaded.model.camera.driver == "sim":
         typer.echo("note: no --scene, so the simulated camera filmed a bare wall; give --scene fig7 (or cone60, "

@@ -12,6 +12,7 @@ import typer
 
 from suregrip.cli.app import app
 from suregrip.cli.paths import output_folder
+from suregrip.cli.writing import writing
 from suregrip.errors import InputError
 
 
@@ -110,7 +111,8 @@ def import_cmd(
     check_importable(loaded)
     output_folder(out, "--out")
     rows = read_index(index, GRIP_CASES)
-    result = import_trials(loaded, rows, out, index_path=index)
+    with writing(out, "the imported run", "--out"):
+        result = import_trials(loaded, rows, out, index_path=index)
     for row in result.folder.read_trials().itertuples():
         if row.status == "failed":
             typer.echo(f"trial {row.trial} failed: {row.error}", err=True)

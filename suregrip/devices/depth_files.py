@@ -283,8 +283,10 @@ def save_depth(path: str | Path, depth: np.ndarray, intr: Intrinsics, pose: Came
     elif suffix == ".png":
         import cv2
 
-        if not cv2.imwrite(str(p), depth.astype(np.uint16)):
-            raise InputError(f"{p}: could not write the PNG")
+        ok, encoded = cv2.imencode(".png", depth.astype(np.uint16))
+        if not ok:
+            raise InputError(f"{p}: could not encode the frame as a 16-bit PNG")
+        p.write_bytes(encoded.tobytes())    # a full disk is the OSError of this write, not cv2's False
     else:
         raise InputError(f"{p}: write depth as .npy or .png")
     side = intr.to_dict()

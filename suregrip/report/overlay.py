@@ -77,8 +77,10 @@ def write_png(path: str | Path, bgr: np.ndarray) -> Path:
         raise InputError(f"{p}: folder {p.parent} {state}; create it or give another --overlay path")
     if p.is_dir() or not cv2.haveImageWriter(str(p)):
         raise InputError(f"{p}: not a picture file name; end it in an image suffix (.png, .jpg, ...)")
-    if not cv2.imwrite(str(p), bgr):
-        raise InputError(f"{p}: could not write the picture (give a .png path)")
+    ok, encoded = cv2.imencode(p.suffix, bgr)
+    if not ok:
+        raise InputError(f"{p}: could not encode the picture as {p.suffix} (give a .png path)")
+    p.write_bytes(encoded.tobytes())        # a full disk is the OSError of this write, not cv2's False
     return p
 
 
