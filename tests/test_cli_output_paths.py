@@ -80,3 +80,21 @@ def test_good_output_paths_are_written(tmp_path, inputs):
     r = labrun("render", "fig7", str(tmp_path / "made" / "f.npy"), "--clean")
     assert r.returncode == 0, r.stderr
     assert Path(tmp_path / "made" / "f.npy.json").exists()
+
+
+def test_the_report_picture_writers_refuse_the_paths_the_cli_refuses(tmp_path):
+    """write_png / write_stages check with suregrip.output_paths, the CLI's own checks: the same lines."""
+    from suregrip.errors import InputError
+    from suregrip.report.overlay import write_png, write_stages
+
+    picture = np.zeros((4, 4, 3), np.uint8)
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder\n")
+    for bad, says in ((tmp_path / "none" / "o.png", "folder .*none does not exist; create it or give --overlay"),
+                      (tmp_path / "o.txt", "--overlay is an image; end its name in an image suffix"),
+                      (tmp_path, "is a folder; give --overlay the name of a picture")):
+        with pytest.raises(InputError, match=says):
+            write_png(bad, picture)
+    with pytest.raises(InputError, match="is a file, not a folder; give --debug-dir a folder"):
+        write_stages(None, afile)
+    assert write_png(tmp_path / "o.png", picture).stat().st_size > 0

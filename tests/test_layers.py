@@ -1,5 +1,6 @@
-"""The layer rule, read from the source: report imports nothing from perception or gripper, store nothing
-from analysis, and the pure layers import no I/O layer."""
+"""The layer rule, read from the source: report imports nothing from perception, gripper or the CLI, store
+nothing from analysis, the pure layers import no I/O layer, and the output path checks that the CLI and the
+report share (suregrip/output_paths.py) sit below both."""
 
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ def _offenders(folder: str, forbidden: tuple[str, ...]) -> list[str]:
 
 def test_report_reads_run_folders_only():
     assert _offenders("report", ("suregrip.perception", "suregrip.gripper", "suregrip.devices", "suregrip.runner",
-                                 "suregrip.sim")) == []
+                                 "suregrip.sim", "suregrip.cli")) == []
 
 
 def test_store_imports_nothing_above_it():
@@ -40,3 +41,8 @@ def test_store_imports_nothing_above_it():
 
 def test_analysis_imports_no_io_or_presentation():
     assert _offenders("analysis", ("suregrip.report", "suregrip.runner", "suregrip.devices", "suregrip.cli")) == []
+
+
+def test_output_paths_sit_below_cli_and_report():
+    imports = _imports(PKG)["suregrip/output_paths.py"]
+    assert sorted(m for m in imports if m.startswith("suregrip")) == ["suregrip.errors"]

@@ -9,9 +9,9 @@ from typing import Annotated
 import typer
 
 from suregrip.cli.app import app
-from suregrip.cli.paths import image_file, output_file, output_folder
 from suregrip.cli.writing import writing
 from suregrip.errors import InputError
+from suregrip.output_paths import image_file, output_file, output_folder
 
 
 @app.command()

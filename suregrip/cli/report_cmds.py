@@ -9,9 +9,9 @@ from typing import Annotated
 import typer
 
 from suregrip.cli.app import app
-from suregrip.cli.paths import output_folder
 from suregrip.cli.writing import writing
 from suregrip.errors import InputError
+from suregrip.output_paths import output_folder
 
 
 def _load_for_analysis(results: list[Path], exclude: list[Path] | None):

@@ -10,8 +10,8 @@ from typing import Annotated
 import typer
 
 from suregrip.cli.app import app
-from suregrip.cli.paths import output_file
 from suregrip.cli.writing import writing
+from suregrip.output_paths import output_file
 
 rig_app = typer.Typer(help="Rig files: check that every device answers.", no_args_is_help=True)
 app.add_typer(rig_app, name="rig")

@@ -1,4 +1,4 @@
-"""Errors while a command writes (a full disk, a quota, a read-only or lost mount), after paths.py's checks passed.
+"""Errors while a command writes (a full disk, a quota, a read-only or lost mount), after the checks of output_paths.
 
 `writing` turns the OSError of a command's write into one InputError line naming the file, what happened and
 what to do; `named_stdout` gives standard output a name, so `labrun ... > FILE` on a full disk is one line too.

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from suregrip.errors import InputError
+from suregrip.output_paths import image_file, output_folder
 
 QUALIFIES, FLAT, UNOBSERVED = (60, 200, 60), (0, 220, 255), (40, 40, 230)     # BGR
 
@@ -70,37 +71,32 @@ def overlay_bgr(det: Detected, scale: int | None = None) -> np.ndarray:
     return img
 
 
-def write_png(path: str | Path, bgr: np.ndarray) -> Path:
-    p = Path(path)
-    if not p.parent.is_dir():
-        state = "is a file, not a folder" if p.parent.exists() else "does not exist"
-        raise InputError(f"{p}: folder {p.parent} {state}; create it or give another --overlay path")
-    if p.is_dir() or not cv2.haveImageWriter(str(p)):
-        raise InputError(f"{p}: not a picture file name; end it in an image suffix (.png, .jpg, ...)")
+def write_png(path: str | Path, bgr: np.ndarray, what: str = "--overlay") -> Path:
+    """One picture, in the format its suffix names; the path is checked first (output_paths.image_file, named
+    `what` in the error), and a full disk is the OSError of the write itself."""
+    p = image_file(Path(path), what)
     ok, encoded = cv2.imencode(p.suffix, bgr)
     if not ok:
         raise InputError(f"{p}: could not encode the picture as {p.suffix} (give a .png path)")
-    p.write_bytes(encoded.tobytes())        # a full disk is the OSError of this write, not cv2's False
+    p.write_bytes(encoded.tobytes())
     return p
 
 
-def write_stages(det: Detected, folder: str | Path) -> list[Path]:
+def write_stages(det: Detected, folder: str | Path, what: str = "--debug-dir") -> list[Path]:
     """--debug-dir: each stage's image as a PNG (the input, observed mask, local wall, labels, overlay)."""
-    d = Path(folder)
-    if d.exists() and not d.is_dir():
-        raise InputError(f"{d}: is a file, not a folder; give --debug-dir a folder")
+    d = output_folder(Path(folder), what)
     d.mkdir(parents=True, exist_ok=True)
-    out = [write_png(d / "0_input.png", base_image(det))]
+    out = [write_png(d / "0_input.png", base_image(det), what)]
     g = det.geometry
     if g is not None:
         observed = np.isfinite(g.raw) & (g.raw > 0) if g.raw.dtype.kind == "f" else g.raw > 0
-        out.append(write_png(d / "1_observed.png", observed.astype(np.uint8) * 255))
+        out.append(write_png(d / "1_observed.png", observed.astype(np.uint8) * 255, what))
         if g.local_wall is not None:
-            out.append(write_png(d / "2_local_wall.png", _false_colour(g.local_wall.wall_mm, False)))
+            out.append(write_png(d / "2_local_wall.png", _false_colour(g.local_wall.wall_mm, False), what))
         labels = np.zeros(g.raw.shape, np.uint8)
         for c in g.candidates:
             x, y, w, h = c.region.box
             labels[y : y + h, x : x + w][c.region.mask] = 255
-        out.append(write_png(d / "3_candidates.png", labels))
-    out.append(write_png(d / "4_overlay.png", overlay_bgr(det)))
+        out.append(write_png(d / "3_candidates.png", labels, what))
+    out.append(write_png(d / "4_overlay.png", overlay_bgr(det), what))
     return out

@@ -1,8 +1,9 @@
-"""Output paths of the commands, checked before any work is done: a folder to make or fill, or a file to write.
+"""Output paths, checked before any work is done: a folder to make or fill, or a file to write.
 
 Each problem is an InputError naming the path, what is in the way and what to do (one line, exit 2), instead of
 the OSError (or cv2.error) the write would raise after the work: a file where a folder has to be, a folder where
-the file is to go, a folder that must exist and does not, a suffix nothing can write.
+the file is to go, a folder that must exist and does not, a suffix nothing can write. Pure path checks below
+every layer, so the CLI (before the work) and the report's picture writers use the same ones.
 """
 
 from __future__ import annotations
