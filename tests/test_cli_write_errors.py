@@ -8,6 +8,7 @@ import errno
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -91,8 +92,7 @@ def test_a_full_disk_while_writing_is_one_line_and_exit_2(tmp_path, frame, case)
 @pytest.mark.parametrize("args", [["detect", "{frame}"], ["derive", str(PAPER), "--json"],
                                   ["runs", str(PAPER), "--json"], ["schema"]])
 def test_standard_output_on_a_full_disk_is_one_line_and_exit_2(frame, args):
-    exe = Path(os.environ.get("VIRTUAL_ENV", "")) / "bin" / "labrun"
-    exe = exe if exe.exists() else shutil.which("labrun")
+    exe = Path(sys.executable).with_name("labrun")      # as conftest.labrun finds it (no PATH or VIRTUAL_ENV in CI)
     with open("/dev/full", "w") as full:
         r = subprocess.run([str(exe), *[a.format(frame=frame) for a in args]], stdout=full, stderr=subprocess.PIPE,
                            text=True, cwd=REPO, timeout=120)
