@@ -604,6 +604,18 @@ def test_every_figure_is_an_svg_and_a_pdf(full_report):
     assert "<code>figures/force_table_i-60-30.svg</code>" in html
 
 
+def test_the_page_shows_the_figure_files_drawings(full_report):
+    """Each figure in the page is its figures/<id>.svg: the same paths (text drawn as paths), not another drawing."""
+    _, written, out = full_report
+    html = written["html"].read_text(encoding="utf-8")
+    shown = dict(re.findall(r'<figure id="figure-([^"]+)">\s*(<svg class="figure-svg".*?</svg>)', html, flags=re.S))
+    assert len(shown) == html.count('<svg class="figure-svg"') >= 8
+    path_data = re.compile(r'\sd="([^"]+)"')
+    for ident, svg in shown.items():
+        drawing = (out / "figures" / f"{ident}.svg").read_text(encoding="utf-8")
+        assert path_data.findall(svg) == path_data.findall(drawing) != [], ident
+
+
 def test_table_i_tex_is_the_three_by_four_matrix(full_report):
     result, _, out = full_report
     text = (out / "tables" / "table_i.tex").read_text(encoding="ascii")

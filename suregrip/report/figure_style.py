@@ -40,8 +40,7 @@ RC = {
     "svg.hashsalt": "suregrip",   # deterministic ids, so the same data gives the same report
     "pdf.fonttype": 42,           # TrueType in the PDF: journals accept it, text stays text
 }
-#: inline in the page: text stays text (small, selectable); in the .svg files: paths (looks the same everywhere)
-INLINE_RC = {**RC, "svg.fonttype": "none"}
+#: the .svg files and the page's copy of them: text as paths (looks the same everywhere, drawn once for both)
 FILE_RC = {**RC, "svg.fonttype": "path"}
 
 # mathtext labels used across figures
@@ -62,13 +61,14 @@ class Figure:
 
     key: str                 # table key it illustrates (table_i ...), "detection", "map" or "force"
     title: str
-    svg: str | None          # inline <svg>...</svg>, None when the data is absent
+    svg: str | None          # inline <svg>...</svg> cut from svg_file, None when the data is absent
     note: str | None = None  # caption, or the reason the figure is left out
     ident: str = ""          # unique within the report (an HTML id and the file stem)
     name: str = ""           # the file stem's base when it is not the key (force_table_i drawn in table_i)
     mpl: MplFigure | None = field(default=None, repr=False)
     files: list[Path] = field(default_factory=list)      # the .svg and .pdf written by save_files
     file_only: bool = False  # written to figures/ for a paper, not drawn in the page (one per factor cell)
+    svg_file: bytes | None = field(default=None, repr=False)   # figures/<ident>.svg, drawn once for file and page
 
 
 def txt(value: object) -> str:
@@ -81,16 +81,34 @@ def new_figure(width_in: float, height_in: float) -> MplFigure:
     return MplFigure(figsize=(width_in, height_in), layout="constrained")
 
 
+def keep_layout(fig: MplFigure) -> None:
+    """Keep the constrained layout the first save computed: later saves of the figure (SVG, PDF, the page's copy)
+    draw once each instead of drawing twice (layout, then output), and every format has the same layout."""
+    with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)
+
+
 _ID_RE = re.compile(r'\bid="([^"]+)"')
 
 
-def inline_svg(fig: MplFigure, prefix: str) -> str:
-    """The figure as an inline <svg>: no XML prolog, DOCTYPE, metadata or global style, ids made unique."""
-    buf = io.StringIO()
-    with matplotlib.rc_context(INLINE_RC):
+def svg_bytes(fig: MplFigure) -> bytes:
+    """The figure as an .svg file (paper style, text as paths); its layout is kept for the figure's later saves."""
+    buf = io.BytesIO()
+    with matplotlib.rc_context(FILE_RC):
         fig.savefig(buf, format="svg", metadata={"Date": None})
-    s = buf.getvalue()
-    s = s[s.index("<svg"):]
+    keep_layout(fig)
+    return buf.getvalue()
+
+
+def drawn(key: str, title: str, fig: MplFigure, prefix: str, note: str | None = None) -> Figure:
+    """A page figure drawn once as SVG: figures/<ident>.svg and the page's inline copy are the same drawing."""
+    data = svg_bytes(fig)
+    return Figure(key, title, inline_svg(data.decode("utf-8"), prefix), note, mpl=fig, svg_file=data)
+
+
+def inline_svg(svg: str, prefix: str) -> str:
+    """An .svg file's text as an inline <svg>: no XML prolog, DOCTYPE, metadata or global style, ids made unique."""
+    s = svg[svg.index("<svg"):]
     s = re.sub(r"<metadata>.*?</metadata>\s*", "", s, flags=re.S)
     s = re.sub(r'<style type="text/css">.*?</style>\s*', "", s, flags=re.S)
     ids = set(_ID_RE.findall(s))
@@ -107,16 +125,15 @@ def inline_svg(fig: MplFigure, prefix: str) -> str:
 
 
 def save_files(figure: Figure, out_dir: Path) -> list[Path]:
-    """Write the figure as OUT/<ident>.svg and .pdf (vector, paper style); nothing for an absent figure."""
+    """Write the figure as OUT/<ident>.svg (the page's drawing, if it has one) and .pdf (TrueType fonts embedded);
+    nothing for an absent figure."""
     if figure.mpl is None:
         return []
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = re.sub(r"[^A-Za-z0-9_-]+", "_", figure.ident or figure.key)
-    paths = []
+    svg, pdf = out_dir / f"{stem}.svg", out_dir / f"{stem}.pdf"
+    svg.write_bytes(figure.svg_file or svg_bytes(figure.mpl))
     with matplotlib.rc_context(FILE_RC):
-        for ext, meta in (("svg", {"Date": None}), ("pdf", {"CreationDate": None})):
-            p = out_dir / f"{stem}.{ext}"
-            figure.mpl.savefig(p, format=ext, metadata=meta)
-            paths.append(p)
-    figure.files = paths
-    return paths
+        figure.mpl.savefig(pdf, format="pdf", metadata={"CreationDate": None})
+    figure.files = [svg, pdf]
+    return figure.files

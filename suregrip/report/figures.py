@@ -18,7 +18,7 @@ from matplotlib.patches import Patch
 
 from suregrip.analysis.model import AnalysisResult, RunData, Threshold
 from suregrip.report import figure_style as S
-from suregrip.report.figure_style import Figure, inline_svg, new_figure, txt
+from suregrip.report.figure_style import Figure, drawn, new_figure, txt
 
 PUBLISHED_STYLE = {"marker": "D", "mfc": "none", "mec": "black", "ms": 4.5, "ls": "none", "mew": 0.9}
 TEXT_COLUMNS = ("fingers", "case", "side", "sample", "gripper", "surface")
@@ -148,11 +148,10 @@ def fig_table_i(result: AnalysisResult, compare: AnalysisResult | None = None) -
     ax.set_ylim(bottom=0)
     ax.legend(loc="upper left", ncols=2)
     n = int(g["count"].sum())
-    return Figure("table_i", title, inline_svg(fig, "fig-table-i"),
-                  f"Mean ± SD of {n} trials from {len(runs)} run(s)"
-                  + ("; hollow diamonds: the paper's means" if pub is not None else "")
-                  + "; points of one inclination are spread apart slightly so the error bars do not overlap.",
-                  mpl=fig)
+    return drawn("table_i", title, fig, "fig-table-i",
+                 f"Mean ± SD of {n} trials from {len(runs)} run(s)"
+                 + ("; hollow diamonds: the paper's means" if pub is not None else "")
+                 + "; points of one inclination are spread apart slightly so the error bars do not overlap.")
 
 
 # -- table II: F_p per finger set coloured by f_u ------------------------------------------------------------------
@@ -192,10 +191,9 @@ def fig_table_ii(result: AnalysisResult, compare: AnalysisResult | None = None) 
     ax.set_ylim(bottom=0)
     ax.grid(axis="x", visible=False)
     fig.legend(handles=handles + ax.get_legend_handles_labels()[0], loc="outside right upper")
-    return Figure("table_ii", title, inline_svg(fig, "fig-table-ii"),
-                  f"Mean ± SD per finger set ({int(g['n'].sum())} trials), ordered by finger count n_f, then f_u"
-                  + ("; hollow diamonds: the paper's mean for the same finger set" if pub is not None else "") + ".",
-                  mpl=fig)
+    return drawn("table_ii", title, fig, "fig-table-ii",
+                 f"Mean ± SD per finger set ({int(g['n'].sum())} trials), ordered by finger count n_f, then f_u"
+                 + ("; hollow diamonds: the paper's mean for the same finger set" if pub is not None else "") + ".")
 
 
 # -- table III: calculated against true positions ------------------------------------------------------------------
@@ -242,10 +240,9 @@ def fig_table_iii(result: AnalysisResult, compare: AnalysisResult | None = None)
     bx.set_ylabel("[mm]")
     bx.legend(loc="best")
     bx.set_title("(b) errors per handhold")
-    return Figure("table_iii", title, inline_svg(fig, "fig-table-iii"),
-                  f"{len(df)} detections from {len(runs)} run(s). Both error measures are shown: the paper prints "
-                  "a difference of ranges, the 3-D error is the distance between calculated and true position.",
-                  mpl=fig)
+    return drawn("table_iii", title, fig, "fig-table-iii",
+                 f"{len(df)} detections from {len(runs)} run(s). Both error measures are shown: the paper prints "
+                 "a difference of ranges, the 3-D error is the distance between calculated and true position.")
 
 
 # -- table IV: slopes per plane against the true slope -------------------------------------------------------------
@@ -290,6 +287,6 @@ def fig_table_iv(result: AnalysisResult, compare: AnalysisResult | None = None) 
     ax.set_xlabel("section plane")
     ax.set_ylabel(f"slope at contact {S.THETA_S} [°]")
     ax.legend(loc="best")
-    return Figure("table_iv", title, inline_svg(fig, "fig-table-iv"),
-                  f"{len(df)} contacts from {len(runs)} run(s); small dots are single trials"
-                  + ("; hollow diamonds: the paper's slopes" if pub is not None else "") + ".", mpl=fig)
+    return drawn("table_iv", title, fig, "fig-table-iv",
+                 f"{len(df)} contacts from {len(runs)} run(s); small dots are single trials"
+                 + ("; hollow diamonds: the paper's slopes" if pub is not None else "") + ".")

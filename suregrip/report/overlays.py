@@ -15,7 +15,7 @@ import matplotlib
 import numpy as np
 
 from suregrip.report import figure_style as S
-from suregrip.report.figure_style import Figure, inline_svg, new_figure, txt
+from suregrip.report.figure_style import Figure, drawn, new_figure, txt
 from suregrip.report.figures import has, ok_rows
 from suregrip.store.record import RunData
 
@@ -130,7 +130,7 @@ def fig_detection(run: RunData, index: int) -> Figure:
     if missing:
         note += (f" {missing} frame(s) have no stored handholds ({HANDHOLDS}: recorded before the runner kept "
                  f"them): the frame alone is drawn, nothing is re-detected.")
-    return Figure("detection", title, inline_svg(fig, f"fig-detect-{index}"), note, mpl=fig)
+    return drawn("detection", title, fig, f"fig-detect-{index}", note)
 
 
 # -- map_wall: the fused terrain map --------------------------------------------------------------------------------
@@ -180,7 +180,7 @@ def fig_map(run: RunData, index: int) -> Figure:
             f"finger contact no view measured; white = unseen cells. Numbers are the ids of trials.csv.")
     if not stored:
         note += " No stored handholds beside the map: only the map is drawn."
-    return Figure("map", title, inline_svg(fig, f"fig-map-{index}"), note, mpl=fig)
+    return drawn("map", title, fig, f"fig-map-{index}", note)
 
 
 

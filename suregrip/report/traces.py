@@ -14,7 +14,7 @@ import pandas as pd
 
 from suregrip.analysis.model import AnalysisResult, RunData
 from suregrip.report import figure_style as S
-from suregrip.report.figure_style import Figure, inline_svg, new_figure, txt
+from suregrip.report.figure_style import Figure, drawn, new_figure, txt
 from suregrip.report.figures import has, ok_rows, one_finger_set, runs_for, threshold_value
 
 MAX_TRACES_PER_CASE = 25
@@ -139,11 +139,10 @@ def fig_force_traces(key: str, cells: dict[tuple, list[pd.DataFrame]], label: st
     fig.supylabel(f"pull force {S.F_P} [N]", fontsize=8)
     n = sum(len(v) for v in cells.values())
     more = f" (first {MAX_PANELS} of {len(names)} cells)" if len(names) > MAX_PANELS else ""
-    return Figure(f"force_{key}", title, inline_svg(fig, f"fig-force-{key.replace('_', '-')}"),
-                  f"{n} trials in {len(names)} cells{more}; a downward triangle marks each trial's peak, the value "
-                  "in the table; each cell is also its own column-wide file, figures/force_"
-                  f"{key}-<levels>.svg and .pdf.",
-                  mpl=fig)
+    return drawn(f"force_{key}", title, fig, f"fig-force-{key.replace('_', '-')}",
+                 f"{n} trials in {len(names)} cells{more}; a downward triangle marks each trial's peak, the value "
+                 "in the table; each cell is also its own column-wide file, figures/force_"
+                 f"{key}-<levels>.svg and .pdf.")
 
 
 # -- grip state: W_n time histories --------------------------------------------------------------------------------
@@ -199,6 +198,6 @@ def fig_grip_state(result: AnalysisResult, compare: AnalysisResult | None = None
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncols=2, frameon=False)
     axes[0].set_ylabel(S.W_N)
     n = sum(len(v) for v in traces.values())
-    return Figure("grip_state", title, inline_svg(fig, "fig-grip-state"),
-                  f"{n} trials from {len(runs)} run(s); a hooked gripper stops the limb, so W_n stays near 1 "
-                  f"(docs/contracts.md §5). At most {MAX_TRACES_PER_CASE} traces per case are drawn.", mpl=fig)
+    return drawn("grip_state", title, fig, "fig-grip-state",
+                 f"{n} trials from {len(runs)} run(s); a hooked gripper stops the limb, so W_n stays near 1 "
+                 f"(docs/contracts.md §5). At most {MAX_TRACES_PER_CASE} traces per case are drawn.")

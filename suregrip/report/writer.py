@@ -25,10 +25,12 @@ def write_report(result: AnalysisResult, out_dir: Path, formats: set[str] | froz
     out.mkdir(parents=True, exist_ok=True)
     from suregrip.report.figure_set import make_figures
     from suregrip.report.figure_style import save_files
+    from suregrip.report.font_subsets import shared_font_subsets
 
     figures = make_figures(result, compare)
     written: dict[str, Path | list[Path]] = {}
-    files = [p for f in figures for p in save_files(f, out / "figures")]
+    with shared_font_subsets():
+        files = [p for f in figures for p in save_files(f, out / "figures")]
     if files:
         written["figures"] = files
     if wanted & {"html", "pdf"}:
