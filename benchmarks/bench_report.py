@@ -1,11 +1,18 @@
-"""Time from a large run folder to a finished report: analyse + write_report (HTML, PDF, LaTeX).
+"""Time from run folders to a finished report: analyse + write_report (HTML, PDF, LaTeX).
 
     python benchmarks/bench_report.py [--trials 10000] [--keep DIR]
 
-A synthetic pull_cone run folder with N simulated pull trials (Table I design, forces scattered
-about the paper's means, ~1 % failed trials) is written to a temporary folder with a manifest like
-the runner's, then read, analysed and reported, each stage timed. Goal: analyse + report under 5 s
-for 10,000 trials. This prints figures; it asserts nothing.
+Two cases, each timed by stage:
+
+- large: a synthetic pull_cone run folder with N pull trials (Table I design, forces scattered about the paper's
+  means, ~1 % failed trials, no force samples) written with a manifest like the runner's. Goal: load + analyse +
+  report under 5 s for 10,000 trials.
+- realistic: one simulated pull_cone run (48 trials, a force trace each) made by the runner as
+  `labrun protocols/pull_cone.yaml --yes --seed 1` makes it, reported beside results/paper: the force traces give
+  ~14 figures, each an SVG and a PDF file, which is where a real report spends its time. Timed in this process
+  and as `labrun report RUN --compare results/paper` in a fresh one (imports included, what an operator waits).
+
+This prints figures; it asserts nothing.
 """
 
 from __future__ import annotations
@@ -13,6 +20,9 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -70,6 +80,54 @@ def synthetic_run(root: Path, n_trials: int, seed: int = 1) -> Path:
     return run
 
 
+def simulated_run(root: Path, seed: int = 1) -> Path:
+    """One pull_cone run on the simulated rig (48 trials, a force trace each), made by the runner as labrun makes it."""
+    from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
+    from suregrip.runner.run import RunOptions, start_run
+
+    protocol = load_protocol(PROTOCOL)
+    rig = load_rig(resolve_rig_path(None, protocol))
+    check_protocol_against_rig(protocol, rig)
+    return Path(start_run(protocol, rig, root, seed, RunOptions(assume_yes=True)).folder.path)
+
+
+def labrun_report_s(run: Path, out: Path) -> float:
+    """Wall time of `labrun report RUN --out OUT --compare results/paper` in a fresh Python (imports included)."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "suregrip.cli", "report", str(run), "--out", str(out),
+                    "--compare", str(REPO / "results" / "paper")], check=True, cwd=REPO, env=env,
+                   stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t
+
+
+def realistic(root: Path) -> None:
+    """The realistic case: a simulated run with force samples, reported beside the papers' values."""
+    from suregrip.analysis.analyse import analyse
+    from suregrip.report.writer import write_report
+    from suregrip.store.reading import load_runs
+
+    t = time.perf_counter()
+    run = simulated_run(root / "results")
+    run_s = time.perf_counter() - t
+    t = time.perf_counter()
+    result = analyse(load_runs([run]))
+    paper = analyse(load_runs([REPO / "results" / "paper"]))
+    analyse_s = time.perf_counter() - t
+    t = time.perf_counter()
+    written = write_report(result, root / "report" / "realistic", compare=paper)
+    report_s = time.perf_counter() - t
+    cli_s = labrun_report_s(run, root / "report" / "cli")
+    figures = written.get("figures", [])
+    print(f"simulated pull_cone run, {len(result.runs[0].trials)} trials with force samples, "
+          f"compared with results/paper")
+    print(f"  the run itself (simulated rig)      {run_s:6.2f} s")
+    print(f"  load_runs + analyse (both)          {analyse_s:6.2f} s")
+    print(f"  write_report html+pdf+tex (warm)    {report_s:6.2f} s   ({len(figures) // 2} figures, "
+          f"each .svg and .pdf)")
+    print(f"  labrun report (fresh process)       {cli_s:6.2f} s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=10_000)
@@ -121,6 +179,7 @@ def main() -> None:
         print(f"  load + analyse + report (cold)     {total:6.2f} s   (goal < 5 s: {'met' if total < 5 else 'MISSED'})")
         print(f"  files: {written['html'].stat().st_size // 1024} KiB html, {written['pdf'].stat().st_size // 1024} "
               f"KiB pdf, {len(written['tex'])} tex")
+        realistic(root / "realistic")
         if args.keep:
             print(f"  kept in {root}")
 
