@@ -82,21 +82,28 @@ def synthetic_run(root: Path, n_trials: int, seed: int = 1) -> Path:
 
 def simulated_run(root: Path, seed: int = 1) -> Path:
     """One pull_cone run on the simulated rig (48 trials, a force trace each), made by the runner as labrun makes it."""
+    from rich.console import Console
+
     from suregrip.protocol.loading import check_protocol_against_rig, load_protocol, load_rig, resolve_rig_path
     from suregrip.runner.run import RunOptions, start_run
 
     protocol = load_protocol(PROTOCOL)
     rig = load_rig(resolve_rig_path(None, protocol))
     check_protocol_against_rig(protocol, rig)
-    return Path(start_run(protocol, rig, root, seed, RunOptions(assume_yes=True)).folder.path)
+    options = RunOptions(assume_yes=True, console=Console(quiet=True))      # the operator's prompts unprinted
+    return Path(start_run(protocol, rig, root, seed, options).folder.path)
 
 
 def labrun_report_s(run: Path, out: Path) -> float:
-    """Wall time of `labrun report RUN --out OUT --compare results/paper` in a fresh Python (imports included)."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    """Wall time of `labrun report RUN --out OUT --compare results/paper` in a fresh Python (imports included),
+    with the suregrip this process imported (run outside the repository, whose folder would come first)."""
+    import suregrip
+
+    here = str(Path(suregrip.__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([here, os.environ.get("PYTHONPATH", "")])}
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "suregrip.cli", "report", str(run), "--out", str(out),
-                    "--compare", str(REPO / "results" / "paper")], check=True, cwd=REPO, env=env,
+    subprocess.run([sys.executable, "-c", "from suregrip.cli import run; run()", "report", str(run), "--out", str(out),
+                    "--compare", str(REPO / "results" / "paper")], check=True, cwd=out.parent, env=env,
                    stdout=subprocess.DEVNULL)
     return time.perf_counter() - t
 
