@@ -12,13 +12,19 @@ import io
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 
+import matplotlib
 from fontTools.ttLib import TTFont
 from matplotlib.backends import _backend_pdf_ps
 
+#: the matplotlib series whose private get_glyphs_subset(fontfile, glyphs) -> SubsetResults(font, map) this
+#: was written against (the lock's); any other release subsets as it always does
+MATPLOTLIB_SERIES = "3.11."
+
 
 def _supported() -> bool:
-    """The matplotlib of the lock (3.11): get_glyphs_subset(fontfile, glyphs) yields SubsetResults(font, map)."""
-    return all(hasattr(_backend_pdf_ps, name) for name in ("get_glyphs_subset", "SubsetResults", "font_as_file"))
+    """The lock's matplotlib, with the private names this relies on."""
+    return matplotlib.__version__.startswith(MATPLOTLIB_SERIES) and all(
+        hasattr(_backend_pdf_ps, name) for name in ("get_glyphs_subset", "SubsetResults", "font_as_file"))
 
 
 @contextmanager
