@@ -151,3 +151,16 @@ def test_unknown_status_or_source_is_refused(tmp_path, flag, value):
     assert r.returncode == 2 and r.stdout == ""
     (line,) = r.stderr.strip().splitlines()
     assert value in line and ("complete, aborted" in line if flag == "--status" else "measured, peer" in line)
+
+
+def test_the_table_shows_a_notes_text_as_it_is(tmp_path):
+    """Brackets are not rich markup ('[N]' and '[x]' were eaten) and an escape code does not reach the terminal."""
+    import shutil
+
+    run = tmp_path / "finger_combinations" / "run"
+    shutil.copytree(REPO / "results" / "paper" / "table_ii", run)
+    add_note(run, "force [N] too high [x] \x1b[31mred\x1b[0m")
+    r = labrun("runs", str(tmp_path), "--sql", "SELECT notes FROM runs")    # one column: the note unfolded
+    assert r.returncode == 0, r.stderr
+    assert "force [N] too high [x] \ufffd[31mred\ufffd[0m" in r.stdout
+    assert "\x1b" not in r.stdout

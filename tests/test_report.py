@@ -672,3 +672,24 @@ def test_chromium_renders_the_full_report(full_report, tmp_path):
     data = json.loads(htmllib.unescape(re.search(r'data-probe="([^"]*)"', r.stdout).group(1)))
     assert data["errors"] == [] and data["external"] == [] and data["emptyFigures"] == 0
     assert data["svgFigures"] >= 10 and data["duplicateIds"] == 0 and data["unresolvedUse"] == 0
+
+
+def test_control_characters_from_the_run_files_are_shown_as_replacement_characters(protocol_runs, tmp_path):
+    """A damaged factor value and an escape code pasted into a note reach neither the page (HTML forbids them)
+    nor the figures (no font draws them: matplotlib warned "Glyph 27 missing"); each shows as U+FFFD."""
+    from tests.conftest import labrun
+
+    run = tmp_path / "pull_cone"
+    shutil.copytree(protocol_runs["pull_cone"], run)
+    trials = run / "trials.csv"
+    lines = trials.read_text().splitlines(keepends=True)
+    assert ",1-10," in lines[1]
+    lines[1] = lines[1].replace(",1-10,", ",1-\x1b10,", 1)
+    trials.write_text("".join(lines))
+    assert labrun("note", str(run), "tip \x1b[31mred\x1b[0m").returncode == 0
+    r = labrun("report", str(run), "--out", str(tmp_path / "rep"), "--format", "html")
+    assert r.returncode == 0, r.stderr
+    assert "Glyph" not in r.stderr, r.stderr
+    html = (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")
+    assert not re.search(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]", html)
+    assert "1-\ufffd10" in html and "tip \ufffd[31mred\ufffd[0m" in html

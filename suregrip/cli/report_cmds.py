@@ -166,9 +166,12 @@ def _print_runs_table(rows: list[dict], columns: list[str], keep_order: bool) ->
     from rich.console import Console
     from rich.table import Table
 
+    from suregrip.report.console import plain
+
     console = Console()
     if not console.is_terminal and "COLUMNS" not in os.environ:
         console = Console(width=200)
+    # the runs' own text (notes, operators) as it is: no rich markup, control characters as U+FFFD
     cells = [["" if r.get(c) is None else str(r.get(c)) for c in columns] for r in rows]
     whole = {i for i, c in enumerate(columns) if c == "run"}
     whole_w = sum(max([len(columns[i])] + [len(row[i]) for row in cells]) for i in whole)
@@ -193,7 +196,7 @@ def _print_runs_table(rows: list[dict], columns: list[str], keep_order: bool) ->
         else:
             table.add_column(columns[i], overflow="fold")
     for row in cells:
-        table.add_row(*(row[i] for i in shown))
+        table.add_row(*(plain(row[i]) for i in shown))
     console.print(table)
     if left_out:
         typer.echo(f"note: left out to fit {console.width} columns: {', '.join(left_out)} (a wider terminal or "

@@ -6,6 +6,9 @@ from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
+
+from suregrip.report.printable import printable
 
 
 def _fmt(v: list | None, nd: int = 1) -> str:
@@ -54,6 +57,11 @@ def print_detection(result: dict, source: Path, thresholds, map_file: bool = Fal
                   "neither qualifies.")
 
 
+def plain(value: object) -> Text:
+    """A table cell of data or device text as it is: no rich markup ('[x]' stays), control characters as U+FFFD."""
+    return Text(printable(str(value)))
+
+
 def print_frame(title: str, df, note: str | None = None) -> None:
     """A DataFrame as a rich table, numbers to two decimals."""
     console = Console(width=max(Console().width, 100))
@@ -61,7 +69,7 @@ def print_frame(title: str, df, note: str | None = None) -> None:
     for col in df.columns:
         table.add_column(str(col), justify="right")
     for row in df.itertuples(index=False):
-        table.add_row(*[f"{v:.2f}" if isinstance(v, float) else str(v) for v in row])
+        table.add_row(*[f"{v:.2f}" if isinstance(v, float) else plain(v) for v in row])
     console.print(table)
     if note:
         console.print(note)
@@ -78,5 +86,5 @@ def print_rig_check(result: dict) -> None:
     for d in result["devices"]:
         reading = ", ".join(f"{k} {v}" for k, v in d["reading"].items()) if d["ok"] else d["error"]
         table.add_row(d["role"], d["driver"], "[green]yes[/]" if d["ok"] else "[red]no[/]",
-                      d.get("source") or "-", d["identity"] or "-", reading)
+                      d.get("source") or "-", plain(d["identity"] or "-"), plain(reading))
     console.print(table)

@@ -14,6 +14,8 @@ from pathlib import Path
 import matplotlib
 from matplotlib.figure import Figure as MplFigure
 
+from suregrip.report.printable import printable
+
 COLUMN_IN = 3.5              # one column of a two-column paper
 PAGE_IN = 7.16               # the full text width of the same page
 #: Okabe & Ito (2008), "Color universal design": black first, then orange, sky blue, green, yellow, blue, ...
@@ -72,8 +74,9 @@ class Figure:
 
 
 def txt(value: object) -> str:
-    """Data text for matplotlib with '$' escaped, so a sample name never switches on mathtext."""
-    return str(value).replace("$", r"\$")
+    """Data text for matplotlib with '$' escaped, so a sample name never switches on mathtext, and control
+    characters shown as U+FFFD (report.printable)."""
+    return printable(str(value)).replace("$", r"\$")
 
 
 def new_figure(width_in: float, height_in: float) -> MplFigure:

@@ -23,6 +23,7 @@ from suregrip.report.compare import compare_table, compare_thresholds, key_colum
 from suregrip.report.compare import delta as delta_of
 from suregrip.report.figure_set import make_figures
 from suregrip.report.figure_style import Figure
+from suregrip.report.printable import printable
 from suregrip.report.shapes import parts as shape_parts
 
 __all__ = ["compare_table", "key_columns", "numeric", "render_html"]
@@ -240,11 +241,18 @@ def _describe(result: AnalysisResult) -> str:
     return (" and ".join(kinds) or "an earlier result") + (f" ({names})" if names else "")
 
 
+def _printable(value: object) -> object:
+    """Every {{ value }} of the templates: plain text from the runs with its control characters as U+FFFD
+    (markup made here, the figures and the CSS, is passed as it is)."""
+    return printable(value) if isinstance(value, str) and not isinstance(value, Markup) else value
+
+
 def _environment() -> jinja2.Environment:
     env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(TEMPLATES)),
         autoescape=jinja2.select_autoescape(enabled_extensions=("html", "j2", "htm", "xml"), default=True),
         undefined=jinja2.StrictUndefined,
+        finalize=_printable,
         trim_blocks=True,
         lstrip_blocks=True,
     )
