@@ -108,3 +108,55 @@ def test_record_from_the_sim_camera_without_a_scene_says_it_filmed_a_bare_wall(t
     r = labrun("record", str(REPO / "rigs" / "sim.yaml"), str(tmp_path / "cone.db3"), "--frames", "1",
                "--scene", "cone60")
     assert r.returncode == 0 and "bare wall" not in r.stderr
+
+
+def _rig(tmp_path, name: str, body: str):
+    rig = tmp_path / f"{name}.yaml"
+    rig.write_text(f"name: {name}\n{body}")
+    return rig
+
+
+def test_a_modbus_gauge_without_its_link_is_refused_at_validate(tmp_path):
+    """transport tcp without host (or rtu without port) is a rig-file mistake: FILE:LINE:COL, exit 2, before any
+    device is opened; it passed validate as '(hardware)' and failed only at rig check, with exit 1."""
+    cases = {"tcp": ("gauge: {driver: modbus, transport: tcp, tcp_port: 5020}\n", "host"),
+             "rtu": ("gauge: {driver: modbus, transport: rtu, host: 127.0.0.1}\n", "port")}
+    for transport, (body, missing) in cases.items():
+        rig = _rig(tmp_path, f"modbus-{transport}", body)
+        for args in (("validate", "protocols/pull_cone.yaml", "--rig", str(rig)), ("rig", "check", str(rig))):
+            r = labrun(*args)
+            assert r.returncode == 2, (args, r.stdout, r.stderr)
+            assert r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+            assert f"{rig}:2:" in r.stderr and f"transport {transport} needs {missing}:" in r.stderr
+
+
+def test_a_baud_rate_no_serial_line_has_is_refused_at_validate(tmp_path):
+    """0 (hang up), negative, or past what a serial driver takes (it overflowed to 'OverflowError: signed integer
+    is greater than maximum' with neither port nor field named) is one line naming the field."""
+    for role, driver in (("gauge", "mark10"), ("gauge", "imada"), ("servo", "dynamixel")):
+        for baud in (0, -9600, 4000000000):
+            rig = _rig(tmp_path, "baud", f"{role}: {{driver: {driver}, port: /dev/ttyUSB9, baudrate: {baud}}}\n")
+            r = labrun("validate", "protocols/pull_cone.yaml", "--rig", str(rig))
+            assert r.returncode == 2, (driver, baud, r.stdout, r.stderr)
+            assert r.stderr.count("\n") == 1 and f"{role}.baudrate" in r.stderr and str(baud) in r.stderr
+
+
+def test_a_port_that_is_no_serial_port_is_named_as_such(tmp_path):
+    """A folder, a regular file or /dev/null as port: says the rig file names the wrong thing (it blamed the
+    cable, 'Inappropriate ioctl for device', or the Modbus gauge 'held by another program ... dialout group')."""
+    folder = tmp_path / "ports"
+    folder.mkdir()
+    plain = tmp_path / "gauge.txt"
+    plain.write_text("not a tty\n")
+    for port, what in ((folder, "is a folder, not a serial port"), (plain, "is a regular file, not a serial port"),
+                       ("/dev/null", "is not a serial port")):
+        for gauge in (f"{{driver: mark10, port: {port}}}", f"{{driver: modbus, transport: rtu, port: {port}}}"):
+            rig = _rig(tmp_path, "wrong-port", f"gauge: {gauge}\nservo: {{driver: dynamixel, port: {port}}}\n")
+            r = labrun("rig", "check", str(rig), "--json")
+            assert r.returncode == 1, r.stdout + r.stderr
+            devices = {d["role"]: d for d in json.loads(r.stdout)["devices"]}
+            for role in ("gauge", "servo"):
+                error = devices[role]["error"]
+                assert devices[role]["ok"] is False and devices[role]["source"] is None
+                assert f"{port} {what}" in error and "set port: in the rig file" in error, error
+            assert len(r.stderr.strip().splitlines()) == 2 and "Traceback" not in r.stderr

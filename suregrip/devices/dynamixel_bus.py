@@ -12,6 +12,7 @@ import dynamixel_sdk as dxl
 from serial import SerialException
 
 from suregrip.devices.interfaces import DeviceError
+from suregrip.devices.serial_line import WRONG_PORT_HINT, not_a_serial_port
 
 PULSES_PER_REV = 4096
 DEG_PER_PULSE = 360.0 / PULSES_PER_REV
@@ -159,6 +160,9 @@ class DynamixelBus:
         try:
             ok = handler.setBaudRate(self.baudrate)     # opens the port; openPort() would open it at 1 Mbps first
         except _PORT_LOST as exc:
+            wrong = not_a_serial_port(self.port)
+            if wrong:
+                raise DeviceError(device, self.port, f"cannot open the port: {wrong}; {WRONG_PORT_HINT}") from None
             raise DeviceError(device, self.port, f"cannot open the port ({exc}): check the USB cable and the "
                                                  "port path") from None
         if not ok:

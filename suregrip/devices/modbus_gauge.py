@@ -17,6 +17,7 @@ from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOEx
 from pymodbus.pdu import ExceptionResponse, ModbusPDU
 
 from suregrip.devices.interfaces import DeviceError, GaugeReading
+from suregrip.devices.serial_line import WRONG_PORT_HINT, not_a_serial_port
 from suregrip.devices.units import newtons_per, tension_N
 from suregrip.errors import SureGripError
 
@@ -243,6 +244,9 @@ class ModbusGauge:
                     "the network, and host/tcp_port in the rig file")
         if "://" not in self.port and not os.path.exists(self.port):
             return "no such serial port: check the USB-RS485 adapter is plugged in and port in the rig file"
+        wrong = not_a_serial_port(self.port)
+        if wrong:
+            return f"cannot open the serial port: {wrong}; {WRONG_PORT_HINT}"
         return ("cannot open the serial port: check it is not held by another program and that you may open it "
                 "(dialout group)")
 

@@ -3,6 +3,8 @@ DeviceError naming device and port, a lost port reopened once per call, polled a
 
 from __future__ import annotations
 
+import os
+import stat
 import termios
 import time
 from collections import deque
@@ -30,6 +32,37 @@ def split_lines(buf: bytearray) -> list[str]:
 
 
 
+def not_a_serial_port(port: str) -> str | None:
+    """Why `port` cannot be a serial port (a folder, a regular file, /dev/null), or None when it may be one.
+
+    Asked after an open failed, so the error can say the rig file names the wrong thing instead of
+    blaming the cable or the permissions; pyserial URLs and missing paths are left to the caller.
+    """
+    if "://" in port:
+        return None
+    try:
+        mode = os.stat(port).st_mode
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISDIR(mode):
+        return f"{port} is a folder, not a serial port"
+    if stat.S_ISREG(mode):
+        return f"{port} is a regular file, not a serial port"
+    if not stat.S_ISCHR(mode):
+        return f"{port} is not a serial port (not a character device)"
+    try:
+        fd = os.open(port, os.O_RDWR | os.O_NONBLOCK | os.O_NOCTTY)
+    except OSError:
+        return None                        # busy or not permitted: the caller's own message says so
+    try:
+        return None if os.isatty(fd) else f"{port} is not a serial port (a character device, but no terminal line)"
+    finally:
+        os.close(fd)
+
+
+WRONG_PORT_HINT = "set port: in the rig file to the device's serial port (ls /dev/serial/by-id)"
+
+
 #: what a pulled cable can raise from pyserial: its own exception, OSError (EIO on read or write), and
 #: termios.error (EIO from tcflush in reset_input_buffer, which is not an OSError)
 PORT_ERRORS = (serial.SerialException, OSError, termios.error)
@@ -55,6 +88,9 @@ class SerialLine:
             return serial.Serial(self.port, self.baudrate, timeout=min(self.timeout_s, POLL_S), rtscts=self.rtscts)
         except (serial.SerialException, OSError, ValueError) as exc:
             what = "cannot open the port" if first else "disconnected, and reopening the port failed"
+            wrong = not_a_serial_port(self.port)
+            if wrong:
+                raise DeviceError(self.device, self.port, f"{what}: {wrong}; {WRONG_PORT_HINT}") from None
             raise DeviceError(self.device, self.port, f"{what} ({exc}); check the cable and the port name "
                               "(ls /dev/serial/by-id)") from None
 

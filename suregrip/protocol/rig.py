@@ -18,6 +18,11 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)   # .inf and .nan are typos, never settings
 
 
+#: baud rates a rig file may name: pyserial's lowest standard rate up to the fastest dynamixel-sdk opens (4 Mbps);
+#: 0 (hang up), a negative number or one that overflows the serial driver is a typo, never a setting
+MIN_BAUD, MAX_BAUD = 50, 4_000_000
+
+
 class SimCamera(Strict):
     driver: Literal["sim"]
     distance_mm: float = Field(450.0, ge=150, le=5000, description="Camera to wall, for scenes it places itself.")
@@ -72,7 +77,8 @@ class Mark10Gauge(Strict):
 
     driver: Literal["mark10"]
     port: str = Field(description="Serial port, e.g. /dev/ttyUSB0 or /dev/serial/by-id/...")
-    baudrate: int = Field(115200, description="The gauge's menu setting (factory 115200; 9600 behind a stand).")
+    baudrate: int = Field(115200, ge=MIN_BAUD, le=MAX_BAUD,
+                          description="The gauge's menu setting (factory 115200; 9600 behind a stand).")
     timeout_s: float = Field(1.0, gt=0, le=30, description="A reply that has not come by then is a fault.")
     stream: bool = Field(True, description="Stream with AOUTn at the nearest rate >= the protocol's; else poll ?C.")
     unit: str | None = Field("N", description="Unit command sent on connect (N, LB, KG, ...); null keeps the gauge's.")
@@ -85,7 +91,8 @@ class ImadaGauge(Strict):
     driver: Literal["imada"]
     port: str
     series: Literal["ds2", "dst", "zt"] = Field("dst", description="ds2 / dst / dsv use D; zt uses XAR / XAG.")
-    baudrate: int = Field(19200, description="RS-232C 19200; DST/DSV over USB 256000 with rtscts.")
+    baudrate: int = Field(19200, ge=MIN_BAUD, le=MAX_BAUD, description="RS-232C 19200; DST/DSV over USB 256000 "
+                          "with rtscts.")
     rtscts: bool = False
     timeout_s: float = Field(1.0, gt=0, le=30)
     tension_sign: Literal[-1, 1] = Field(-1, description="Sign the gauge gives tension.")
@@ -101,7 +108,7 @@ class ModbusGauge(Strict):
     port: str | None = Field(None, description="RTU: serial port (or a pyserial URL).")
     host: str | None = Field(None, description="TCP: host name or address.")
     tcp_port: int = Field(502, ge=1, le=65535)
-    baudrate: int = 9600
+    baudrate: int = Field(9600, ge=MIN_BAUD, le=MAX_BAUD, description="RTU: the transmitter's baud rate.")
     parity: Literal["N", "E", "O"] = "N"
     stopbits: Literal[1, 2] = 1
     device_id: int = Field(1, ge=0, le=255)
@@ -118,13 +125,23 @@ class ModbusGauge(Strict):
     tare_value: int = Field(0xAA55, ge=0, le=65535)
     timeout_s: float = Field(1.0, gt=0, le=30)
 
+    @model_validator(mode="after")
+    def _link_given(self) -> ModbusGauge:
+        if self.transport == "tcp" and not self.host:
+            raise FieldError(("host",), "transport tcp needs host: (the transmitter's or gateway's address), "
+                                        "and tcp_port: when it is not 502")
+        if self.transport == "rtu" and not self.port:
+            raise FieldError(("port",), "transport rtu needs port: (the RS-485 adapter, e.g. /dev/ttyUSB0, or a "
+                                        "pyserial URL); for Modbus TCP set transport: tcp and host:")
+        return self
+
 
 class DynamixelServo(Strict):
     """A ROBOTIS Dynamixel X-series servo (XL330 / XM430) driving the gripper, Protocol 2.0."""
 
     driver: Literal["dynamixel"]
     port: str
-    baudrate: int = Field(57600, description="The servo's Baud Rate setting (factory 57600).")
+    baudrate: int = Field(57600, ge=MIN_BAUD, le=MAX_BAUD, description="The servo's Baud Rate setting (factory 57600).")
     id: int = Field(1, ge=0, le=252)
     open_position: int = Field(2048, description="Goal position (pulses, 4096/rev) of the open gripper.")
     close_position: int = Field(3072, description="Goal position past the closed gripper; it stalls on the hold.")
@@ -151,7 +168,7 @@ class DynamixelLimb(Strict):
 
     driver: Literal["dynamixel"]
     port: str = Field(description="Serial port of the bus, e.g. /dev/serial/by-id/usb-ROBOTIS_U2D2_...")
-    baudrate: int = Field(57600, description="The servos' Baud Rate setting (factory 57600).")
+    baudrate: int = Field(57600, ge=MIN_BAUD, le=MAX_BAUD, description="The servos' Baud Rate setting (factory 57600).")
     ids: list[Annotated[int, Field(ge=0, le=252)]] = Field(min_length=1, description="Dynamixel id of each "
                                                            "joint, base to tool.")
     dh: list[DHJoint] = Field(description="Standard DH parameters of each joint, base to tool.")
