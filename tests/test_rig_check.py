@@ -139,6 +139,7 @@ def test_a_baud_rate_no_serial_line_has_is_refused_at_validate(tmp_path):
             r = labrun("validate", "protocols/pull_cone.yaml", "--rig", str(rig))
             assert r.returncode == 2, (driver, baud, r.stdout, r.stderr)
             assert r.stderr.count("\n") == 1 and f"{role}.baudrate" in r.stderr and str(baud) in r.stderr
+            assert "from 50 to 4000000" in r.stderr, r.stderr      # the range in full, not 4e+06
 
 
 def test_a_port_that_is_no_serial_port_is_named_as_such(tmp_path):

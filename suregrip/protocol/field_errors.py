@@ -172,7 +172,9 @@ def _bounds(info: FieldInfo | None) -> str | None:
         for attr in ("gt", "ge", "lt", "le"):
             value = getattr(m, attr, None)
             if value is not None:
-                found[attr] = f"{value:g}" if isinstance(value, int | float) else str(value)
+                # whole numbers in full (4000000, not 4e+06), others as %g (0.5, 1e-06)
+                found[attr] = (str(value) if isinstance(value, int) else f"{value:g}" if isinstance(value, float)
+                               else str(value))
     if "ge" in found and "le" in found:
         return f"from {found['ge']} to {found['le']}"
     words = {"gt": "above", "ge": "at least", "lt": "below", "le": "at most"}
