@@ -87,6 +87,8 @@ def test_wrong_serial_lists_the_serials_that_are_there(bench):
 def test_no_camera_says_check_the_cable():
     with pytest.raises(DeviceError, match=r"no RealSense camera found: check the USB 3 cable, `rs-enumerate-devices`"):
         RealSenseCamera(context=sw_context())
+    with pytest.raises(DeviceError, match=r"s/n 123456789.*no RealSense camera found"):    # the one the rig names
+        RealSenseCamera(serial="123456789", context=sw_context())
 
 
 def test_intrinsics_and_depth_units_come_from_the_stream(bench):

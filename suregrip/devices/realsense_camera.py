@@ -105,7 +105,7 @@ class RealSenseCamera:
         devices = list(self._ctx.query_devices())
         serials = [_info(rs, d, rs.camera_info.serial_number) or "?" for d in devices]
         if not devices:
-            raise DeviceError("RealSense camera", None,
+            raise DeviceError("RealSense camera" if serial is None else f"RealSense camera s/n {serial}", None,
                               "no RealSense camera found: check the USB 3 cable, `rs-enumerate-devices`")
         if serial is None:
             index = 0
