@@ -136,11 +136,54 @@ def test_resume_refuses_a_changed_protocol(tmp_path):
     finally:
         child.kill()
     run = next(out.glob("*/*/manifest.json")).parent
-    proto.write_text(proto.read_text().replace("repetitions: 4", "repetitions: 5"))
+    proto.write_text(proto.read_text().replace("timeout_s: 30", "timeout_s: 40"))
     r = labrun("resume", str(run), "--yes")
     assert r.returncode == 2 and "changed" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     r = labrun("resume", str(run), "--yes", "--force")
     assert r.returncode == 0, r.stderr[-2000:]
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["protocol"]["text"] == proto.read_text()           # the file the run went on with
+
+
+def test_a_forced_resume_keeps_the_trials_that_ran(tmp_path):
+    """--force takes an edited protocol only when every finished trial keeps its conditions; the manifest then
+    describes the edited design, and the journal keeps the text the run started with."""
+    proto = tmp_path / "pull.yaml"
+    text = (REPO / "protocols" / "pull_cone.yaml").read_text()
+    proto.write_text(text)
+    out = tmp_path / "out"
+    child = PromptedRun([str(proto), "--rig", str(REPO / "rigs" / "sim.yaml"), "--out", str(out)], cwd=REPO)
+    try:
+        child.answer_until(lambda: trial_ends(out) >= 3, "three trials")
+    finally:
+        child.kill()
+    run = next(out.glob("*/*/manifest.json")).parent
+    journal = (run / "journal.jsonl").read_bytes()
+    # a new first block moves every trial: trial 1 (50°) would become a 40° trial
+    proto.write_text(text.replace("[50, 60, 70]", "[40, 50, 60, 70]"))
+    r = labrun("resume", str(run), "--yes", "--force")
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    (line,) = r.stderr.strip().splitlines()
+    assert f"{proto}: the edited protocol would make trial 1 surface_incline_deg=40" in line
+    assert "start a new run" in line
+    assert (run / "journal.jsonl").read_bytes() == journal                # the run is as it was
+    # so would other repetitions in a shuffled order, or a changed fixed value
+    for edit in (("kind: blocked\n  by: surface_incline_deg", "kind: randomised"), ('"1-10"', '"1-5"')):
+        proto.write_text(text.replace(*edit))
+        r = labrun("resume", str(run), "--yes", "--force")
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr[-2000:]
+    # a last block added to a blocked design keeps the trials that ran
+    proto.write_text(text.replace("[50, 60, 70]", "[50, 60, 70, 80]"))
+    r = labrun("resume", str(run), "--yes", "--force")
+    assert r.returncode == 0, r.stderr[-2000:]
+    df = pd.read_csv(run / "trials.csv")
+    assert sorted(df["trial"]) == list(range(1, 65))
+    assert (df.groupby(["surface_incline_deg", "pull_angle_deg"]).size() == 4).all()   # every cell 4 times
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["n_trials"] == 64 and manifest["protocol"]["text"] == proto.read_text()
+    assert "80" in manifest["calibration_note"]
+    (resume,) = [json.loads(x) for x in (run / "journal.jsonl").read_text().splitlines() if '"resume"' in x]
+    assert resume["protocol_was"]["text"] == text
 
 
 def test_ctrl_c_marks_the_trial_aborted_and_leaves_the_run_resumable(tmp_path):

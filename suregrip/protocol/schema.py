@@ -38,6 +38,11 @@ def _level_key(level: object) -> tuple[str, object]:
     return (type(level).__name__, level)
 
 
+def same_level(a: object, b: object) -> bool:
+    """Whether two values are one level of a factor (50 and 50.0 are; "50" is not)."""
+    return _level_key(a) == _level_key(b)
+
+
 class Order(Strict):
     """Trial order: as designed, shuffled with a seed, or in blocks of one factor level (shuffled within)."""
 
