@@ -322,6 +322,10 @@ MISTAKES = [
             "range 1-8 goes past finger 6"),
     Mistake("protocol_rig_missing", "resolve", MINI + "rig: ../benches/nope.yaml\n", "18:6", "rig",
             "rig file"),
+    Mistake("yes_for_a_count", "protocol", _sub(MINI, "repetitions: 2", "repetitions: yes"), "12:14", "repetitions",
+            "expected a whole number, got true"),
+    Mistake("on_for_a_number", "protocol", _sub(MINI, "  timeout_s: 30", "  timeout_s: on"), "5:14",
+            "procedure.timeout_s", "expected a number, got true"),
     Mistake("missing_protocol_file", "missing", "", "1:1", "(file)", "protocol file not found"),
 ]
 
