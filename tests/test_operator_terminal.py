@@ -58,6 +58,11 @@ def _instructions(doc: dict) -> list[str]:
     return [_words(s) for s in said]
 
 
+def _pythonpath() -> dict[str, str]:
+    """The checkout under test, when it is not the one installed in the venv (a git worktree)."""
+    return {"PYTHONPATH": os.environ["PYTHONPATH"]} if os.environ.get("PYTHONPATH") else {}
+
+
 def _drain(child: pexpect.spawn, stream: pyte.ByteStream) -> None:
     """Feed the emulator whatever the child draws while it waits at a prompt, until it stays quiet."""
     for _ in range(MAX_REDRAWS):           # a display that never stops redrawing fails the check after this
@@ -81,7 +86,8 @@ def test_every_instruction_and_its_keys_stand_whole_on_the_screen(tmp_path, colu
     stream = pyte.ByteStream(screen)
     exe = str(Path(sys.executable).with_name("labrun"))
     child = pexpect.spawn(exe, ["run", str(proto), "--seed", "3", "--out", str(tmp_path / "out")],
-                          dimensions=(rows, columns), env={"TERM": "xterm", "PATH": "/usr/bin:/bin"},
+                          dimensions=(rows, columns), env={"TERM": "xterm", "PATH": "/usr/bin:/bin",
+                                                                **_pythonpath()},
                           cwd=str(tmp_path), timeout=300)
     shown: list[str] = []
     try:

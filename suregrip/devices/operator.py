@@ -20,6 +20,13 @@ from suregrip.errors import SureGripError
 CONFIRM_KEYS = "[Enter = done, s = skip]"
 #: what a run that would ask the operator says when there is nobody to ask
 NO_TERMINAL = "operator: no terminal to answer at; run with --yes, or from a terminal"
+#: what a confirmation takes as done, and as skip; any other answer is asked again
+DONE_ANSWERS = ("", "y", "yes", "d", "done")
+SKIP_ANSWERS = ("s", "skip", "n", "no")
+
+
+class NoAnswer(SureGripError):
+    """The operator's terminal ended its input at a prompt (Ctrl-D): nobody is there to answer."""
 
 
 def has_terminal() -> bool:
@@ -43,7 +50,18 @@ class ConsoleOperator:
             raise SureGripError(NO_TERMINAL)
         with self.step_aside():
             self.console.print(Text(text, style="bold"))
+            return self._answer(keys)
+
+    def _answer(self, keys: str) -> str:
+        """One answer typed after the keys; Ctrl-C or Ctrl-D leave the cursor on a fresh line for what follows."""
+        try:
             return self.console.input(Text(f"  {keys} > ")).strip()
+        except EOFError:
+            self.console.line()
+            raise NoAnswer("the terminal ended its input (Ctrl-D) at a prompt") from None
+        except KeyboardInterrupt:
+            self.console.line()
+            raise
 
     def prompt(self, text: str) -> str:
         """A free-text answer (a sample name, a note); empty with --yes."""
@@ -57,7 +75,11 @@ class ConsoleOperator:
             self.console.print(f"[dim]operator:[/] {escape(text)} [dim](--yes)[/]")
             return True
         answer = self._ask(text, CONFIRM_KEYS).lower()
-        return answer not in ("s", "skip", "n", "no")
+        while answer not in DONE_ANSWERS + SKIP_ANSWERS:      # a typo is asked again, never taken as done
+            with self.step_aside():
+                self.console.print(Text(f"  {answer[:40]!r} is not an answer: press Enter when done, or s to skip"))
+                answer = self._answer(CONFIRM_KEYS).lower()
+        return answer in DONE_ANSWERS
 
     def note(self, text: str) -> None:
         self.notes.append(text)

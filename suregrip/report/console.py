@@ -63,8 +63,10 @@ def plain(value: object) -> Text:
 
 
 def print_frame(title: str, df, note: str | None = None) -> None:
-    """A DataFrame as a rich table, numbers to two decimals."""
-    console = Console(width=max(Console().width, 100))
+    """A DataFrame as a rich table, numbers to two decimals: as wide as the terminal (a line wider than it would
+    wrap into the next and break the table's frame), at least 100 columns into a file or a pipe."""
+    probe = Console()
+    console = probe if probe.is_terminal else Console(width=max(probe.width, 100))
     table = Table(title=title, title_justify="left")
     for col in df.columns:
         table.add_column(str(col), justify="right")

@@ -99,11 +99,9 @@ class TerminalView:
         if live is not None:
             live.stop()
             self._live = None
-        try:
-            yield
-        finally:
-            if live is not None:
-                self._start()
+        yield                     # an interrupted prompt (Ctrl-C, Ctrl-D) leaves it off: nothing draws after it
+        if live is not None:
+            self._start()
 
     def close(self) -> None:
         if self._live is not None:

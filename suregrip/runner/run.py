@@ -18,7 +18,7 @@ from pathlib import Path
 from rich.console import Console
 
 from suregrip.devices.interfaces import DeviceError
-from suregrip.devices.operator import NO_TERMINAL, has_terminal
+from suregrip.devices.operator import NO_TERMINAL, NoAnswer, has_terminal
 from suregrip.errors import InputError, SureGripError
 from suregrip.protocol.design import Trial, check_seed, expand
 from suregrip.runner import provenance
@@ -262,35 +262,39 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOption
         bench.close()
         return _finish(folder, done, columns, len(trials), observe)
     _write_table(folder, done, columns)   # the table as the journal has it (a crash can leave it a trial behind)
-    if model.instructions.setup and not done:
-        op.confirm(_fill(model.instructions.setup, {}) or "")
     previous: dict | None = None
     device_errors = 0                     # trials in a row that failed on a device
     try:
+        if model.instructions.setup and not done:
+            try:
+                op.confirm(_fill(model.instructions.setup, {}) or "")
+            except (KeyboardInterrupt, NoAnswer) as exc:
+                return _left(folder, done, len(trials), observe, exc, "before trial 1")
         for trial in todo:
             cond = trial.condition(model)
             try:
                 observe({"event": "trial_start", "trial": trial.trial, "rep": trial.rep, "factors": trial.factors,
                          "n_trials": len(trials)})
-                _instruct(op, model, trial, cond, previous)
-                rows, device_failed = _run_trial(folder, bench, rig, model, trial, cond, observe)
+                go, previous = _instruct(op, model, trial, cond, previous)
+                skipped = not go
+                if skipped:
+                    rows, device_failed = _skipped(folder, trial, cond), False
+                else:
+                    rows, device_failed = _run_trial(folder, bench, rig, model, trial, cond, observe)
                 folder.append("trial_end", trial=trial.trial, rows=rows, row=rows[0])
                 done[trial.trial] = rows
                 if not folder.append_trials(rows):
                     _write_table(folder, done, columns)
                 folder.update_manifest(writer={**me, "heartbeat": now()})
-            except KeyboardInterrupt:
+            except (KeyboardInterrupt, NoAnswer) as exc:
                 # whatever this trial had reached, it counts as not done; resume runs it again
                 folder.append("trial_end", trial=trial.trial, row={"trial": trial.trial, "status": "aborted"})
                 done.pop(trial.trial, None)
-                folder.update_manifest(status="aborted", end=now())
                 _write_table(folder, done, columns)
-                raise RunInterrupted(f"interrupted at trial {trial.trial}; nothing recorded is lost. "
-                                     f"Continue with: labrun resume {folder.path}") from None
+                return _left(folder, done, len(trials), observe, exc, f"at trial {trial.trial}")
             observe({"event": "trial_end", "trial": trial.trial, "status": rows[0]["status"], "rows": rows})
-            previous = cond
             device_errors = device_errors + 1 if device_failed else 0
-            if rows[0]["status"] == "failed" and model.on_error == "abort":
+            if rows[0]["status"] == "failed" and model.on_error == "abort" and not skipped:
                 op.note(f"trial {trial.trial} failed ({rows[0]['error']}); on_error: abort")
                 return _stop(folder, done, len(trials), "aborted", observe,
                              f"stopped at trial {trial.trial} (on_error: abort); redo it and the rest with: "
@@ -305,12 +309,36 @@ def continue_run(folder: RunFolder, protocol, rig, seed: int, options: RunOption
     return _finish(folder, done, columns, len(trials), observe)
 
 
-def _instruct(op, model, trial: Trial, cond: dict, previous: dict | None) -> None:
+#: the error of a trial the operator skipped at its prompt (recorded as failed: --retry-failed runs it later)
+SKIPPED = "skipped by the operator at the prompt"
+
+
+def _instruct(op, model, trial: Trial, cond: dict, previous: dict | None) -> tuple[bool, dict | None]:
+    """The trial's instructions, each confirmed: whether to run it (s at a prompt skips it), and the condition
+    the rig is now set up for (a change the operator skipped was not made: the next trial asks for it again)."""
     for factor, text in model.instructions.on_change.items():
         if previous is None or previous.get(factor) != cond.get(factor):
-            op.confirm(_fill(text, cond) or "")
+            if not op.confirm(_fill(text, cond) or ""):
+                return False, previous
     if model.instructions.trial and not op.assume_yes:   # with --yes the live view says it already
-        op.confirm(_fill(model.instructions.trial, cond) or "")
+        return op.confirm(_fill(model.instructions.trial, cond) or ""), cond
+    return True, cond
+
+
+def _skipped(folder: RunFolder, trial: Trial, cond: dict) -> list[dict]:
+    folder.append("trial_start", trial=trial.trial, rep=trial.rep, factors=trial.factors)
+    return [{"trial": trial.trial, "rep": trial.rep, **cond, "status": "failed", "error": SKIPPED}]
+
+
+def _left(folder: RunFolder, done: dict, n_total: int, observe: Observers, exc: BaseException,
+          where: str) -> RunResult:
+    """Ctrl-C (RunInterrupted, exit 130) or Ctrl-D (the run ends aborted, exit 1) at a prompt or mid-trial: the
+    run is marked aborted and says how to go on; every trial recorded before is kept."""
+    folder.update_manifest(status="aborted", end=now())
+    hint = f"nothing recorded is lost. Continue with: labrun resume {folder.path}"
+    if isinstance(exc, KeyboardInterrupt):
+        raise RunInterrupted(f"interrupted {where}; {hint}") from None
+    return _stop(folder, done, n_total, "aborted", observe, f"stopped {where}: {exc}; {hint}")
 
 
 def _run_trial(folder, bench, rig, model, trial: Trial, cond: dict, observe: Observers) -> tuple[list[dict], bool]:
