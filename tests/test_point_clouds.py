@@ -107,3 +107,31 @@ def test_cli_cloud_errors_are_one_line(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1 and "bad.pcd" in r.stderr
     r = labrun("detect", str(BOARDS["vertical"]), "--frame", "2")
     assert r.returncode == 2 and "point cloud" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_cloud_input_that_is_no_wall_is_said_so(tmp_path):
+    """A cloud on a line is refused naming the cloud (not 'depth frame is degenerate'); --wall pose without
+    --pose is refused (a cloud's wall is then a RANSAC plane, not a pose); a cube of random points, which
+    gives hundreds of 'handholds', comes with a warning that the cloud may not be a wall."""
+    from plyfile import PlyData, PlyElement
+
+    def ply(name, pts):
+        vertex = np.array([tuple(p) for p in pts], dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
+        PlyData([PlyElement.describe(vertex, "vertex")]).write(str(tmp_path / name))
+        return str(tmp_path / name)
+
+    line = ply("line.ply", np.column_stack([np.linspace(0.0, 1.0, 500)] * 3))
+    r = labrun("detect", line)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and r.stdout == ""
+    assert r.stderr.strip().splitlines() == [f"labrun: error: {line}: its points lie on a line (or one point): "
+                                             "there is no wall plane to fit; give a cloud of a wall"]
+    r = labrun("detect", str(BOARDS["vertical"]), "--wall", "pose")
+    assert r.returncode == 2 and r.stdout == "" and len(r.stderr.strip().splitlines()) == 1
+    assert "--wall pose needs the cloud-to-world pose (--pose POSE.json)" in r.stderr
+    cube = ply("cube.ply", np.random.default_rng(0).random((20000, 3)))
+    r = labrun("detect", cube)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["wall_fit"]["inlier_share"] < 0.2
+    assert "this cloud may not be a wall" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = labrun("detect", str(BOARDS["vertical"]))
+    assert r.returncode == 0 and r.stderr == ""

@@ -257,6 +257,14 @@ def test_labrun_map_bad_input(frames_dir, tmp_path, capsys):
                  "--out", str(tmp_path / "m.npy")]) == 2
     assert "do not overlap" in _one_error(capsys)
     assert not (tmp_path / "m.npy").exists()
+    # a frame with no depth at all, and bounds no frame sees: said so, not "do not overlap"
+    save_depth(tmp_path / "empty.npy", np.zeros_like(flat), SMALL, far[0])
+    assert main(["map", str(tmp_path / "empty.npy"), str(tmp_path / "far0.npy"), "--out", str(tmp_path / "m.npy")]) == 2
+    assert "empty.npy: no pixel has a depth" in _one_error(capsys)
+    assert main(["map", str(tmp_path / "far0.npy"), "--bounds", "9000,9100,9000,9100",
+                 "--out", str(tmp_path / "m.npy")]) == 2
+    assert "--bounds '9000,9100,9000,9100': no frame sees the wall inside these bounds" in _one_error(capsys)
+    assert not (tmp_path / "m.npy").exists()
     # flags that do not apply to a map
     assert main(["map", str(tmp_path / "far0.npy"), "--out", str(tmp_path / "one.npy"), "--cell-mm", "4"]) == 0
     capsys.readouterr()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -12,6 +13,12 @@ from suregrip.cli.app import app
 from suregrip.cli.writing import writing
 from suregrip.errors import InputError
 from suregrip.output_paths import image_file, output_file, output_folder
+
+#: labrun detect --wall values (perception.params.DetectParams.wall)
+WALL_CHOICES = ("auto", "pose", "mode", "local", "plane")
+#: a cloud whose RANSAC plane holds fewer of its points than this is said to be perhaps no wall (the real
+#: ClimbLab boards: 50-55 %; a cube of random points: 1 %)
+CLOUD_MIN_WALL_SHARE = 0.2
 
 
 @app.command()
@@ -52,6 +59,10 @@ def detect(
         image_file(overlay, "--overlay")
     if debug_dir is not None:
         output_folder(debug_dir, "--debug-dir")
+    if wall not in WALL_CHOICES:
+        raise InputError(f"--wall {wall!r}: choose one of {', '.join(WALL_CHOICES)}")
+    if not (math.isfinite(margin_mm) and margin_mm >= 0):
+        raise InputError(f"--margin-mm {margin_mm:g}: give a margin of 0 mm or more (0 = paper eq. 5; default 4)")
     model = load_gripper(gripper)
     params = DetectParams(wall=wall, margin_mm=margin_mm)  # type: ignore[arg-type]
     try:
@@ -111,6 +122,7 @@ def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None,
     from suregrip.devices.depth_files import DEPTH_SUFFIXES, load_depth, load_pose_file, parse_intrinsics_flag
     from suregrip.gripper.evaluate import detect as run_detect
     from suregrip.gripper.evaluate import detect_cloud
+    from suregrip.perception.depth_frame import NO_DEPTH
 
     if path.suffix.lower() in CLOUD_SUFFIXES:
         given = [name for name, value in (("--intrinsics", intrinsics), ("--depth-units", depth_units),
@@ -118,14 +130,36 @@ def _detect_input(path: Path, model, params, thresholds, intrinsics: str | None,
         if given:
             raise InputError(f"{path}: is a point cloud; {', '.join(given)} do not apply to it (give --pose for "
                              "its wall, or none for a RANSAC plane)")
+        if params.wall == "pose" and pose is None:
+            raise InputError(f"{path}: --wall pose needs the cloud-to-world pose (--pose POSE.json); without one "
+                             "the cloud's wall is a RANSAC plane (--wall auto)")
         cloud_pose = load_pose_file(pose) if pose is not None else None
-        return detect_cloud(load_cloud_mm(path), model, params, thresholds, cloud_pose), None
+        points = load_cloud_mm(path)
+        try:
+            det = detect_cloud(points, model, params, thresholds, cloud_pose)
+        except InputError as exc:    # the pipeline's words are a frame's: say which cloud, in a cloud's terms
+            msg = str(exc).removeprefix("point cloud: ")
+            if "degenerate" in msg:
+                msg = "its points lie on a line (or one point): there is no wall plane to fit; give a cloud of a wall"
+            raise InputError(f"{path}: {msg}") from None
+        if det.wall.fitted and det.wall.inlier_share < CLOUD_MIN_WALL_SHARE:
+            typer.echo(f"labrun: warning: {path}: only {det.wall.inlier_share:.0%} of the points lie on the "
+                       "fitted wall plane: this cloud may not be a wall, and its handholds may be noise "
+                       "(give --pose for its wall)", err=True)
+        return det, None
     if path.suffix.lower() not in DEPTH_SUFFIXES and path.exists() and not path.is_dir():
         raise InputError(f"{path}: unknown input type {path.suffix!r}; labrun detect reads depth images (.npy, "
                          f"16-bit .png), recordings (.bag, .db3) and point clouds (.pcd, .ply)")
     flags = parse_intrinsics_flag(intrinsics) if intrinsics is not None else None
     image = load_depth(path, flags, depth_units, frame, pose)
-    return run_detect(image.depth, image.intr, model, params, thresholds, image.pose), image.terrain
+    try:
+        det = run_detect(image.depth, image.intr, model, params, thresholds, image.pose)
+    except InputError as exc:
+        if str(exc) == NO_DEPTH:   # say which file, and what it holds
+            raise InputError(f"{path}: no pixel has a depth (every one is 0 or NaN); give a frame the camera "
+                             "measured") from None
+        raise
+    return det, image.terrain
 
 
 @app.command()
@@ -194,9 +228,18 @@ def map_cmd(
             bounds_mm = ()
         if len(bounds_mm) != 4 or not (bounds_mm[0] < bounds_mm[1] and bounds_mm[2] < bounds_mm[3]):
             raise InputError(f"--bounds {bounds!r}: give x_min,x_max,y_min,y_max in mm with min < max")
+    import numpy as np
+
     views = load_views(frames, poses)
+    for name, view in zip(map_frames(frames, poses), views, strict=True):
+        if not np.any(np.nan_to_num(view.depth) > 0):
+            raise InputError(f"{name}: no pixel has a depth (every one is 0 or NaN); leave this frame out of "
+                             "the map or give one the camera measured")
     tmap = fuse_views(views, cell_mm, bounds_mm)
     s = tmap.summary()
+    if bounds_mm is not None and s["cells_seen"] == 0:
+        raise InputError(f"--bounds {bounds!r}: no frame sees the wall inside these bounds (world mm, "
+                         "x_min,x_max,y_min,y_max); widen them or leave --bounds out")
     if len(views) > 1 and s["cells_multi_view"] == 0:
         raise InputError(f"the {len(views)} frames do not overlap: no map cell is seen by two of them; check the "
                          "poses (camera-to-world, mm) and the frames")

@@ -135,6 +135,9 @@ def _load_array(path: Path, frame: int | None) -> np.ndarray:
             arr = np.load(path, allow_pickle=False, mmap_mode="r")   # a stack is read one frame at a time
         except (ValueError, OSError, EOFError) as exc:
             raise InputError(f"{path}: not a readable .npy array ({exc})") from None
+        if arr.ndim == 3 and arr.shape[-1] in (3, 4) and arr.shape[0] > arr.shape[-1]:
+            raise InputError(f"{path}: an array of shape {tuple(arr.shape)} is a colour image (channels last), not "
+                             "depth; give one 2-D depth frame (rows x columns) or a stack (frames x rows x columns)")
         if arr.ndim == 3:
             if frame is None:
                 frame = 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -76,8 +77,8 @@ class DetectParams:
             k = getattr(self, name)
             if k < 1 or (name == "median_ksize" and k > 1 and k % 2 == 0):
                 raise InputError(f"detect parameters: {name} = {k} must be a positive odd size")
-        if self.margin_mm < 0:
-            raise InputError(f"detect parameters: margin_mm = {self.margin_mm} must be >= 0")
+        if not (math.isfinite(self.margin_mm) and self.margin_mm >= 0):
+            raise InputError(f"detect parameters: margin_mm = {self.margin_mm} must be a finite number >= 0")
         if self.wall not in ("auto", "mode", "plane", "local", "pose"):
             raise InputError(
                 f"detect parameters: wall must be 'auto', 'mode', 'plane', 'local' or 'pose', not {self.wall!r}"
