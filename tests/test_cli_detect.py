@@ -286,3 +286,18 @@ def test_table_slopes_read_by_themselves(oblique_map):
     assert unseen                                   # this view hides some contacts
     legend = r.stdout[r.stdout.index("└"):]
     assert "'-' no contact" in legend and "'?' a contact the camera did not observe" in legend
+
+
+@pytest.mark.parametrize(("rotation", "position", "fragment"), [
+    ([[1, 0, 0], [0, 1, 0], [0, 0, 1]], [310, 402.5, 450], "looks 180° off the wall's normal"),
+    ([[1, 0, 0], [0, 0, -1], [0, 1, 0]], [310, 402.5, 450], "looks 90° off the wall's normal"),
+    ([[1, 0, 0], [0, -1, 0], [0, 0, -1]], [310, 402.5, -450], "z = -450 puts the camera behind the wall"),
+])
+def test_a_pose_that_does_not_face_the_wall_is_refused(tmp_path, fig7_file, rotation, position, fragment):
+    """A camera-to-world pose looking away from (or along) the wall gave exit 0 with "wall_depth_mm": NaN (not
+    JSON) and no handhold; one behind the wall put every hold 850 mm behind it. Both are one line, exit 2."""
+    pose = tmp_path / "pose.json"
+    pose.write_text(json.dumps({"position_mm": position, "rotation": rotation}))
+    r = labrun("detect", str(fig7_file), "--pose", str(pose))
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and f"{pose}: camera pose: " in r.stderr and fragment in r.stderr

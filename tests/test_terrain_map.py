@@ -264,6 +264,11 @@ def test_labrun_map_bad_input(frames_dir, tmp_path, capsys):
     assert main(["map", str(tmp_path / "far0.npy"), "--bounds", "9000,9100,9000,9100",
                  "--out", str(tmp_path / "m.npy")]) == 2
     assert "--bounds '9000,9100,9000,9100': no frame sees the wall inside these bounds" in _one_error(capsys)
+    # a poses file whose camera looks away from the wall
+    away = [dict(poses[0], rotation=[[1, 0, 0], [0, 1, 0], [0, 0, 1]])] + poses[1:]
+    (tmp_path / "away.json").write_text(json.dumps([dict(e, file=str(frames_dir / e["file"])) for e in away]))
+    assert main(["map", "--poses", str(tmp_path / "away.json"), "--out", str(tmp_path / "m.npy")]) == 2
+    assert "looks 180° off the wall's normal" in _one_error(capsys)
     assert not (tmp_path / "m.npy").exists()
     # flags that do not apply to a map
     assert main(["map", str(tmp_path / "far0.npy"), "--out", str(tmp_path / "one.npy"), "--cell-mm", "4"]) == 0

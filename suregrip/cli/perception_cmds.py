@@ -213,7 +213,7 @@ def map_cmd(
                                                     "(default: all the views see).")] = None,
 ) -> None:
     """Fuse hand-eye depth frames and their camera poses into one world terrain map (relief, views per cell)."""
-    from suregrip.devices.depth_files import made_by_simulator
+    from suregrip.devices.depth_files import check_faces_wall, made_by_simulator, sidecar_path
     from suregrip.devices.terrain_files import load_views, map_frames, save_map
     from suregrip.perception.terrain_map import fuse_views
 
@@ -232,6 +232,7 @@ def map_cmd(
 
     views = load_views(frames, poses)
     for name, view in zip(map_frames(frames, poses), views, strict=True):
+        check_faces_wall(view.pose, f"{poses}: the pose of {name}" if poses is not None else sidecar_path(name))
         if not np.any(np.nan_to_num(view.depth) > 0):
             raise InputError(f"{name}: no pixel has a depth (every one is 0 or NaN); leave this frame out of "
                              "the map or give one the camera measured")

@@ -240,9 +240,28 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
     pose = None
     if pose_file is not None:
         pose = load_pose_file(pose_file)
+        check_faces_wall(pose, Path(pose_file))
     elif "camera_pose" in side:
         pose = _pose(side["camera_pose"], sidecar_path(p))
+        check_faces_wall(pose, sidecar_path(p))
     return DepthImage(depth, intr, pose, p)
+
+
+def check_faces_wall(pose: CameraPose, where: Path | str) -> None:
+    """A camera-to-world pose must put the camera in front of the wall (world z = 0, the gripper comes from
+    +z) and look at it: else every depth lands behind the camera's wall (a wall 'at NaN mm', or holds a
+    metre behind it) rather than on z = 0. Typically a world-to-camera pose, or one in metres' sign."""
+    import math
+
+    axis = pose.rotation[:, 2]                    # the optical axis in the world
+    if not axis[2] < 0:
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(-axis[2])))))
+        raise InputError(f"{where}: camera pose: the camera looks {tilt:.0f}° off the wall's normal, not at the "
+                         "wall (world z = 0, seen from +z: the optical axis needs a negative world z); give the "
+                         "camera-to-world pose (docs/contracts.md §3)")
+    if pose.position_mm[2] < 0:
+        raise InputError(f"{where}: camera pose: position_mm z = {pose.position_mm[2]:g} puts the camera behind "
+                         "the wall (world z = 0; the camera is on the +z side); give the camera-to-world pose")
 
 
 def _check_camera(path: Path, intr: Intrinsics) -> None:
