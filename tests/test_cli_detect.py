@@ -109,6 +109,8 @@ BAD = {
                           ["--depth-units", "-1"], "depth_units"),
     "frame out of range": (lambda t: _write(t, "st.npy", np.full((2, 480, 640), 450, np.uint16)),
                            ["--frame", "5"], "out of range"),
+    "frame of a png": (lambda t: _png16(t), ["--intrinsics", INTR, "--frame", "1"],
+                       "p16.png: --frame 1 given, but a PNG holds a single frame"),
     "bad sidecar json": (lambda t: _badside(t), [], "not valid JSON"),
     "bad gripper": (lambda t: _write(t, "gr.npy", np.full((480, 640), 450, np.uint16)),
                     ["--gripper", "/nonexistent/g.yaml"], "gripper file not found"),
@@ -132,6 +134,14 @@ def _png8(t):
 
     p = t / "d8.png"
     cv2.imwrite(str(p), np.full((480, 640), 200, np.uint8))
+    return p
+
+
+def _png16(t):
+    import cv2
+
+    p = t / "p16.png"
+    cv2.imwrite(str(p), np.full((480, 640), 450, np.uint16))
     return p
 
 
@@ -202,6 +212,13 @@ def test_labrun_alone_prints_the_help_not_an_empty_error():
         r = labrun(*args)
         assert r.returncode == 2 and "Usage: labrun" in r.stdout and shows in r.stdout
         assert "error" not in r.stderr and "Traceback" not in r.stderr
+
+
+def test_render_refuses_a_negative_seed(tmp_path):
+    r = labrun("render", "fig7", str(tmp_path / "s.npy"), "--seed", "-1")
+    assert r.returncode == 2 and "Traceback" not in r.stderr and not (tmp_path / "s.npy").exists()
+    assert r.stderr.strip().splitlines() == ["labrun: error: --seed -1: give a whole number 0 or more (the sensor "
+                                             "noise's seed)"]
 
 
 def test_render_rejects_unknown_scene(tmp_path):

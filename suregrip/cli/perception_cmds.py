@@ -186,6 +186,8 @@ def render(
     for flag, value in (("--tilt-deg", tilt_deg), ("--yaw-deg", yaw_deg)):
         if not -75 <= value <= 75:
             raise InputError(f"{flag} {value}: give an angle between -75 and 75 degrees")
+    if seed < 0:
+        raise InputError(f"--seed {seed}: give a whole number 0 or more (the sensor noise's seed)")
     output_file(out, "OUT", (".npy", ".png"), kind="depth image")
     rendered = BUILTIN[scene](distance_mm)
     if tilt_deg or yaw_deg:

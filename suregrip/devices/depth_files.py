@@ -149,6 +149,9 @@ def _load_array(path: Path, frame: int | None) -> np.ndarray:
     elif suffix == ".png":
         import cv2
 
+        if frame not in (None, 0):
+            raise InputError(f"{path}: --frame {frame} given, but a PNG holds a single frame")
+
         _check_frame_size(path, *_png_shape(path))
         arr = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
         if arr is None:
