@@ -221,6 +221,20 @@ def test_render_refuses_a_negative_seed(tmp_path):
                                              "noise's seed)"]
 
 
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["--distance-mm", "200"], "nearer than a D435i measures (280 mm): give --distance-mm 280 or more, or --clean"),
+    (["--tilt-deg", "75", "--yaw-deg", "75"], "with the D435i's errors no pixel keeps a depth"),
+])
+def test_render_refuses_a_frame_with_no_depth(tmp_path, args, fragment):
+    """These wrote an all-zero frame, exit 0, which labrun detect then refused."""
+    out = tmp_path / "empty.npy"
+    r = labrun("render", "fig7", str(out), *args)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and not out.exists()
+    assert len(r.stderr.strip().splitlines()) == 1 and "fig7: no pixel of the rendered frame has a depth" in r.stderr
+    assert fragment in r.stderr
+    assert labrun("render", "fig7", str(out), "--distance-mm", "200", "--clean").returncode == 0
+
+
 def test_render_rejects_unknown_scene(tmp_path):
     r = labrun("render", "moon", str(tmp_path / "m.npy"))
     assert r.returncode == 2 and "not built in" in r.stderr

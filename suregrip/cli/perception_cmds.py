@@ -192,7 +192,17 @@ def render(
     rendered = BUILTIN[scene](distance_mm)
     if tilt_deg or yaw_deg:
         rendered = oblique_view(rendered, tilt_deg, yaw_deg)
-    depth = rendered.frame(None if clean else D435iNoise(), seed)
+    noise = None if clean else D435iNoise()
+    depth = rendered.frame(noise, seed)
+    if not (depth > 0).any():     # nothing to detect on: say why rather than write an empty frame
+        why = (f"the camera is nearer than a D435i measures ({noise.min_z_mm:g} mm): give --distance-mm "
+               f"{noise.min_z_mm:g} or more, or --clean" if noise is not None and distance_mm < noise.min_z_mm
+               else "the camera sees no surface of the scene: give a smaller --tilt-deg / --yaw-deg or another "
+                    "--distance-mm" if noise is None
+               else f"with the D435i's errors no pixel keeps a depth (it measures {noise.min_z_mm:g} mm to "
+                    f"{noise.max_z_mm / 1000:g} m and loses surfaces seen edge-on): give a smaller --tilt-deg / "
+                    "--yaw-deg, another --distance-mm, or --clean")
+        raise InputError(f"{scene}: no pixel of the rendered frame has a depth; {why}")
     truth = dict(rendered.truth, seed=seed, noise=not clean, simulated=True)
     with writing(out, "the depth image", "OUT"):
         save_depth(out, depth, rendered.intr, rendered.pose, {"simulated": True, "truth": truth})
