@@ -332,3 +332,15 @@ def test_a_pose_that_does_not_face_the_wall_is_refused(tmp_path, fig7_file, rota
     r = labrun("detect", str(fig7_file), "--pose", str(pose))
     assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and f"{pose}: camera pose: " in r.stderr and fragment in r.stderr
+
+
+@pytest.mark.parametrize("flag", ["yes", "true", 1])
+def test_a_simulated_mark_that_is_not_true_or_false_is_refused(tmp_path, flag):
+    """A sidecar saying "simulated": "yes" (or 1) was read as a camera's frame: "simulated": false."""
+    p = _write(tmp_path, "s.npy", np.full((480, 640), 450, np.uint16))
+    side = tmp_path / "s.npy.json"
+    side.write_text(json.dumps(json.loads(side.read_text()) | {"simulated": flag}))
+    r = labrun("detect", str(p))
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [f"labrun: error: {side}: simulated must be true or false (JSON), "
+                                             f"got {flag!r}"]

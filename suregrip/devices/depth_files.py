@@ -92,6 +92,9 @@ def made_by_simulator(path: str | Path) -> bool:
 
         return camera_name(p).startswith(SIMULATED_CAMERA_NAME)
     side = _read_sidecar(p)
+    flag = side.get("simulated")
+    if flag is not None and not isinstance(flag, bool):     # "yes", 1, "true": said, not read as a camera's
+        raise InputError(f"{sidecar_path(p)}: simulated must be true or false (JSON), got {flag!r}")
     truth = side.get("truth")
     return side.get("simulated") is True or (isinstance(truth, dict) and truth.get("simulated") is True)
 
