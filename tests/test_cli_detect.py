@@ -86,8 +86,11 @@ BAD = {
     "8-bit png": (lambda t: _png8(t), ["--intrinsics", INTR], "16-bit"),
     "float64 of strings": (lambda t: _write(t, "s.npy", np.array([["a"]])), [], "dtype"),
     "4-D array": (lambda t: _write(t, "4d.npy", np.zeros((1, 1, 480, 640), np.uint16)), [], "2-D"),
-    "all zero": (lambda t: _write(t, "z.npy", np.zeros((480, 640), np.uint16)), [], "no valid pixels"),
-    "all NaN": (lambda t: _write(t, "n.npy", np.full((480, 640), np.nan, np.float32)), [], "no valid pixels"),
+    "all zero": (lambda t: _write(t, "z.npy", np.zeros((480, 640), np.uint16)), [], "z.npy: no pixel has a depth"),
+    "all NaN": (lambda t: _write(t, "n.npy", np.full((480, 640), np.nan, np.float32)), [],
+                "n.npy: no pixel has a depth"),
+    "colour image, channels last": (lambda t: _write(t, "rgb.npy", np.full((480, 640, 3), 450, np.uint16)), [],
+                                    "rgb.npy: an array of shape (480, 640, 3) is a colour image"),
     "float ones": (lambda t: _write(t, "f1.npy", np.ones((480, 640), np.float32)), [], "looks like metres"),
     "uint16 ones": (lambda t: _write(t, "u1.npy", np.ones((480, 640), np.uint16)), [], "below 20 mm"),
     "negative int": (lambda t: _write(t, "neg.npy", np.full((480, 640), -5, np.int32)), [], "outside 0..65535"),
@@ -106,11 +109,17 @@ BAD = {
                           ["--depth-units", "-1"], "depth_units"),
     "frame out of range": (lambda t: _write(t, "st.npy", np.full((2, 480, 640), 450, np.uint16)),
                            ["--frame", "5"], "out of range"),
+    "frame of a png": (lambda t: _png16(t), ["--intrinsics", INTR, "--frame", "1"],
+                       "p16.png: --frame 1 given, but a PNG holds a single frame"),
     "bad sidecar json": (lambda t: _badside(t), [], "not valid JSON"),
     "bad gripper": (lambda t: _write(t, "gr.npy", np.full((480, 640), 450, np.uint16)),
                     ["--gripper", "/nonexistent/g.yaml"], "gripper file not found"),
     "bad wall option": (lambda t: _write(t, "wo.npy", np.full((480, 640), 450, np.uint16)),
-                        ["--wall", "median"], "wall must be"),
+                        ["--wall", "median"], "--wall 'median': choose one of auto, pose, mode, local, plane"),
+    "margin not a number": (lambda t: _write(t, "mn.npy", np.full((480, 640), 450, np.uint16)),
+                            ["--margin-mm", "nan"], "--margin-mm nan: give a margin of 0 mm or more"),
+    "negative margin": (lambda t: _write(t, "mneg.npy", np.full((480, 640), 450, np.uint16)),
+                        ["--margin-mm", "-1"], "--margin-mm -1: give a margin of 0 mm or more"),
     "bad pose": (lambda t: _pose_case(t), ["--pose", "{tmp}/pose.json"], "rotation"),
 }
 
@@ -125,6 +134,14 @@ def _png8(t):
 
     p = t / "d8.png"
     cv2.imwrite(str(p), np.full((480, 640), 200, np.uint8))
+    return p
+
+
+def _png16(t):
+    import cv2
+
+    p = t / "p16.png"
+    cv2.imwrite(str(p), np.full((480, 640), 450, np.uint16))
     return p
 
 
@@ -195,6 +212,27 @@ def test_labrun_alone_prints_the_help_not_an_empty_error():
         r = labrun(*args)
         assert r.returncode == 2 and "Usage: labrun" in r.stdout and shows in r.stdout
         assert "error" not in r.stderr and "Traceback" not in r.stderr
+
+
+def test_render_refuses_a_negative_seed(tmp_path):
+    r = labrun("render", "fig7", str(tmp_path / "s.npy"), "--seed", "-1")
+    assert r.returncode == 2 and "Traceback" not in r.stderr and not (tmp_path / "s.npy").exists()
+    assert r.stderr.strip().splitlines() == ["labrun: error: --seed -1: give a whole number 0 or more (the sensor "
+                                             "noise's seed)"]
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["--distance-mm", "200"], "nearer than a D435i measures (280 mm): give --distance-mm 280 or more, or --clean"),
+    (["--tilt-deg", "75", "--yaw-deg", "75"], "with the D435i's errors no pixel keeps a depth"),
+])
+def test_render_refuses_a_frame_with_no_depth(tmp_path, args, fragment):
+    """These wrote an all-zero frame, exit 0, which labrun detect then refused."""
+    out = tmp_path / "empty.npy"
+    r = labrun("render", "fig7", str(out), *args)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and not out.exists()
+    assert len(r.stderr.strip().splitlines()) == 1 and "fig7: no pixel of the rendered frame has a depth" in r.stderr
+    assert fragment in r.stderr
+    assert labrun("render", "fig7", str(out), "--distance-mm", "200", "--clean").returncode == 0
 
 
 def test_render_rejects_unknown_scene(tmp_path):
@@ -279,3 +317,30 @@ def test_table_slopes_read_by_themselves(oblique_map):
     assert unseen                                   # this view hides some contacts
     legend = r.stdout[r.stdout.index("└"):]
     assert "'-' no contact" in legend and "'?' a contact the camera did not observe" in legend
+
+
+@pytest.mark.parametrize(("rotation", "position", "fragment"), [
+    ([[1, 0, 0], [0, 1, 0], [0, 0, 1]], [310, 402.5, 450], "looks 180° off the wall's normal"),
+    ([[1, 0, 0], [0, 0, -1], [0, 1, 0]], [310, 402.5, 450], "looks 90° off the wall's normal"),
+    ([[1, 0, 0], [0, -1, 0], [0, 0, -1]], [310, 402.5, -450], "z = -450 puts the camera behind the wall"),
+])
+def test_a_pose_that_does_not_face_the_wall_is_refused(tmp_path, fig7_file, rotation, position, fragment):
+    """A camera-to-world pose looking away from (or along) the wall gave exit 0 with "wall_depth_mm": NaN (not
+    JSON) and no handhold; one behind the wall put every hold 850 mm behind it. Both are one line, exit 2."""
+    pose = tmp_path / "pose.json"
+    pose.write_text(json.dumps({"position_mm": position, "rotation": rotation}))
+    r = labrun("detect", str(fig7_file), "--pose", str(pose))
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and f"{pose}: camera pose: " in r.stderr and fragment in r.stderr
+
+
+@pytest.mark.parametrize("flag", ["yes", "true", 1])
+def test_a_simulated_mark_that_is_not_true_or_false_is_refused(tmp_path, flag):
+    """A sidecar saying "simulated": "yes" (or 1) was read as a camera's frame: "simulated": false."""
+    p = _write(tmp_path, "s.npy", np.full((480, 640), 450, np.uint16))
+    side = tmp_path / "s.npy.json"
+    side.write_text(json.dumps(json.loads(side.read_text()) | {"simulated": flag}))
+    r = labrun("detect", str(p))
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines() == [f"labrun: error: {side}: simulated must be true or false (JSON), "
+                                             f"got {flag!r}"]

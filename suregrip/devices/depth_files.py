@@ -92,6 +92,9 @@ def made_by_simulator(path: str | Path) -> bool:
 
         return camera_name(p).startswith(SIMULATED_CAMERA_NAME)
     side = _read_sidecar(p)
+    flag = side.get("simulated")
+    if flag is not None and not isinstance(flag, bool):     # "yes", 1, "true": said, not read as a camera's
+        raise InputError(f"{sidecar_path(p)}: simulated must be true or false (JSON), got {flag!r}")
     truth = side.get("truth")
     return side.get("simulated") is True or (isinstance(truth, dict) and truth.get("simulated") is True)
 
@@ -135,6 +138,9 @@ def _load_array(path: Path, frame: int | None) -> np.ndarray:
             arr = np.load(path, allow_pickle=False, mmap_mode="r")   # a stack is read one frame at a time
         except (ValueError, OSError, EOFError) as exc:
             raise InputError(f"{path}: not a readable .npy array ({exc})") from None
+        if arr.ndim == 3 and arr.shape[-1] in (3, 4) and arr.shape[0] > arr.shape[-1]:
+            raise InputError(f"{path}: an array of shape {tuple(arr.shape)} is a colour image (channels last), not "
+                             "depth; give one 2-D depth frame (rows x columns) or a stack (frames x rows x columns)")
         if arr.ndim == 3:
             if frame is None:
                 frame = 0
@@ -145,6 +151,9 @@ def _load_array(path: Path, frame: int | None) -> np.ndarray:
             raise InputError(f"{path}: --frame {frame} given, but the file holds a single frame")
     elif suffix == ".png":
         import cv2
+
+        if frame not in (None, 0):
+            raise InputError(f"{path}: --frame {frame} given, but a PNG holds a single frame")
 
         _check_frame_size(path, *_png_shape(path))
         arr = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
@@ -237,9 +246,28 @@ def load_depth(path: str | Path, intrinsics: tuple[float, float, float, float] |
     pose = None
     if pose_file is not None:
         pose = load_pose_file(pose_file)
+        check_faces_wall(pose, Path(pose_file))
     elif "camera_pose" in side:
         pose = _pose(side["camera_pose"], sidecar_path(p))
+        check_faces_wall(pose, sidecar_path(p))
     return DepthImage(depth, intr, pose, p)
+
+
+def check_faces_wall(pose: CameraPose, where: Path | str) -> None:
+    """A camera-to-world pose must put the camera in front of the wall (world z = 0, the gripper comes from
+    +z) and look at it: else every depth lands behind the camera's wall (a wall 'at NaN mm', or holds a
+    metre behind it) rather than on z = 0. Typically a world-to-camera pose, or one in metres' sign."""
+    import math
+
+    axis = pose.rotation[:, 2]                    # the optical axis in the world
+    if not axis[2] < 0:
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(-axis[2])))))
+        raise InputError(f"{where}: camera pose: the camera looks {tilt:.0f}° off the wall's normal, not at the "
+                         "wall (world z = 0, seen from +z: the optical axis needs a negative world z); give the "
+                         "camera-to-world pose (docs/contracts.md §3)")
+    if pose.position_mm[2] < 0:
+        raise InputError(f"{where}: camera pose: position_mm z = {pose.position_mm[2]:g} puts the camera behind "
+                         "the wall (world z = 0; the camera is on the +z side); give the camera-to-world pose")
 
 
 def _check_camera(path: Path, intr: Intrinsics) -> None:
