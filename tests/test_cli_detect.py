@@ -288,6 +288,7 @@ def test_the_table_of_a_map_gives_its_grid_not_the_virtual_camera_distance(obliq
     assert r.returncode == 0, r.stderr
     title, header = _title_and_header(r.stdout)
     assert "wall at" not in title and "100000" not in title
+    assert "SIMULATED map" in title and "SIMULATED frame" not in title      # made from rendered frames
     assert f"wall map of {side['cols']} x {side['rows']} cells of {side['cell_mm']:g} mm" in title
     assert "area cells" in header and "area px" not in header
     # the posed frame itself: its camera's wall distance is real, its areas are map cells too

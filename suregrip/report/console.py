@@ -29,7 +29,9 @@ def print_detection(result: dict, source: Path, thresholds, map_file: bool = Fal
     are map cells and the title gives the map's grid; a map file's virtual camera distance is not a wall depth."""
     console = Console(width=max(Console().width, 132))
     holds = result["handholds"]
-    made = "SIMULATED frame (rendered by SureGrip's simulator, not measured): " if result.get("simulated") else ""
+    what = ("map (made from frames SureGrip's simulator rendered" if map_file
+            else "frame (rendered by SureGrip's simulator")
+    made = f"SIMULATED {what}, not measured): " if result.get("simulated") else ""
     grid = result.get("wall_map")
     where = []
     if not (map_file and grid):
