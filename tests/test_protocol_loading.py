@@ -415,6 +415,9 @@ def test_rig_given_but_missing(tmp_path: Path, monkeypatch):
     monkeypatch.setenv("LABRUN_RIG", "other.yaml")
     with pytest.raises(InputError, match=r"^other\.yaml:1:1: \(file\): rig file not found \(named by LABRUN_RIG"):
         resolve_rig_path(None, protocol)
+    (tmp_path / "rigs").mkdir()
+    with pytest.raises(InputError, match=r"^rigs:1:1: \(file\): is a folder, not a rig file \(named by --rig"):
+        resolve_rig_path("rigs", protocol)
 
 
 def test_playback_files_resolve_beside_the_rig(tmp_path: Path):

@@ -147,14 +147,16 @@ def resolve_rig_path(cli_rig: str | None, protocol: LoadedProtocol) -> Path:
         if value:
             p = Path(value).expanduser()
             if not p.is_file():
-                raise located_error(value, 1, 1, "(file)", "rig file not found",
+                what = "is a folder, not a rig file" if p.is_dir() else "rig file not found"
+                raise located_error(value, 1, 1, "(file)", what,
                              f"named by {source}; relative paths start in {str(Path.cwd())!r}")
             return p
     if protocol.model.rig:
         p = Path(os.path.normpath(protocol.path.parent / protocol.model.rig))
         if not p.is_file():
             where = _protocol_node(protocol, ("rig",))
-            raise error_at(str(protocol.path), where.node, "rig", f"rig file {str(p)!r} not found",
+            what = f"{str(p)!r} is a folder, not a rig file" if p.is_dir() else f"rig file {str(p)!r} not found"
+            raise error_at(str(protocol.path), where.node, "rig", what,
                       "rig: is relative to the protocol file's folder")
         return p
     for candidate in (Path.cwd() / DEFAULT_RIG, REPO_ROOT / DEFAULT_RIG):
