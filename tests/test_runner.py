@@ -126,16 +126,22 @@ def test_sigkill_then_resume_loses_nothing_and_repeats_nothing(tmp_path, kill_af
                                    ref["peak_force_N"].reset_index(drop=True))
 
 
-def test_resume_refuses_a_changed_protocol(tmp_path):
+def _killed_pull_run(tmp_path, n_trials: int) -> tuple[Path, Path, str]:
+    """A copy of pull_cone.yaml run at a terminal and killed after n_trials: (protocol file, run folder, its text)."""
     proto = tmp_path / "pull.yaml"
-    proto.write_text((REPO / "protocols" / "pull_cone.yaml").read_text())
+    text = (REPO / "protocols" / "pull_cone.yaml").read_text()
+    proto.write_text(text)
     out = tmp_path / "out"
     child = PromptedRun([str(proto), "--rig", str(REPO / "rigs" / "sim.yaml"), "--out", str(out)], cwd=REPO)
     try:
-        child.answer_until(lambda: trial_ends(out) >= 1, "the first trial")
+        child.answer_until(lambda: trial_ends(out) >= n_trials, f"{n_trials} trial(s)")
     finally:
         child.kill()
-    run = next(out.glob("*/*/manifest.json")).parent
+    return proto, next(out.glob("*/*/manifest.json")).parent, text
+
+
+def test_resume_refuses_a_changed_protocol(tmp_path):
+    proto, run, _ = _killed_pull_run(tmp_path, 1)
     proto.write_text(proto.read_text().replace("timeout_s: 30", "timeout_s: 40"))
     r = labrun("resume", str(run), "--yes")
     assert r.returncode == 2 and "changed" in r.stderr and len(r.stderr.strip().splitlines()) == 1
@@ -148,16 +154,7 @@ def test_resume_refuses_a_changed_protocol(tmp_path):
 def test_a_forced_resume_keeps_the_trials_that_ran(tmp_path):
     """--force takes an edited protocol only when every finished trial keeps its conditions; the manifest then
     describes the edited design, and the journal keeps the text the run started with."""
-    proto = tmp_path / "pull.yaml"
-    text = (REPO / "protocols" / "pull_cone.yaml").read_text()
-    proto.write_text(text)
-    out = tmp_path / "out"
-    child = PromptedRun([str(proto), "--rig", str(REPO / "rigs" / "sim.yaml"), "--out", str(out)], cwd=REPO)
-    try:
-        child.answer_until(lambda: trial_ends(out) >= 3, "three trials")
-    finally:
-        child.kill()
-    run = next(out.glob("*/*/manifest.json")).parent
+    proto, run, text = _killed_pull_run(tmp_path, 3)
     journal = (run / "journal.jsonl").read_bytes()
     # a new first block moves every trial: trial 1 (50°) would become a 40° trial
     proto.write_text(text.replace("[50, 60, 70]", "[40, 50, 60, 70]"))
