@@ -14,8 +14,6 @@ from suregrip.cli.writing import writing
 from suregrip.errors import InputError
 from suregrip.output_paths import image_file, output_file, output_folder
 
-#: labrun detect --wall values (perception.params.DetectParams.wall)
-WALL_CHOICES = ("auto", "pose", "mode", "local", "plane")
 #: a cloud whose RANSAC plane holds fewer of its points than this is said to be perhaps no wall (the real
 #: ClimbLab boards: 50-55 %; a cube of random points: 1 %)
 CLOUD_MIN_WALL_SHARE = 0.2
@@ -52,15 +50,15 @@ def detect(
     """Find handholds in one depth frame or point cloud and rate each for the gripper (JSON on stdout)."""
     from suregrip.devices.depth_files import made_by_simulator
     from suregrip.gripper.metrics import ThresholdError, Thresholds
-    from suregrip.perception.params import DetectParams
+    from suregrip.perception.params import WALLS, DetectParams
     from suregrip.protocol.loading import load_gripper
 
     if overlay is not None:
         image_file(overlay, "--overlay")
     if debug_dir is not None:
         output_folder(debug_dir, "--debug-dir")
-    if wall not in WALL_CHOICES:
-        raise InputError(f"--wall {wall!r}: choose one of {', '.join(WALL_CHOICES)}")
+    if wall not in WALLS:
+        raise InputError(f"--wall {wall!r}: choose one of {', '.join(WALLS)}")
     if not (math.isfinite(margin_mm) and margin_mm >= 0):
         raise InputError(f"--margin-mm {margin_mm:g}: give a margin of 0 mm or more (0 = paper eq. 5; default 4)")
     model = load_gripper(gripper)

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 from suregrip.errors import InputError
+
+#: what relief is measured above (DetectParams.wall; labrun detect --wall)
+Wall = Literal["auto", "pose", "mode", "local", "plane"]
+WALLS: tuple[str, ...] = get_args(Wall)
 
 
 @dataclass(frozen=True)
@@ -27,7 +31,7 @@ class DetectParams:
               least flat_share of the measured pixels lie within flat_tol_mm of the mode, else 'local'.
     """
 
-    wall: Literal["auto", "mode", "plane", "local", "pose"] = "auto"
+    wall: Wall = "auto"
     margin_mm: float = 4.0             # 0 reproduces eq. (5)
     median_ksize: int = 5
     close_ksize: int = 9
@@ -79,10 +83,8 @@ class DetectParams:
                 raise InputError(f"detect parameters: {name} = {k} must be a positive odd size")
         if not (math.isfinite(self.margin_mm) and self.margin_mm >= 0):
             raise InputError(f"detect parameters: margin_mm = {self.margin_mm} must be a finite number >= 0")
-        if self.wall not in ("auto", "mode", "plane", "local", "pose"):
-            raise InputError(
-                f"detect parameters: wall must be 'auto', 'mode', 'plane', 'local' or 'pose', not {self.wall!r}"
-            )
+        if self.wall not in WALLS:
+            raise InputError(f"detect parameters: wall must be one of {', '.join(WALLS)}, not {self.wall!r}")
         for name in ("local_window_mm", "local_cell_mm"):
             if not getattr(self, name) > 0:
                 raise InputError(f"detect parameters: {name} = {getattr(self, name)} must be > 0")

@@ -334,10 +334,11 @@ def _left(folder: RunFolder, done: dict, n_total: int, observe: Observers, exc: 
           where: str) -> RunResult:
     """Ctrl-C (RunInterrupted, exit 130) or Ctrl-D (the run ends aborted, exit 1) at a prompt or mid-trial: the
     run is marked aborted and says how to go on; every trial recorded before is kept."""
-    folder.update_manifest(status="aborted", end=now())
     hint = f"nothing recorded is lost. Continue with: labrun resume {folder.path}"
     if isinstance(exc, KeyboardInterrupt):
+        folder.update_manifest(status="aborted", end=now())
         raise RunInterrupted(f"interrupted {where}; {hint}") from None
+    # Ctrl-D: _stop marks the manifest aborted itself
     return _stop(folder, done, n_total, "aborted", observe, f"stopped {where}: {exc}; {hint}")
 
 
